@@ -1,0 +1,90 @@
+//! `health`: ready, heartbeat and stopping notices of every service.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use super::message;
+use crate::header::SourceId;
+use crate::limits::ID_LEN;
+use crate::validate::{code, Validate, ValidationError};
+use crate::{describe, Header};
+
+/// Codes of [`Health::state`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum HealthState {
+    /// The service has opened all its ports and waits for input.
+    Ready = 1,
+    /// Periodic sign of life.
+    Heartbeat = 2,
+    /// The service is shutting down (normal end or a stop request).
+    Stopping = 3,
+}
+
+impl HealthState {
+    /// The state with this wire value, if any.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        [Self::Ready, Self::Heartbeat, Self::Stopping].into_iter().find(|s| *s as u32 == v)
+    }
+}
+
+/// `health`: one notice of one service.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("mpl::Health")]
+#[repr(C)]
+pub struct Health {
+    /// Common header; `source` is the service.
+    pub header: Header,
+    /// A [`HealthState`] code.
+    pub state: u32,
+    /// OS process id of the service.
+    pub pid: u32,
+    /// Ticks the service has processed so far.
+    pub ticks: u64,
+    /// Service instance name from launch.toml, UTF-8, NUL padded.
+    pub name: [u8; ID_LEN],
+}
+
+describe!(Health as "mpl::Health" { header, state, pid, ticks, name });
+message!(Health);
+
+impl Health {
+    /// The instance name as text.
+    pub fn name_str(&self) -> &str {
+        core::str::from_utf8(trim_nul(&self.name)).unwrap_or("?")
+    }
+}
+
+/// The bytes of a NUL-padded identifier up to the first NUL.
+pub fn trim_nul(bytes: &[u8]) -> &[u8] {
+    let end = bytes.iter().position(|b| *b == 0).unwrap_or(bytes.len());
+    &bytes[..end]
+}
+
+/// Copies `text` into a NUL-padded identifier, truncating at a character boundary.
+pub fn write_id(dst: &mut [u8; ID_LEN], text: &str) {
+    *dst = [0; ID_LEN];
+    let mut end = text.len().min(ID_LEN);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    dst[..end].copy_from_slice(&text.as_bytes()[..end]);
+}
+
+impl Validate for Health {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        code(
+            "Health",
+            "state",
+            self.state,
+            &[(HealthState::Ready as u32, "ready"), (HealthState::Heartbeat as u32, "heartbeat"), (HealthState::Stopping as u32, "stopping")],
+        )?;
+        if SourceId::from_u32(self.header.source).is_none() {
+            return Err(ValidationError::new("Health", "header.source", "unknown service"));
+        }
+        if core::str::from_utf8(trim_nul(&self.name)).is_err() {
+            return Err(ValidationError::new("Health", "name", "not UTF-8"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,86 @@
+//! Topic names of a run. Every topic lives under the run's own iceoryx2 prefix, so runs and
+//! tests never see each other.
+
+/// The topics of the pipeline (design section 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Topic {
+    /// The site, once, with history.
+    Scene,
+    /// Physics truth and measurements, every tick.
+    State,
+    /// Planner output.
+    Plan,
+    /// Desired velocities.
+    Command,
+    /// Supervisor instructions.
+    Instruction,
+    /// Learner preference Ĥ.
+    Preference,
+    /// Oracle ground truth h* (evaluation only).
+    Truth,
+    /// Episode control.
+    Episode,
+    /// Service health.
+    Health,
+}
+
+impl Topic {
+    /// Every topic.
+    pub const ALL: [Topic; 9] = [
+        Topic::Scene,
+        Topic::State,
+        Topic::Plan,
+        Topic::Command,
+        Topic::Instruction,
+        Topic::Preference,
+        Topic::Truth,
+        Topic::Episode,
+        Topic::Health,
+    ];
+
+    /// Topic name, e.g. `state`; the iceoryx2 service is `mpl/<name>`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Scene => "scene",
+            Topic::State => "state",
+            Topic::Plan => "plan",
+            Topic::Command => "command",
+            Topic::Instruction => "instruction",
+            Topic::Preference => "preference",
+            Topic::Truth => "truth",
+            Topic::Episode => "episode",
+            Topic::Health => "health",
+        }
+    }
+
+    /// The iceoryx2 service name of this topic.
+    pub fn service_name(self) -> String {
+        format!("mpl/{}", self.name())
+    }
+
+    /// The topic with this name, if any.
+    pub fn from_name(name: &str) -> Option<Topic> {
+        let name = name.strip_prefix("mpl/").unwrap_or(name);
+        Self::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// The Rust struct carried by this topic.
+    pub fn message_name(self) -> &'static str {
+        match self {
+            Topic::Scene => "Scene",
+            Topic::State => "State",
+            Topic::Plan => "Plan",
+            Topic::Command => "Command",
+            Topic::Instruction => "Instruction",
+            Topic::Preference => "Preference",
+            Topic::Truth => "Truth",
+            Topic::Episode => "Episode",
+            Topic::Health => "Health",
+        }
+    }
+
+    /// All topic names, comma separated (for error messages).
+    pub fn allowed() -> String {
+        Self::ALL.map(|t| t.name()).join(", ")
+    }
+}

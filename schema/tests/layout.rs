@@ -1,0 +1,67 @@
+//! The schema's self-description is complete, padding-free and mirrored exactly in Python.
+
+use std::collections::BTreeMap;
+use std::process::Command;
+
+use mpl_schema::{all_types, python, schema_hash};
+
+#[test]
+fn every_struct_is_fully_described_without_implicit_padding() {
+    for t in all_types() {
+        let mut end = 0;
+        for f in &t.fields {
+            assert_eq!(f.offset, end, "{}.{} starts at {} but the previous field ends at {end}", t.name, f.name, f.offset);
+            end = f.offset + f.size;
+        }
+        assert_eq!(end, t.size, "{}: fields cover {end} of {} bytes (missing field or tail padding)", t.name, t.size);
+    }
+}
+
+#[test]
+fn schema_hash_is_stable_hex() {
+    let h = schema_hash();
+    assert_eq!(h.len(), 16);
+    assert!(h.chars().all(|c| c.is_ascii_hexdigit()));
+    assert_eq!(h, schema_hash());
+}
+
+/// Runs the generated ctypes module in CPython and compares every size, alignment and field
+/// offset with Rust's.
+#[test]
+fn python_mirror_matches_rust_layout() {
+    let dir = std::env::temp_dir().join(format!("mpl-schema-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("mpl_schema.py"), python::mirror()).unwrap();
+    let script = r#"
+import ctypes, json, sys
+sys.path.insert(0, sys.argv[1])
+import mpl_schema as s
+out = {}
+for t in s.TYPES:
+    out[t.__name__] = {
+        "size": ctypes.sizeof(t),
+        "align": ctypes.alignment(t),
+        "type_name": t.type_name(),
+        "fields": {name: getattr(t, name).offset for name, _ in t._fields_},
+    }
+print(json.dumps({"hash": s.SCHEMA_HASH, "types": out}))
+"#;
+    let output = Command::new("python3").arg("-c").arg(script).arg(&dir).output().expect("python3 must be installed");
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(output.status.success(), "python failed: {}", String::from_utf8_lossy(&output.stderr));
+    let got: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(got["hash"], schema_hash());
+    let types = got["types"].as_object().unwrap();
+    assert_eq!(types.len(), all_types().len());
+    for t in all_types() {
+        let py = &types[t.name];
+        assert_eq!(py["size"], t.size, "{} size", t.name);
+        assert_eq!(py["align"], t.align, "{} alignment", t.name);
+        assert_eq!(py["type_name"], t.type_name, "{} type name", t.name);
+        let offsets: BTreeMap<String, usize> = serde_json::from_value(py["fields"].clone()).unwrap();
+        assert_eq!(offsets.len(), t.fields.len(), "{} field count", t.name);
+        for f in &t.fields {
+            assert_eq!(offsets[f.name], f.offset, "{}.{} offset", t.name, f.name);
+        }
+    }
+}

@@ -1,0 +1,135 @@
+//! One run's identity: its id, its iceoryx2 root and prefix, its wakeup mode.
+
+use std::path::{Path, PathBuf};
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::{FileName, SemanticString};
+
+use crate::error::RuntimeError;
+
+/// How a waiting port wakes up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Wakeup {
+    /// Sleep on an iceoryx2 event until the publisher notifies (default; no CPU while idle).
+    #[default]
+    Event,
+    /// Spin on the subscriber queue (lowest latency, one core per waiting service).
+    BusyPoll,
+}
+
+impl Wakeup {
+    /// Name as in launch.toml.
+    pub fn name(self) -> &'static str {
+        match self {
+            Wakeup::Event => "event",
+            Wakeup::BusyPoll => "busy-poll",
+        }
+    }
+
+    /// The mode with this launch.toml name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Wakeup::Event, Wakeup::BusyPoll].into_iter().find(|w| w.name() == name)
+    }
+}
+
+/// Directory under which every run keeps its iceoryx2 node and service files.
+pub const RUNS_ROOT: &str = "/tmp/mpl-iox";
+
+/// Directory where POSIX shared memory appears on Linux.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// What a process needs to join a run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunSpec {
+    /// Run id, e.g. `20261212-071500-sar-1a2b`; letters, digits, `-` and `_` only.
+    pub run_id: String,
+    /// Wakeup mode of every port of the run.
+    pub wakeup: Wakeup,
+}
+
+impl RunSpec {
+    /// A run spec after checking that the id is usable in file names.
+    pub fn new(run_id: &str, wakeup: Wakeup) -> Result<Self, RuntimeError> {
+        if run_id.is_empty() || run_id.len() > 64 || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+            return Err(RuntimeError::InvalidRunId {
+                run_id: run_id.to_string(),
+                reason: "use 1 to 64 letters, digits, '-' or '_'".into(),
+            });
+        }
+        Ok(Self { run_id: run_id.to_string(), wakeup })
+    }
+
+    /// The iceoryx2 file prefix of the run: `mpl<8 hex digits>_`, unique per run id.
+    pub fn prefix(&self) -> String {
+        format!("mpl{:08x}_", mpl_schema::layout::fnv1a64(self.run_id.as_bytes()) as u32)
+    }
+
+    /// The run's iceoryx2 root directory.
+    pub fn root_dir(&self) -> PathBuf {
+        Path::new(RUNS_ROOT).join(&self.run_id)
+    }
+
+    /// The explicit iceoryx2 configuration of the run (never the machine's global one).
+    pub fn iceoryx_config(&self) -> Result<Config, RuntimeError> {
+        let bad = |reason: String| RuntimeError::InvalidRunId { run_id: self.run_id.clone(), reason };
+        let mut config = Config::default();
+        config.global.prefix = FileName::new(self.prefix().as_bytes()).map_err(|e| bad(format!("{e:?}")))?;
+        let root = format!("{}/", self.root_dir().display());
+        let root = iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|e| bad(format!("{e:?}")))?;
+        config.global.set_root_path(&root);
+        config.global.node.cleanup_dead_nodes_on_creation = true;
+        config.global.service.cleanup_dead_nodes_on_open = true;
+        Ok(config)
+    }
+
+    /// Every file the run holds in shared memory and under its root (for leak checks).
+    pub fn resources(&self) -> Vec<PathBuf> {
+        let prefix = self.prefix();
+        let mut out: Vec<PathBuf> = std::fs::read_dir(SHM_DIR)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+            .map(|e| e.path())
+            .collect();
+        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+            for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(&p, out);
+                } else {
+                    out.push(p);
+                }
+            }
+        }
+        walk(&self.root_dir(), &mut out);
+        out
+    }
+
+    /// Removes every resource of the run. Only call when no process of the run is alive.
+    /// Returns how many files were removed.
+    pub fn remove_resources(&self) -> usize {
+        let files = self.resources();
+        let mut removed = 0;
+        for f in &files {
+            if std::fs::remove_file(f).is_ok() {
+                removed += 1;
+            }
+        }
+        let _ = std::fs::remove_dir_all(self.root_dir());
+        removed
+    }
+}
+
+/// Run ids that have a root directory on this machine (live or stale).
+pub fn known_runs() -> Vec<String> {
+    let mut runs: Vec<String> = std::fs::read_dir(RUNS_ROOT)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    runs.sort();
+    runs
+}

@@ -1,0 +1,161 @@
+//! [`Runtime`]: one service's node, ports, lockstep waiting, health and shutdown.
+
+use core::time::Duration;
+
+use iceoryx2::node::{Node, NodeBuilder};
+use iceoryx2::prelude::*;
+use mpl_schema::{HealthState, Message, SourceId, Topic};
+use thiserror::Error;
+
+use crate::error::RuntimeError;
+use crate::health::HealthReporter;
+use crate::pubsub::{Publisher, Received, Subscriber};
+use crate::run::{RunSpec, Wakeup};
+use crate::shutdown;
+
+/// Why a wait ended without the message.
+#[derive(Debug, Error)]
+pub enum WaitError {
+    /// SIGINT/SIGTERM arrived (or a stop was requested).
+    #[error("stop requested")]
+    Shutdown,
+    /// The wait took longer than its limit.
+    #[error("no matching message on '{topic}' within {waited:?}")]
+    Timeout {
+        /// Topic waited on.
+        topic: &'static str,
+        /// How long.
+        waited: Duration,
+    },
+    /// The transport failed.
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+}
+
+/// How long an event wait sleeps before it re-checks for a stop request and heartbeats.
+const POLL_SLICE: Duration = Duration::from_millis(50);
+
+/// One service process's connection to a run.
+pub struct Runtime {
+    node: Node<ipc::Service>,
+    spec: RunSpec,
+    source: SourceId,
+    health: HealthReporter,
+    ticks: u64,
+}
+
+impl Runtime {
+    /// Joins the run: installs the stop handlers, creates the node (cleaning up resources of
+    /// dead nodes of the run) and opens the health publisher.
+    pub fn new(spec: &RunSpec, source: SourceId, instance: &str) -> Result<Self, RuntimeError> {
+        shutdown::install();
+        let config = spec.iceoryx_config()?;
+        let node_err = |e: &dyn core::fmt::Debug| RuntimeError::Node { name: instance.to_string(), detail: format!("{e:?}") };
+        let node_name: NodeName = instance.try_into().map_err(|e| node_err(&e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&config)
+            // Our own handler (shutdown.rs) owns SIGINT/SIGTERM.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| node_err(&e))?;
+        let cleaned = node.try_cleanup_dead_nodes();
+        if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
+            tracing::info!(cleaned = cleaned.cleanups, failed = cleaned.failed_cleanups, "removed resources of dead nodes");
+        }
+        let health_pub = Publisher::open(&node, Topic::Health, source, spec.wakeup)?;
+        Ok(Self { node, spec: spec.clone(), source, health: HealthReporter::new(health_pub, instance), ticks: 0 })
+    }
+
+    /// A publisher on `topic`, stamped with this service's source id.
+    pub fn publisher<T: Message>(&self, topic: Topic) -> Result<Publisher<T>, RuntimeError> {
+        Publisher::open(&self.node, topic, self.source, self.spec.wakeup)
+    }
+
+    /// A pipeline subscriber on `topic` (small buffer, the run's wakeup mode).
+    pub fn subscriber<T: Message>(&self, topic: Topic) -> Result<Subscriber<T>, RuntimeError> {
+        Subscriber::open(&self.node, topic, self.spec.wakeup, None)
+    }
+
+    /// A subscriber with a chosen buffer depth (logger, tools).
+    pub fn subscriber_with_buffer<T: Message>(&self, topic: Topic, buffer: usize) -> Result<Subscriber<T>, RuntimeError> {
+        Subscriber::open(&self.node, topic, self.spec.wakeup, Some(buffer))
+    }
+
+    /// Announces that every port is open.
+    pub fn ready(&mut self) -> Result<(), RuntimeError> {
+        self.health.send(HealthState::Ready, self.ticks)
+    }
+
+    /// Records that one more tick was processed; sends a heartbeat when due.
+    pub fn tick_done(&mut self) -> Result<(), RuntimeError> {
+        self.ticks += 1;
+        self.health.beat_if_due(self.ticks)
+    }
+
+    /// Ticks processed so far.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// True once a stop was requested.
+    pub fn stop_requested(&self) -> bool {
+        shutdown::requested()
+    }
+
+    /// The run this service belongs to.
+    pub fn spec(&self) -> &RunSpec {
+        &self.spec
+    }
+
+    /// Waits for the first valid message on `sub` for which `wanted` holds, discarding the
+    /// others; heartbeats keep flowing while waiting. `limit` bounds the wait (None: forever).
+    pub fn wait_for<T: Message>(
+        &mut self,
+        sub: &mut Subscriber<T>,
+        limit: Option<Duration>,
+        mut wanted: impl FnMut(&T) -> bool,
+    ) -> Result<Received<T>, WaitError> {
+        let start = std::time::Instant::now();
+        let mut spins: u32 = 0;
+        loop {
+            while let Some(m) = sub.try_recv()? {
+                if wanted(&m) {
+                    return Ok(m);
+                }
+            }
+            if shutdown::requested() {
+                return Err(WaitError::Shutdown);
+            }
+            match self.spec.wakeup {
+                Wakeup::Event => {
+                    sub.wait_signal(POLL_SLICE)?;
+                    self.health.beat_if_due(self.ticks)?;
+                }
+                Wakeup::BusyPoll => {
+                    core::hint::spin_loop();
+                    spins = spins.wrapping_add(1);
+                    if spins % 4096 == 0 {
+                        self.health.beat_if_due(self.ticks)?;
+                    }
+                }
+            }
+            if let Some(limit) = limit {
+                if start.elapsed() >= limit {
+                    return Err(WaitError::Timeout { topic: sub.topic().name(), waited: limit });
+                }
+            }
+        }
+    }
+
+    /// Lockstep wait: the message of exactly `tick` (older ones are dropped).
+    pub fn wait_tick<T: Message>(&mut self, sub: &mut Subscriber<T>, tick: u64, limit: Option<Duration>) -> Result<Received<T>, WaitError> {
+        self.wait_for(sub, limit, |m| m.header().tick == tick)
+    }
+}
+
+impl Drop for Runtime {
+    fn drop(&mut self) {
+        let _ = self.health.send(HealthState::Stopping, self.ticks);
+    }
+}
