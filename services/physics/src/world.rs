@@ -1,0 +1,330 @@
+//! [`World`]: the team of robots, their flaws, contacts and sensing, advanced one control
+//! tick at a time.
+
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::delay::DelayLine;
+use crate::gps::GpsError;
+use crate::point_mass::PointMass;
+use crate::preset::FlawPreset;
+use crate::sensing;
+
+/// Contact flag bits (same values as the `state` message's robot flags).
+pub mod flags {
+    /// Within r_coll of another robot.
+    pub const ROBOT_CONTACT: u32 = 1;
+    /// On the ground.
+    pub const GROUND_CONTACT: u32 = 4;
+}
+
+/// Why a world cannot be built.
+#[derive(Debug, Error, PartialEq)]
+pub enum WorldError {
+    /// A parameter is outside what the model supports.
+    #[error("{field} = {value}: {allowed}")]
+    Parameter {
+        /// Which parameter.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+}
+
+/// Everything a world is built from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldConfig {
+    /// Number of robots N.
+    pub robots: usize,
+    /// Centre of the start formation, m.
+    pub start: [f64; 3],
+    /// Spacing of the start grid, m.
+    pub spacing: f64,
+    /// Control tick, s.
+    pub tick_s: f64,
+    /// The agent model's flaws.
+    pub flaws: FlawPreset,
+    /// Seed of every random draw.
+    pub seed: u64,
+}
+
+/// What one robot reports in a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotSnapshot {
+    /// True position, m.
+    pub pos: [f64; 3],
+    /// True velocity, m/s.
+    pub vel: [f64; 3],
+    /// Own measurement of the position (GPS error), m.
+    pub meas_pos: [f64; 3],
+    /// Own measurement of the velocity, m/s.
+    pub meas_vel: [f64; 3],
+    /// Measurement as neighbours receive it (t_del old), m.
+    pub shared_pos: [f64; 3],
+    /// Velocity as neighbours receive it, m/s.
+    pub shared_vel: [f64; 3],
+    /// Contact flags ([`flags`]).
+    pub flags: u32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Measured {
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+}
+
+/// The simulated team.
+#[derive(Debug, Clone)]
+pub struct World {
+    cfg: WorldConfig,
+    robots: Vec<PointMass>,
+    gps: Vec<GpsError>,
+    shared: DelayLine<Vec<Measured>>,
+    contact: Vec<bool>,
+    flags: Vec<u32>,
+    collision_events: u64,
+    rng: ChaCha8Rng,
+    tick: u64,
+}
+
+fn to3(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl World {
+    /// A world at tick 0: robots at rest on a square grid around `start`.
+    pub fn new(cfg: WorldConfig) -> Result<Self, WorldError> {
+        let positions = grid(cfg.robots, cfg.start, cfg.spacing);
+        Self::with_robots(cfg, positions.into_iter().map(PointMass::at).collect(), 0)
+    }
+
+    /// A world resumed at `tick` from known true states (a restarted physics process). The
+    /// random streams restart from (seed, tick); the delay line starts full of the current
+    /// measurement.
+    pub fn resume(cfg: WorldConfig, tick: u64, states: &[([f64; 3], [f64; 3])]) -> Result<Self, WorldError> {
+        let robots = states
+            .iter()
+            .map(|(p, v)| PointMass { pos: Vector3::from(*p), vel: Vector3::from(*v), acc: Vector3::zeros() })
+            .collect();
+        Self::with_robots(WorldConfig { robots: states.len(), ..cfg }, robots, tick)
+    }
+
+    fn with_robots(cfg: WorldConfig, robots: Vec<PointMass>, tick: u64) -> Result<Self, WorldError> {
+        let check = |field: &'static str, value: f64, ok: bool, allowed: &'static str| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(WorldError::Parameter { field, value, allowed })
+            }
+        };
+        check("robots", cfg.robots as f64, (1..=1024).contains(&cfg.robots), "1..=1024")?;
+        check("tick_s", cfg.tick_s, cfg.tick_s >= cfg.flaws.dt && cfg.tick_s <= 1.0, "dt..=1 s")?;
+        check("dt", cfg.flaws.dt, cfg.flaws.dt > 0.0, "> 0")?;
+        check("tau", cfg.flaws.tau, cfg.flaws.tau > 0.0, "> 0")?;
+        check("tau_z", cfg.flaws.tau_z, cfg.flaws.tau_z > 0.0, "> 0")?;
+        check("t_del", cfg.flaws.t_del, cfg.flaws.t_del >= 0.0, ">= 0")?;
+        check("spacing", cfg.spacing, cfg.spacing > 0.0, "> 0")?;
+        let n = robots.len();
+        let delay_ticks = (cfg.flaws.t_del / cfg.tick_s).round() as usize;
+        let rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ tick.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut w = Self {
+            robots,
+            gps: vec![GpsError::default(); n],
+            shared: DelayLine::new(delay_ticks, Vec::new()),
+            contact: vec![false; n * n],
+            flags: vec![0; n],
+            collision_events: 0,
+            rng,
+            tick,
+            cfg,
+        };
+        let now = w.measure();
+        w.shared = DelayLine::new(delay_ticks, now.clone());
+        w.shared.push(now);
+        w.update_contacts();
+        Ok(w)
+    }
+
+    fn measure(&self) -> Vec<Measured> {
+        self.robots
+            .iter()
+            .zip(&self.gps)
+            .map(|(r, g)| Measured {
+                pos: r.pos + Vector3::new(g.pos[0], g.pos[1], 0.0),
+                vel: r.vel + Vector3::new(g.vel[0], g.vel[1], 0.0),
+            })
+            .collect()
+    }
+
+    /// Advances one control tick with the desired velocities `v_d` held constant (zero-order
+    /// hold), then refreshes GPS, the delay line and the contacts.
+    pub fn advance(&mut self, v_d: &[[f64; 3]]) {
+        let p = self.cfg.flaws;
+        let steps = p.substeps(self.cfg.tick_s);
+        for _ in 0..steps {
+            for (i, r) in self.robots.iter_mut().enumerate() {
+                let cmd = v_d.get(i).map(|v| Vector3::from(*v)).unwrap_or_else(Vector3::zeros);
+                let g = self.gps[i];
+                r.step(&cmd, &Vector3::new(g.vel[0], g.vel[1], 0.0), &p, &mut self.rng);
+            }
+        }
+        for g in &mut self.gps {
+            g.advance(self.cfg.tick_s, p.gps_sigma, p.gps_tau, &mut self.rng);
+        }
+        let now = self.measure();
+        self.shared.push(now);
+        self.tick += 1;
+        self.update_contacts();
+    }
+
+    fn update_contacts(&mut self) {
+        let n = self.robots.len();
+        let r_coll = self.cfg.flaws.r_coll;
+        for f in &mut self.flags {
+            *f = 0;
+        }
+        for i in 0..n {
+            if self.robots[i].pos.z <= 0.0 {
+                self.flags[i] |= flags::GROUND_CONTACT;
+            }
+            for j in (i + 1)..n {
+                let touching = (self.robots[i].pos - self.robots[j].pos).norm() < r_coll;
+                let was = self.contact[i * n + j];
+                if touching && !was {
+                    self.collision_events += 1;
+                }
+                self.contact[i * n + j] = touching;
+                if touching {
+                    self.flags[i] |= flags::ROBOT_CONTACT;
+                    self.flags[j] |= flags::ROBOT_CONTACT;
+                }
+            }
+        }
+    }
+
+    /// The current tick k.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Simulated time k * tick, s.
+    pub fn sim_time(&self) -> f64 {
+        self.tick as f64 * self.cfg.tick_s
+    }
+
+    /// Number of robots.
+    pub fn len(&self) -> usize {
+        self.robots.len()
+    }
+
+    /// True when the team is empty (never, for a valid config).
+    pub fn is_empty(&self) -> bool {
+        self.robots.is_empty()
+    }
+
+    /// Robot-robot contact events so far (a pair entering contact).
+    pub fn collision_events(&self) -> u64 {
+        self.collision_events
+    }
+
+    /// Per-robot report of the current tick.
+    pub fn snapshots(&self) -> impl Iterator<Item = RobotSnapshot> + '_ {
+        let now = self.measure();
+        let shared = self.shared.oldest().clone();
+        self.robots.iter().enumerate().map(move |(i, r)| {
+            let s = shared.get(i).copied().unwrap_or(now[i]);
+            RobotSnapshot {
+                pos: to3(&r.pos),
+                vel: to3(&r.vel),
+                meas_pos: to3(&now[i].pos),
+                meas_vel: to3(&now[i].vel),
+                shared_pos: to3(&s.pos),
+                shared_vel: to3(&s.vel),
+                flags: self.flags[i],
+            }
+        })
+    }
+
+    /// Behaviour R, normalised (open terrain: clearance reads as far).
+    pub fn behaviour(&self) -> [f64; 4] {
+        sensing::behaviour(&self.robots, f64::INFINITY)
+    }
+
+    /// Feature vector I.
+    pub fn features(&self) -> [f64; 20] {
+        sensing::features(&self.robots)
+    }
+}
+
+/// `n` positions on a square grid of `spacing`, centred on `start`.
+pub fn grid(n: usize, start: [f64; 3], spacing: f64) -> Vec<Vector3<f64>> {
+    let side = (n as f64).sqrt().ceil() as usize;
+    let offset = (side as f64 - 1.0) * spacing / 2.0;
+    (0..n)
+        .map(|i| {
+            let (row, col) = (i / side, i % side);
+            Vector3::new(start[0] + col as f64 * spacing - offset, start[1] + row as f64 * spacing - offset, start[2])
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> WorldConfig {
+        WorldConfig { robots: 5, start: [50.0, 50.0, 10.0], spacing: 3.0, tick_s: 0.05, flaws: FlawPreset::airsim(), seed: 42 }
+    }
+
+    #[test]
+    fn same_seed_same_trajectory() {
+        let mut a = World::new(cfg()).unwrap();
+        let mut b = World::new(cfg()).unwrap();
+        let cmd = vec![[1.0, 0.5, 0.0]; 5];
+        for _ in 0..200 {
+            a.advance(&cmd);
+            b.advance(&cmd);
+        }
+        let sa: Vec<_> = a.snapshots().collect();
+        let sb: Vec<_> = b.snapshots().collect();
+        assert_eq!(sa, sb);
+        let mut c = World::new(WorldConfig { seed: 43, ..cfg() }).unwrap();
+        for _ in 0..200 {
+            c.advance(&cmd);
+        }
+        assert_ne!(sa, c.snapshots().collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn neighbours_see_a_delayed_measurement() {
+        let mut w = World::new(WorldConfig { flaws: FlawPreset { gps_sigma: 0.0, sigma_out: 0.0, ..FlawPreset::airsim() }, ..cfg() }).unwrap();
+        for _ in 0..50 {
+            w.advance(&[[2.0, 0.0, 0.0]; 5]);
+        }
+        let s = w.snapshots().next().unwrap();
+        // t_del = 0.1 s = 2 ticks at ~2 m/s: the shared position lags by about 0.2 m.
+        let lag = s.pos[0] - s.shared_pos[0];
+        assert!(lag > 0.15 && lag < 0.25, "lag {lag}");
+    }
+
+    #[test]
+    fn robots_closer_than_r_coll_count_one_event() {
+        let mut c = cfg();
+        c.robots = 2;
+        c.spacing = 0.5;
+        let w = World::new(c).unwrap();
+        assert_eq!(w.collision_events(), 1);
+        assert!(w.snapshots().all(|s| s.flags & flags::ROBOT_CONTACT != 0));
+    }
+
+    #[test]
+    fn bad_parameters_are_refused() {
+        assert!(matches!(World::new(WorldConfig { robots: 0, ..cfg() }), Err(WorldError::Parameter { field: "robots", .. })));
+        assert!(World::new(WorldConfig { tick_s: f64::NAN, ..cfg() }).is_err());
+    }
+}
