@@ -1,1 +1,171 @@
-fn main(){}
+//! `mpl`: the one executable of the MPL system. It launches deployments, runs each pipeline
+//! service as its own process, and inspects live runs.
+
+mod bench;
+mod introspect;
+mod launch_file;
+mod launcher;
+mod pipeline;
+mod run_dir;
+mod service;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Meta Preference Learning for human-supervised UAV teams.
+#[derive(Parser)]
+#[command(name = "mpl", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Start, supervise and stop every service of a launch file.
+    Launch {
+        /// The launch file.
+        #[arg(default_value = "launch.toml")]
+        file: PathBuf,
+        /// Ticks to simulate (overrides run.ticks).
+        #[arg(long)]
+        ticks: Option<u64>,
+        /// lockstep or realtime (overrides run.mode).
+        #[arg(long)]
+        mode: Option<String>,
+        /// Run directory (default runs/<time>-<name>).
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
+        /// Override any key: --set section.key=value (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Run one pipeline service (started by `mpl launch`).
+    Service {
+        /// physics or flocking.
+        name: String,
+        /// The run directory.
+        #[arg(long)]
+        run_dir: PathBuf,
+        /// The run id.
+        #[arg(long)]
+        run_id: String,
+    },
+    /// List the topics of a live run: publishers, subscribers, message type.
+    Topics {
+        /// Run id (default: the only live run).
+        #[arg(long)]
+        run: Option<String>,
+    },
+    /// Print messages of a topic of a live run as JSON lines.
+    Echo {
+        /// Topic name (state, command, health, ...).
+        topic: String,
+        /// Stop after this many messages.
+        #[arg(long)]
+        count: Option<u64>,
+        /// Run id (default: the only live run).
+        #[arg(long)]
+        run: Option<String>,
+    },
+    /// Measure the publication rate of a topic of a live run.
+    Hz {
+        /// Topic name.
+        topic: String,
+        /// Seconds to measure (default: until Ctrl-C).
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Run id (default: the only live run).
+        #[arg(long)]
+        run: Option<String>,
+    },
+    /// Run a launch file's lockstep episode in this one process (same libraries, no IPC) and
+    /// print the final state as JSON.
+    Simulate {
+        /// The launch file.
+        #[arg(default_value = "launch.toml")]
+        file: PathBuf,
+        /// Override any key: --set section.key=value (repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Schema tools.
+    Schema {
+        #[command(subcommand)]
+        what: SchemaCmd,
+    },
+    /// Benchmarks (results go to BENCHMARKS.md by hand or script).
+    Bench {
+        #[command(subcommand)]
+        what: bench::BenchCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum SchemaCmd {
+    /// Print the ctypes mirror of the schema (for the Python logger).
+    Python {
+        /// Write to this file instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Print the schema hash.
+    Hash,
+    /// Print every type, size, alignment and field offset.
+    Layout,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Cmd::Launch { file, ticks, mode, run_dir, sets } => launcher::launch(launcher::LaunchArgs { file, ticks, mode, run_dir, sets }),
+        Cmd::Service { name, run_dir, run_id } => service::run(&name, &service::ServiceArgs { run_dir, run_id }).map(|()| 0),
+        Cmd::Topics { run } => introspect::topics(run.as_deref()),
+        Cmd::Echo { topic, count, run } => introspect::echo(&topic, count, run.as_deref()),
+        Cmd::Hz { topic, seconds, run } => introspect::hz(&topic, seconds, run.as_deref()),
+        Cmd::Simulate { file, sets } => simulate(&file, &sets),
+        Cmd::Schema { what } => schema(what),
+        Cmd::Bench { what } => bench::run(what),
+    };
+    match result {
+        Ok(code) => ExitCode::from(code.clamp(0, 255) as u8),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
+    let loaded = match launch_file::load(file, sets) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
+    };
+    let world = pipeline::simulate(&loaded)?;
+    println!("{}", serde_json::json!({"ticks": world.tick(), "final_state": pipeline::final_state_json(&world)}));
+    Ok(0)
+}
+
+fn schema(what: SchemaCmd) -> anyhow::Result<i32> {
+    match what {
+        SchemaCmd::Python { out } => {
+            let text = mpl_schema::python::mirror();
+            match out {
+                Some(path) => run_dir::write_atomic(&path, text.as_bytes())?,
+                None => print!("{text}"),
+            }
+        }
+        SchemaCmd::Hash => println!("{}", mpl_schema::schema_hash()),
+        SchemaCmd::Layout => print!("{}", mpl_schema::layout::canonical_text()),
+    }
+    Ok(0)
+}

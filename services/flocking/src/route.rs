@@ -27,6 +27,11 @@ impl Route {
         self.waypoints.get(self.current).copied()
     }
 
+    /// Makes waypoint `index` current (clamped to the route), e.g. when resuming a route.
+    pub fn skip_to(&mut self, index: usize) {
+        self.current = index.min(self.waypoints.len().saturating_sub(1));
+    }
+
     /// Index of the current waypoint.
     pub fn index(&self) -> usize {
         self.current

@@ -240,9 +240,11 @@ impl<T: Message> Subscriber<T> {
     /// yields once (busy polling).
     pub fn wait_signal(&self, timeout: Duration) -> Result<(), RuntimeError> {
         match &self.listener {
-            Some(l) => {
-                l.timed_wait(|_| {}, timeout).map_err(|e| RuntimeError::transport("wait", self.topic.name(), e))?;
-            }
+            Some(l) => match l.timed_wait(|_| {}, timeout) {
+                // A signal (SIGTERM, SIGCHLD, ...) woke us: the caller re-checks its flags.
+                Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(RuntimeError::transport("wait", self.topic.name(), e)),
+            },
             None => core::hint::spin_loop(),
         }
         Ok(())

@@ -133,3 +133,26 @@ pub fn known_runs() -> Vec<String> {
     runs.sort();
     runs
 }
+
+/// Run ids with at least one live iceoryx2 node.
+pub fn live_runs() -> Vec<String> {
+    use iceoryx2::node::{Node, NodeState};
+    use iceoryx2::prelude::{ipc, CallbackProgression};
+    known_runs()
+        .into_iter()
+        .filter(|id| {
+            let Ok(spec) = RunSpec::new(id, Wakeup::Event) else { return false };
+            let Ok(config) = spec.iceoryx_config() else { return false };
+            let mut alive = false;
+            let _ = Node::<ipc::Service>::list(&config, |state| {
+                if matches!(state, NodeState::Alive(_)) {
+                    alive = true;
+                    CallbackProgression::Stop
+                } else {
+                    CallbackProgression::Continue
+                }
+            });
+            alive
+        })
+        .collect()
+}

@@ -40,7 +40,7 @@ pub struct Runtime {
     node: Node<ipc::Service>,
     spec: RunSpec,
     source: SourceId,
-    health: HealthReporter,
+    health: Option<HealthReporter>,
     ticks: u64,
 }
 
@@ -64,7 +64,22 @@ impl Runtime {
             tracing::info!(cleaned = cleaned.cleanups, failed = cleaned.failed_cleanups, "removed resources of dead nodes");
         }
         let health_pub = Publisher::open(&node, Topic::Health, source, spec.wakeup)?;
-        Ok(Self { node, spec: spec.clone(), source, health: HealthReporter::new(health_pub, instance), ticks: 0 })
+        Ok(Self { node, spec: spec.clone(), source, health: Some(HealthReporter::new(health_pub, instance)), ticks: 0 })
+    }
+
+    /// Joins the run as an observer (tools): no health notices, no stop handler override
+    /// beyond the flag.
+    pub fn observer(spec: &RunSpec, instance: &str) -> Result<Self, RuntimeError> {
+        let mut rt = Self::new(spec, SourceId::Tool, instance)?;
+        rt.health = None;
+        Ok(rt)
+    }
+
+    /// Publishers and subscribers currently connected to `topic` (opens it if needed).
+    pub fn topic_ports<T: Message>(&self, topic: Topic) -> Result<(usize, usize), RuntimeError> {
+        let (pubsub, _) = crate::pubsub::open_topic::<T>(&self.node, topic)?;
+        let d = pubsub.dynamic_config();
+        Ok((d.number_of_publishers(), d.number_of_subscribers()))
     }
 
     /// A publisher on `topic`, stamped with this service's source id.
@@ -84,13 +99,23 @@ impl Runtime {
 
     /// Announces that every port is open.
     pub fn ready(&mut self) -> Result<(), RuntimeError> {
-        self.health.send(HealthState::Ready, self.ticks)
+        match &mut self.health {
+            Some(h) => h.send(HealthState::Ready, self.ticks),
+            None => Ok(()),
+        }
     }
 
     /// Records that one more tick was processed; sends a heartbeat when due.
     pub fn tick_done(&mut self) -> Result<(), RuntimeError> {
         self.ticks += 1;
-        self.health.beat_if_due(self.ticks)
+        self.beat()
+    }
+
+    fn beat(&mut self) -> Result<(), RuntimeError> {
+        match &mut self.health {
+            Some(h) => h.beat_if_due(self.ticks),
+            None => Ok(()),
+        }
     }
 
     /// Ticks processed so far.
@@ -130,13 +155,13 @@ impl Runtime {
             match self.spec.wakeup {
                 Wakeup::Event => {
                     sub.wait_signal(POLL_SLICE)?;
-                    self.health.beat_if_due(self.ticks)?;
+                    self.beat()?;
                 }
                 Wakeup::BusyPoll => {
                     core::hint::spin_loop();
                     spins = spins.wrapping_add(1);
                     if spins % 4096 == 0 {
-                        self.health.beat_if_due(self.ticks)?;
+                        self.beat()?;
                     }
                 }
             }
@@ -156,6 +181,8 @@ impl Runtime {
 
 impl Drop for Runtime {
     fn drop(&mut self) {
-        let _ = self.health.send(HealthState::Stopping, self.ticks);
+        if let Some(h) = &mut self.health {
+            let _ = h.send(HealthState::Stopping, self.ticks);
+        }
     }
 }

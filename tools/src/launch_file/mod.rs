@@ -1,0 +1,365 @@
+//! `launch.toml`: the deployment file (services, run mode, scenario, preference), parsed with
+//! unknown keys denied and validated with errors that name file, line, column and the
+//! allowed values.
+
+mod diagnostic;
+mod order;
+mod overrides;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use mpl_physics::PresetName;
+use serde::Deserialize;
+use toml::Spanned;
+
+pub use diagnostic::ConfigError;
+pub use order::start_order;
+
+/// Services this build knows, in their natural start order.
+pub const KNOWN_SERVICES: [&str; 6] = ["physics", "planner", "flocking", "learner", "oracle", "logger"];
+/// Services this build can start.
+pub const AVAILABLE_SERVICES: [&str; 2] = ["physics", "flocking"];
+
+/// The whole launch file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchFile {
+    /// Name of the deployment; part of the run directory name.
+    #[serde(default = "default_name")]
+    pub name: Spanned<String>,
+    /// Seed of every random draw of the run.
+    #[serde(default)]
+    pub seed: u64,
+    /// Run mode and timing.
+    #[serde(default)]
+    pub run: RunSection,
+    /// The team and its route.
+    #[serde(default)]
+    pub scenario: ScenarioSection,
+    /// The physics model.
+    #[serde(default)]
+    pub physics: PhysicsSection,
+    /// The preference when no learner runs.
+    #[serde(default)]
+    pub preference: PreferenceSection,
+    /// The services to start, by name.
+    pub services: BTreeMap<Spanned<String>, ServiceSection>,
+}
+
+fn default_name() -> Spanned<String> {
+    Spanned::new(0..0, "mpl".to_string())
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    /// `lockstep` (deterministic) or `realtime` (wall-clock rate).
+    #[serde(default)]
+    pub mode: Mode,
+    /// Ticks to simulate.
+    #[serde(default = "default_ticks")]
+    pub ticks: Spanned<u64>,
+    /// Control period, s.
+    #[serde(default = "default_tick_s")]
+    pub tick_s: Spanned<f64>,
+    /// Real-time speed factor (2.0 = twice wall-clock rate).
+    #[serde(default = "default_one")]
+    pub speed: Spanned<f64>,
+    /// `event` or `busy-poll`.
+    #[serde(default)]
+    pub wakeup: WakeupName,
+    /// Seconds a service gets to stop after a stop request before it is killed.
+    #[serde(default = "default_grace")]
+    pub grace_s: Spanned<f64>,
+    /// Seconds a service gets to report ready.
+    #[serde(default = "default_ready")]
+    pub ready_timeout_s: Spanned<f64>,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        Self {
+            mode: Mode::default(),
+            ticks: default_ticks(),
+            tick_s: default_tick_s(),
+            speed: default_one(),
+            wakeup: WakeupName::default(),
+            grace_s: default_grace(),
+            ready_timeout_s: default_ready(),
+        }
+    }
+}
+
+fn default_ticks() -> Spanned<u64> {
+    Spanned::new(0..0, 2000)
+}
+fn default_tick_s() -> Spanned<f64> {
+    Spanned::new(0..0, 0.05)
+}
+fn default_one() -> Spanned<f64> {
+    Spanned::new(0..0, 1.0)
+}
+fn default_grace() -> Spanned<f64> {
+    Spanned::new(0..0, 3.0)
+}
+fn default_ready() -> Spanned<f64> {
+    Spanned::new(0..0, 30.0)
+}
+
+/// Run mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Every stage waits for its inputs of tick k; deterministic.
+    #[default]
+    Lockstep,
+    /// Physics steps at wall-clock rate times the speed factor.
+    Realtime,
+}
+
+impl Mode {
+    /// Name as in the file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+    }
+}
+
+/// Wakeup mode names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WakeupName {
+    /// iceoryx2 events.
+    #[default]
+    Event,
+    /// Busy polling.
+    BusyPoll,
+}
+
+impl WakeupName {
+    /// The runtime's wakeup mode.
+    pub fn wakeup(self) -> mpl_runtime::Wakeup {
+        match self {
+            WakeupName::Event => mpl_runtime::Wakeup::Event,
+            WakeupName::BusyPoll => mpl_runtime::Wakeup::BusyPoll,
+        }
+    }
+}
+
+/// `[scenario]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSection {
+    /// Team size N (1..=1024).
+    #[serde(default = "default_robots")]
+    pub robots: Spanned<u32>,
+    /// Centre of the start formation `[x, y, z]`, m.
+    #[serde(default = "default_start")]
+    pub start: [f64; 3],
+    /// Start grid spacing, m.
+    #[serde(default = "default_spacing")]
+    pub spacing: Spanned<f64>,
+    /// Waypoints `[[x, y, z], ...]`, m (until the planner provides them).
+    #[serde(default)]
+    pub waypoints: Vec<[f64; 3]>,
+}
+
+impl Default for ScenarioSection {
+    fn default() -> Self {
+        Self { robots: default_robots(), start: default_start(), spacing: default_spacing(), waypoints: Vec::new() }
+    }
+}
+
+fn default_robots() -> Spanned<u32> {
+    Spanned::new(0..0, 5)
+}
+fn default_start() -> [f64; 3] {
+    [20.0, 20.0, 10.0]
+}
+fn default_spacing() -> Spanned<f64> {
+    Spanned::new(0..0, 4.0)
+}
+
+/// `[physics]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsSection {
+    /// Flaw preset: `airsim` (default) or `paper`.
+    #[serde(default)]
+    pub preset: PresetName,
+}
+
+/// `[preference]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PreferenceSection {
+    /// Fixed H in physical units `[inner m, height m, speed m/s, safety m]`.
+    #[serde(default = "default_fixed")]
+    pub fixed: Spanned<[f64; 4]>,
+}
+
+impl Default for PreferenceSection {
+    fn default() -> Self {
+        Self { fixed: default_fixed() }
+    }
+}
+
+fn default_fixed() -> Spanned<[f64; 4]> {
+    Spanned::new(0..0, [3.5, 10.0, 5.0, 1.5])
+}
+
+/// `[services.NAME]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceSection {
+    /// Services that must be ready before this one starts.
+    #[serde(default)]
+    pub depends_on: Vec<Spanned<String>>,
+    /// `never`, `on-failure` or `always`.
+    #[serde(default)]
+    pub restart: Restart,
+    /// Restarts allowed before the run is stopped.
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// First restart delay, ms; doubles with every restart.
+    #[serde(default = "default_backoff")]
+    pub backoff_ms: u64,
+}
+
+fn default_max_restarts() -> u32 {
+    3
+}
+fn default_backoff() -> u64 {
+    200
+}
+
+/// Restart policy of a service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// A dead service stops the run.
+    #[default]
+    Never,
+    /// Restart after a crash or non-zero exit.
+    OnFailure,
+    /// Restart after any exit.
+    Always,
+}
+
+impl Restart {
+    /// Name as in the file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Restart::Never => "never",
+            Restart::OnFailure => "on-failure",
+            Restart::Always => "always",
+        }
+    }
+}
+
+/// A parsed and validated launch file with its source text (as used, overrides applied).
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The parsed file.
+    pub file: LaunchFile,
+    /// The text it was parsed from.
+    pub text: String,
+    /// Service names in start order.
+    pub order: Vec<String>,
+}
+
+impl Loaded {
+    /// Settings of service `name`, if listed.
+    pub fn service(&self, name: &str) -> Option<&ServiceSection> {
+        self.file.services.iter().find(|(k, _)| k.get_ref() == name).map(|(_, v)| v)
+    }
+
+    /// True when `name` is listed.
+    pub fn has(&self, name: &str) -> bool {
+        self.service(name).is_some()
+    }
+}
+
+/// Reads, overrides (`--set section.key=value`), parses and validates a launch file.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Loaded, ConfigError> {
+    let original = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, &e))?;
+    let text = overrides::apply(path, &original, overrides)?;
+    parse(path, &text)
+}
+
+/// Parses and validates launch-file text; `path` names it in errors.
+pub fn parse(path: &Path, text: &str) -> Result<Loaded, ConfigError> {
+    let file: LaunchFile = toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
+    validate(path, text, &file)?;
+    let order = start_order(path, text, &file)?;
+    Ok(Loaded { file, text: text.to_string(), order })
+}
+
+fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> {
+    let err = |span: std::ops::Range<usize>, field: &str, msg: String| ConfigError::at(path, text, span, field, msg);
+    let name = f.name.get_ref();
+    if name.is_empty() || name.len() > 32 || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+        return Err(err(f.name.span(), "name", format!("{name:?} is not allowed: use 1 to 32 letters, digits, '-' or '_'")));
+    }
+    let r = &f.run;
+    if *r.ticks.get_ref() == 0 || *r.ticks.get_ref() > 100_000_000 {
+        return Err(err(r.ticks.span(), "run.ticks", format!("{} is out of range; allowed 1..=100000000", r.ticks.get_ref())));
+    }
+    let ranged = |v: &Spanned<f64>, field: &str, lo: f64, hi: f64| {
+        let x = *v.get_ref();
+        if x.is_finite() && x >= lo && x <= hi {
+            Ok(())
+        } else {
+            Err(err(v.span(), field, format!("{x} is out of range; allowed {lo}..={hi}")))
+        }
+    };
+    ranged(&r.tick_s, "run.tick_s", 0.01, 1.0)?;
+    ranged(&r.speed, "run.speed", 0.01, 1000.0)?;
+    ranged(&r.grace_s, "run.grace_s", 0.1, 60.0)?;
+    ranged(&r.ready_timeout_s, "run.ready_timeout_s", 1.0, 600.0)?;
+    let robots = *f.scenario.robots.get_ref();
+    if !(1..=mpl_schema::MAX_ROBOTS as u32).contains(&robots) {
+        return Err(err(f.scenario.robots.span(), "scenario.robots", format!("{robots} is out of range; allowed 1..={}", mpl_schema::MAX_ROBOTS)));
+    }
+    ranged(&f.scenario.spacing, "scenario.spacing", 0.5, 100.0)?;
+    if f.scenario.waypoints.len() > mpl_schema::MAX_WAYPOINTS {
+        return Err(err(0..0, "scenario.waypoints", format!("{} waypoints; allowed at most {}", f.scenario.waypoints.len(), mpl_schema::MAX_WAYPOINTS)));
+    }
+    let fixed = f.preference.fixed.get_ref();
+    let ranges = mpl_flocking::preference::RANGES;
+    let names = ["inner distance", "height", "speed", "safety distance"];
+    for i in 0..4 {
+        let (lo, hi) = ranges[i];
+        if !(fixed[i].is_finite() && fixed[i] >= lo && fixed[i] <= hi) {
+            return Err(err(
+                f.preference.fixed.span(),
+                "preference.fixed",
+                format!("{} = {} is out of range; allowed {lo}..={hi}", names[i], fixed[i]),
+            ));
+        }
+    }
+    for (svc, section) in &f.services {
+        let n = svc.get_ref().as_str();
+        if !KNOWN_SERVICES.contains(&n) {
+            return Err(err(svc.span(), "services", format!("unknown service '{n}'; allowed: {}", KNOWN_SERVICES.join(", "))));
+        }
+        if !AVAILABLE_SERVICES.contains(&n) {
+            return Err(err(
+                svc.span(),
+                "services",
+                format!("service '{n}' is not available in this build yet; available: {}", AVAILABLE_SERVICES.join(", ")),
+            ));
+        }
+        if section.max_restarts > 100 {
+            return Err(err(svc.span(), &format!("services.{n}.max_restarts"), format!("{} is out of range; allowed 0..=100", section.max_restarts)));
+        }
+    }
+    if !f.services.keys().any(|k| k.get_ref() == "physics") {
+        return Err(err(0..0, "services", "no [services.physics]: physics owns the clock and must run".into()));
+    }
+    Ok(())
+}

@@ -1,0 +1,280 @@
+//! `mpl launch`: start the services of a launch file in dependency order, show readiness,
+//! supervise them with their restart policies, stop them all cleanly, write the run directory.
+
+mod child;
+mod summary;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use mpl_runtime::{shutdown, Publisher, RunSpec, Runtime, Subscriber};
+use mpl_schema::{Episode, EpisodeKind, Health, HealthState, SourceId, Topic};
+
+use crate::launch_file::{self, Loaded};
+use child::{describe, Phase, Supervised};
+
+/// Options of `mpl launch`.
+pub struct LaunchArgs {
+    /// The launch file.
+    pub file: PathBuf,
+    /// `--ticks N`.
+    pub ticks: Option<u64>,
+    /// `--mode lockstep|realtime`.
+    pub mode: Option<String>,
+    /// `--run-dir DIR`.
+    pub run_dir: Option<PathBuf>,
+    /// `--set section.key=value`.
+    pub sets: Vec<String>,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// Physics simulated every tick.
+    Completed,
+    /// Ctrl-C or SIGTERM to the launcher.
+    Interrupted,
+    /// A service failed and its policy did not bring it back.
+    Failed(String),
+}
+
+impl Outcome {
+    /// Process exit code of `mpl launch`.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Outcome::Completed => 0,
+            Outcome::Failed(_) => 1,
+            Outcome::Interrupted => 130,
+        }
+    }
+}
+
+fn say(msg: &str) {
+    eprintln!("[mpl] {msg}");
+}
+
+/// Runs `mpl launch`; returns the process exit code.
+pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
+    let mut overrides = args.sets.clone();
+    if let Some(t) = args.ticks {
+        overrides.push(format!("run.ticks={t}"));
+    }
+    if let Some(m) = &args.mode {
+        overrides.push(format!("run.mode=\"{m}\""));
+    }
+    let loaded = match launch_file::load(&args.file, &overrides) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
+    };
+    shutdown::install();
+    let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S").to_string();
+    let name = loaded.file.name.get_ref().clone();
+    let run_id = format!("{stamp}-{name}-{:04x}", std::process::id() & 0xffff);
+    let run_dir = match &args.run_dir {
+        Some(d) => d.clone(),
+        None => unique_dir(Path::new("runs"), &format!("{stamp}-{name}")),
+    };
+    for sub in ["logs", "services"] {
+        std::fs::create_dir_all(run_dir.join(sub)).with_context(|| format!("creating {}", run_dir.join(sub).display()))?;
+    }
+    crate::run_dir::write_atomic(&crate::run_dir::launch_file(&run_dir), loaded.text.as_bytes())?;
+    let spec = RunSpec::new(&run_id, loaded.file.run.wakeup.wakeup())?;
+    say(&format!("run {run_id} -> {}", run_dir.display()));
+
+    let started = Instant::now();
+    let mut services: Vec<Supervised> = loaded.order.iter().map(|n| Supervised::new(n, loaded.service(n).cloned().unwrap_or_default())).collect();
+    let outcome = {
+        let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
+        let mut health = rt.subscriber_with_buffer::<Health>(Topic::Health, mpl_runtime::settings(Topic::Health).max_buffer)?;
+        let mut episodes = rt.publisher::<Episode>(Topic::Episode)?;
+        let outcome = match start_all(&loaded, &spec, &run_dir, &mut services, &mut health) {
+            Ok(()) => {
+                start_episode(&mut episodes, &loaded)?;
+                supervise(&loaded, &spec, &run_dir, &mut services, &mut health, &mut episodes)?
+            }
+            Err(o) => o,
+        };
+        stop_all(&mut services, Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()));
+        drop((health, episodes));
+        drop(rt);
+        outcome
+    };
+    let removed = spec.remove_resources();
+    let wall = started.elapsed().as_secs_f64();
+    summary::write(&run_dir, &loaded, &spec, &services, &outcome, wall, removed)?;
+    match &outcome {
+        Outcome::Completed => say(&format!("run completed in {wall:.2} s; summary in {}", run_dir.join("summary.json").display())),
+        Outcome::Interrupted => say("run interrupted; every service stopped"),
+        Outcome::Failed(why) => say(&format!("run failed: {why}")),
+    }
+    Ok(outcome.exit_code())
+}
+
+fn unique_dir(parent: &Path, base: &str) -> PathBuf {
+    let mut dir = parent.join(base);
+    let mut i = 1;
+    while dir.exists() {
+        i += 1;
+        dir = parent.join(format!("{base}-{i}"));
+    }
+    dir
+}
+
+fn start_episode(episodes: &mut Publisher<Episode>, loaded: &Loaded) -> anyhow::Result<()> {
+    episodes.publish(0, 0, |e| {
+        e.kind = EpisodeKind::Start as u32;
+        e.method = 0;
+        e.user_index = 0;
+        e.seed = loaded.file.seed;
+        mpl_schema::write_id(&mut e.user_id, "fixed");
+    })?;
+    Ok(())
+}
+
+/// Reads pending health notices; returns the names that reported ready.
+fn drain_health(health: &mut Subscriber<Health>, services: &mut [Supervised]) -> anyhow::Result<Vec<String>> {
+    let mut ready = Vec::new();
+    while let Some(h) = health.try_recv()? {
+        let Some(s) = services.iter_mut().find(|s| s.name == h.name_str() && s.pid() == Some(h.pid)) else { continue };
+        s.ticks = h.ticks;
+        if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting {
+            s.phase = Phase::Ready;
+            ready.push(s.name.clone());
+        }
+    }
+    Ok(ready)
+}
+
+/// Starts every service in order, each only after its dependencies are ready.
+fn start_all(loaded: &Loaded, spec: &RunSpec, run_dir: &Path, services: &mut [Supervised], health: &mut Subscriber<Health>) -> Result<(), Outcome> {
+    let timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
+    let total = services.len();
+    let fail = |m: String| Outcome::Failed(m);
+    for i in 0..total {
+        services[i].spawn(run_dir, &spec.run_id).map_err(|e| fail(format!("{e:#}")))?;
+        let t0 = Instant::now();
+        loop {
+            if shutdown::requested() {
+                return Err(Outcome::Interrupted);
+            }
+            drain_health(health, services).map_err(|e| fail(format!("{e:#}")))?;
+            if services[i].phase == Phase::Ready {
+                break;
+            }
+            if let Some(status) = services[i].poll_exit() {
+                services[i].phase = Phase::Exited;
+                return Err(fail(format!("service {} exited before it was ready ({}); see {}", services[i].name, describe(&status), crate::run_dir::service_log(run_dir, &services[i].name).display())));
+            }
+            if t0.elapsed() > timeout {
+                return Err(fail(format!("service {} did not report ready within {:?}", services[i].name, timeout)));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let ready = services.iter().filter(|s| s.phase == Phase::Ready).count();
+        match services.get(i + 1) {
+            Some(next) => say(&format!("{ready}/{total} ready, waiting for {}", next.name)),
+            None => say(&format!("{ready}/{total} ready; episode started")),
+        }
+    }
+    Ok(())
+}
+
+/// Watches the services until physics completes, a stop is requested or a failure cannot be
+/// recovered.
+fn supervise(
+    loaded: &Loaded,
+    spec: &RunSpec,
+    run_dir: &Path,
+    services: &mut [Supervised],
+    health: &mut Subscriber<Health>,
+    episodes: &mut Publisher<Episode>,
+) -> anyhow::Result<Outcome> {
+    let total_ticks = *loaded.file.run.ticks.get_ref();
+    let progress = indicatif::ProgressBar::new(total_ticks);
+    progress.set_style(indicatif::ProgressStyle::with_template("[mpl] {bar:30} {pos}/{len} ticks ({per_sec}, {eta} left)").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    let outcome = loop {
+        if shutdown::requested() {
+            break Outcome::Interrupted;
+        }
+        for name in drain_health(health, services)? {
+            say(&format!("{name} is ready again"));
+            if name == "physics" {
+                start_episode(episodes, loaded)?;
+            }
+        }
+        if let Some(p) = services.iter().find(|s| s.name == "physics") {
+            progress.set_position(p.ticks.min(total_ticks));
+        }
+        let mut failure = None;
+        let mut completed = false;
+        for s in services.iter_mut() {
+            if let Phase::Backoff(at) = s.phase {
+                if Instant::now() >= at {
+                    s.restarts += 1;
+                    say(&format!("restarting {} (restart {}/{})", s.name, s.restarts, s.section.max_restarts));
+                    s.spawn(run_dir, &spec.run_id)?;
+                }
+                continue;
+            }
+            let Some(status) = s.poll_exit() else { continue };
+            if s.name == "physics" && status.success() && summary::physics_finished(run_dir) {
+                s.phase = Phase::Exited;
+                completed = true;
+                continue;
+            }
+            if s.should_restart(&status) {
+                say(&format!("{} stopped ({}); restarting in {:?}", s.name, describe(&status), s.backoff()));
+                s.phase = Phase::Backoff(Instant::now() + s.backoff());
+            } else {
+                s.phase = Phase::Exited;
+                let why = if s.section.restart == crate::launch_file::Restart::Never {
+                    format!("service {} died ({}) and its restart policy is \"never\"", s.name, describe(&status))
+                } else {
+                    format!("service {} died ({}) after {} restarts (max_restarts = {})", s.name, describe(&status), s.restarts, s.section.max_restarts)
+                };
+                failure = Some(why);
+            }
+        }
+        if let Some(why) = failure {
+            break Outcome::Failed(why);
+        }
+        if completed {
+            break Outcome::Completed;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    progress.finish_and_clear();
+    Ok(outcome)
+}
+
+/// Asks every running service to stop (SIGTERM, reverse start order), waits up to `grace`,
+/// then kills what is left (SIGKILL to the process group) and reaps everything.
+fn stop_all(services: &mut [Supervised], grace: Duration) {
+    for s in services.iter().rev() {
+        s.signal(libc::SIGTERM);
+    }
+    let t0 = Instant::now();
+    while services.iter().any(|s| s.child.is_some()) && t0.elapsed() < grace {
+        for s in services.iter_mut() {
+            s.poll_exit();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for s in services.iter_mut() {
+        if let Some(mut c) = s.child.take() {
+            say(&format!("{} did not stop within {grace:?}; killing it", s.name));
+            s.signal(libc::SIGKILL);
+            let _ = c.kill();
+            if let Ok(status) = c.wait() {
+                s.last_exit = Some(status);
+            }
+        }
+        if matches!(s.phase, Phase::Backoff(_)) {
+            s.phase = Phase::Exited;
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! The flocking process: answers `state` k with `command` k (desired velocities).
+
+use std::path::Path;
+
+use mpl_flocking::{Params, Route};
+use mpl_runtime::{Runtime, WaitError};
+use mpl_schema::{Command, SourceId, State, Topic};
+use serde_json::json;
+
+use crate::launch_file::{Loaded, Mode};
+use crate::pipeline::flocking_step;
+
+/// Runs until stopped.
+pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
+    let f = &loaded.file;
+    let pref = crate::pipeline::fixed_preference(loaded)?;
+    let mut route = Route::new(f.scenario.waypoints.clone());
+    // A restarted flocking process resumes the route where its predecessor was.
+    route.skip_to(checkpoint::load(run_dir));
+    let params = Params::default();
+    let mut rt = Runtime::new(spec, SourceId::Flocking, "flocking")?;
+    let mut states = rt.subscriber::<State>(Topic::State)?;
+    let mut commands = rt.publisher::<Command>(Topic::Command)?;
+    rt.ready()?;
+    let mut last_tick: Option<u64> = None;
+    let outcome = loop {
+        let mut st = match rt.wait_for(&mut states, None, |s| Some(s.header.tick) != last_tick) {
+            Ok(s) => s,
+            Err(WaitError::Shutdown) => break Ok(()),
+            Err(e) => break Err(anyhow::Error::from(e)),
+        };
+        if f.run.mode == Mode::Realtime {
+            while let Some(newer) = states.try_recv()? {
+                st = newer;
+            }
+        }
+        let robots = st.active();
+        let own: Vec<[f64; 3]> = robots.iter().map(|r| r.meas_pos).collect();
+        let shared: Vec<[f64; 3]> = robots.iter().map(|r| r.shared_pos).collect();
+        let before = route.index();
+        let v = flocking_step(&own, &shared, &mut route, &pref, &params);
+        if route.index() != before {
+            checkpoint::save(run_dir, route.index())?;
+        }
+        let tick = st.header.tick;
+        let origin = st.header.publish_ns;
+        commands.publish(tick, origin, |c| {
+            c.n_robots = v.len() as u32;
+            c.reserved = 0;
+            c.v_desired[..v.len()].copy_from_slice(&v);
+        })?;
+        last_tick = Some(tick);
+        drop(st);
+        rt.tick_done()?;
+    };
+    crate::run_dir::write_json(
+        &crate::run_dir::service_report(run_dir, "flocking"),
+        &json!({
+            "service": "flocking",
+            "ticks": rt.ticks(),
+            "last_tick": last_tick,
+            "waypoint_index": route.index(),
+            "state_received": states.stats().received,
+            "state_invalid_dropped": states.stats().invalid,
+            "commands_sent": commands.sent(),
+        }),
+    )?;
+    outcome
+}
+
+/// The route position of the flocking process, kept in the run directory so that a restarted
+/// process resumes it.
+mod checkpoint {
+    use std::path::{Path, PathBuf};
+
+    fn path(run_dir: &Path) -> PathBuf {
+        run_dir.join("services").join("flocking.route")
+    }
+
+    /// The saved waypoint index (0 when none was saved).
+    pub fn load(run_dir: &Path) -> usize {
+        std::fs::read_to_string(path(run_dir)).ok().and_then(|t| t.trim().parse().ok()).unwrap_or(0)
+    }
+
+    /// Saves the waypoint index atomically.
+    pub fn save(run_dir: &Path, index: usize) -> anyhow::Result<()> {
+        crate::run_dir::write_atomic(&path(run_dir), format!("{index}\n").as_bytes())
+    }
+}

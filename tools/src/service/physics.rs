@@ -1,0 +1,175 @@
+//! The physics process: owns the truth, publishes `state` every tick and advances with the
+//! `command` of that tick (lockstep) or at wall-clock rate (real time).
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use mpl_physics::World;
+use mpl_runtime::{Publisher, Runtime, RunSpec, WaitError};
+use mpl_schema::{Command, Episode, EpisodeKind, RobotState, SourceId, State, Topic};
+use serde_json::json;
+
+use crate::launch_file::{Loaded, Mode};
+
+/// How long physics waits for the command of a tick before it publishes the state again (a
+/// restarted commander then picks it up).
+const RESEND_AFTER: Duration = Duration::from_millis(250);
+
+fn publish_state(publisher: &mut Publisher<State>, world: &World) -> anyhow::Result<u64> {
+    let tick = world.tick();
+    let ns = publisher.publish(tick, 0, |s| {
+        s.sim_time = world.sim_time();
+        s.n_robots = world.len() as u32;
+        s.collision_events = world.collision_events().min(u64::from(u32::MAX)) as u32;
+        for (dst, r) in s.robots.iter_mut().zip(world.snapshots()) {
+            *dst = RobotState {
+                pos: r.pos,
+                vel: r.vel,
+                meas_pos: r.meas_pos,
+                meas_vel: r.meas_vel,
+                shared_pos: r.shared_pos,
+                shared_vel: r.shared_vel,
+                flags: r.flags,
+                reserved: 0,
+            };
+        }
+        s.behaviour = world.behaviour();
+        s.features = world.features();
+    })?;
+    Ok(ns)
+}
+
+/// Counters reported at exit.
+#[derive(Default)]
+struct Counters {
+    commands: u64,
+    resent: u64,
+    deadline_misses: u64,
+    finished: bool,
+}
+
+/// Runs the episode, then writes the physics report.
+pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
+    let f = &loaded.file;
+    let mut world = World::new(crate::pipeline::world_config(loaded))?;
+    let ticks = *f.run.ticks.get_ref();
+    let commander = loaded.has("flocking");
+    let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
+    let mut states = rt.publisher::<State>(Topic::State)?;
+    let mut commands = rt.subscriber::<Command>(Topic::Command)?;
+    let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
+    rt.ready()?;
+    let mut c = Counters::default();
+    let started = Instant::now();
+    let result = (|| -> anyhow::Result<()> {
+        // The launcher starts the episode once every service is ready.
+        match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {
+            Ok(_) => {}
+            Err(WaitError::Shutdown) => return Ok(()),
+            Err(e) => return Err(e.into()),
+        }
+        match f.run.mode {
+            Mode::Lockstep => lockstep(&mut rt, &mut world, &mut states, &mut commands, commander, ticks, &mut c),
+            Mode::Realtime => realtime(&mut rt, &mut world, &mut states, &mut commands, ticks, *f.run.tick_s.get_ref() / *f.run.speed.get_ref(), &mut c),
+        }
+    })();
+    let wall = started.elapsed().as_secs_f64();
+    let final_state = crate::pipeline::final_state_json(&world);
+    crate::run_dir::write_json(
+        &crate::run_dir::service_report(run_dir, "physics"),
+        &json!({
+            "service": "physics",
+            "finished": c.finished,
+            "ticks": world.tick(),
+            "sim_time": world.sim_time(),
+            "wall_s": wall,
+            "collision_events": world.collision_events(),
+            "commands_received": c.commands,
+            "command_invalid_dropped": commands.stats().invalid,
+            "states_resent": c.resent,
+            "deadline_misses": c.deadline_misses,
+            "final_state": final_state,
+        }),
+    )?;
+    result
+}
+
+fn lockstep(
+    rt: &mut Runtime,
+    world: &mut World,
+    states: &mut Publisher<State>,
+    commands: &mut mpl_runtime::Subscriber<Command>,
+    commander: bool,
+    ticks: u64,
+    c: &mut Counters,
+) -> anyhow::Result<()> {
+    let mut v_d = vec![[0.0; 3]; world.len()];
+    while world.tick() < ticks {
+        let k = world.tick();
+        publish_state(states, world)?;
+        if commander {
+            let cmd = loop {
+                match rt.wait_tick(commands, k, Some(RESEND_AFTER)) {
+                    Ok(cmd) => break cmd,
+                    Err(WaitError::Timeout { .. }) => {
+                        publish_state(states, world)?;
+                        c.resent += 1;
+                    }
+                    Err(WaitError::Shutdown) => return Ok(()),
+                    Err(e) => return Err(e.into()),
+                }
+            };
+            c.commands += 1;
+            for (dst, src) in v_d.iter_mut().zip(cmd.active()) {
+                *dst = *src;
+            }
+        }
+        world.advance(&v_d);
+        rt.tick_done()?;
+    }
+    // The final state, so every subscriber sees where the run ended.
+    publish_state(states, world)?;
+    c.finished = true;
+    Ok(())
+}
+
+fn realtime(
+    rt: &mut Runtime,
+    world: &mut World,
+    states: &mut Publisher<State>,
+    commands: &mut mpl_runtime::Subscriber<Command>,
+    ticks: u64,
+    period_s: f64,
+    c: &mut Counters,
+) -> anyhow::Result<()> {
+    let period = Duration::from_secs_f64(period_s);
+    let mut v_d = vec![[0.0; 3]; world.len()];
+    let mut deadline = Instant::now();
+    while world.tick() < ticks {
+        if rt.stop_requested() {
+            return Ok(());
+        }
+        publish_state(states, world)?;
+        deadline += period;
+        let now = Instant::now();
+        if now > deadline + period / 2 {
+            // More than half a period late: count it and do not try to catch up in a burst.
+            c.deadline_misses += 1;
+            deadline = now;
+        } else if deadline > now {
+            std::thread::sleep(deadline - now);
+        }
+        // The newest command wins; without one the last is held (zero-order hold).
+        if let Some(cmd) = commands.latest()? {
+            c.commands += 1;
+            for (dst, src) in v_d.iter_mut().zip(cmd.active()) {
+                *dst = *src;
+            }
+        }
+        world.advance(&v_d);
+        rt.tick_done()?;
+    }
+    publish_state(states, world)?;
+    c.finished = true;
+    Ok(())
+}
