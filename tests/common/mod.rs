@@ -1,0 +1,151 @@
+//! Helpers shared by the cross-process tests: start `mpl`, write launch files, look for
+//! leftover processes and shared memory.
+
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The `mpl` binary built by cargo for these tests.
+pub fn mpl() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mpl"))
+}
+
+/// A fresh temporary directory for one test.
+pub fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mpl-test-{tag}-{}-{}", std::process::id(), rand_suffix()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn rand_suffix() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64 % 1_000_000_007
+}
+
+/// The repository's default launch file.
+pub fn default_launch() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("launch.toml")
+}
+
+/// Runs `mpl launch` on `file` with extra arguments, waiting for it to finish.
+pub fn launch(file: &Path, run_dir: &Path, args: &[&str]) -> Output {
+    mpl().arg("launch").arg(file).arg("--run-dir").arg(run_dir).args(args).output().unwrap()
+}
+
+/// Parses a JSON file.
+pub fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// Pids of live processes whose command line mentions `needle`.
+pub fn processes_mentioning(needle: &str) -> Vec<u32> {
+    let me = std::process::id();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| *pid != me)
+        .filter(|pid| {
+            let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            let state = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+            // Zombies are already dead; their parent reaps them.
+            let zombie = state.rsplit(')').next().map(|s| s.trim_start().starts_with('Z')).unwrap_or(false);
+            !zombie && String::from_utf8_lossy(&cmd).replace('\0', " ").contains(needle)
+        })
+        .collect()
+}
+
+/// Shared-memory files and iceoryx2 root files left by the run of `summary`.
+pub fn leftover_resources(summary: &serde_json::Value) -> Vec<String> {
+    let prefix = summary["iceoryx2_prefix"].as_str().unwrap().to_string();
+    let mut left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
+    let root = PathBuf::from(summary["iceoryx2_root"].as_str().unwrap());
+    if root.exists() {
+        left.push(root.display().to_string());
+    }
+    left
+}
+
+/// A `mpl launch` running in the background with its stderr read line by line.
+pub struct Background {
+    /// The launcher process.
+    pub child: Child,
+    lines: std::sync::mpsc::Receiver<String>,
+    /// Every stderr line read so far.
+    pub seen: Vec<String>,
+}
+
+impl Background {
+    /// Starts `mpl launch` on `file`.
+    pub fn start(file: &Path, run_dir: &Path, args: &[&str]) -> Self {
+        let mut child = mpl().arg("launch").arg(file).arg("--run-dir").arg(run_dir).args(args).stderr(Stdio::piped()).stdout(Stdio::null()).spawn().unwrap();
+        let stderr = child.stderr.take().unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Self { child, lines: rx, seen: Vec::new() }
+    }
+
+    /// Waits until a stderr line contains `needle`.
+    pub fn wait_for_line(&mut self, needle: &str, limit: Duration) -> bool {
+        let t0 = Instant::now();
+        while t0.elapsed() < limit {
+            match self.lines.recv_timeout(Duration::from_millis(50)) {
+                Ok(l) => {
+                    let hit = l.contains(needle);
+                    self.seen.push(l);
+                    if hit {
+                        return true;
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                Err(_) => return false,
+            }
+        }
+        false
+    }
+
+    /// Sends `signal` to the launcher.
+    pub fn signal(&self, signal: i32) {
+        unsafe {
+            libc::kill(self.child.id() as i32, signal);
+        }
+    }
+
+    /// Waits for the launcher to exit (at most `limit`); returns its exit code and the time.
+    pub fn wait_exit(&mut self, limit: Duration) -> (Option<i32>, Duration) {
+        let t0 = Instant::now();
+        while t0.elapsed() < limit {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                while let Ok(l) = self.lines.try_recv() {
+                    self.seen.push(l);
+                }
+                return (status.code(), t0.elapsed());
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        (None, t0.elapsed())
+    }
+}
+
+/// Writes a launch file into `dir` and returns its path.
+pub fn write_launch(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
