@@ -22,14 +22,32 @@ fn check(tag: &str, text: Option<&str>, expect: &[&str]) {
         None => dir.join("does-not-exist.toml"),
     };
     let run_dir = dir.join("run");
-    let out = mpl().current_dir(&dir).arg("launch").arg(&file).arg("--run-dir").arg(&run_dir).output().unwrap();
+    let out = mpl()
+        .current_dir(&dir)
+        .arg("launch")
+        .arg(&file)
+        .arg("--run-dir")
+        .arg(&run_dir)
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{tag}: expected exit 2, got {:?}: {stderr}", out.status.code());
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{tag}: expected exit 2, got {:?}: {stderr}",
+        out.status.code()
+    );
     for e in expect {
         assert!(stderr.contains(e), "{tag}: message lacks {e:?}:\n{stderr}");
     }
-    assert!(!run_dir.exists() && !dir.join("runs").exists(), "{tag}: a run directory was created");
-    assert!(processes_mentioning(&run_dir.display().to_string()).is_empty(), "{tag}: processes left");
+    assert!(
+        !run_dir.exists() && !dir.join("runs").exists(),
+        "{tag}: a run directory was created"
+    );
+    assert!(
+        processes_mentioning(&run_dir.display().to_string()).is_empty(),
+        "{tag}: processes left"
+    );
 }
 
 #[test]
@@ -37,57 +55,137 @@ fn the_good_file_is_accepted() {
     let dir = temp_dir("good");
     let file = write_launch(&dir, "launch.toml", GOOD);
     let out = launch(&file, &dir.join("run"), &[]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]
 fn unknown_key() {
-    check("unknown-key", Some(&GOOD.replace("ticks = 10", "ticks = 10\nspeeed = 2.0")), &["launch.toml:4:1", "unknown field `speeed`", "expected one of", "`speed`"]);
+    check(
+        "unknown-key",
+        Some(&GOOD.replace("ticks = 10", "ticks = 10\nspeeed = 2.0")),
+        &[
+            "launch.toml:4:1",
+            "unknown field `speeed`",
+            "expected one of",
+            "`speed`",
+        ],
+    );
 }
 
 #[test]
 fn wrong_type() {
-    check("wrong-type", Some(&GOOD.replace("ticks = 10", "ticks = \"ten\"")), &["launch.toml:3:9", "invalid type", "expected u64"]);
+    check(
+        "wrong-type",
+        Some(&GOOD.replace("ticks = 10", "ticks = \"ten\"")),
+        &["launch.toml:3:9", "invalid type", "expected u64"],
+    );
 }
 
 #[test]
 fn value_out_of_range() {
-    check("range", Some(&GOOD.replace("ticks = 10", "ticks = 10\ntick_s = 7.5")), &["launch.toml:4:10", "run.tick_s", "7.5 is out of range", "allowed 0.01..=1"]);
-    check("robots", Some(&format!("{GOOD}[scenario]\nrobots = 5000\n")), &["scenario.robots", "allowed 1..=1024"]);
+    check(
+        "range",
+        Some(&GOOD.replace("ticks = 10", "ticks = 10\ntick_s = 7.5")),
+        &[
+            "launch.toml:4:10",
+            "run.tick_s",
+            "7.5 is out of range",
+            "allowed 0.01..=1",
+        ],
+    );
+    check(
+        "robots",
+        Some(&format!("{GOOD}[scenario]\nrobots = 5000\n")),
+        &["scenario.robots", "allowed 1..=1024"],
+    );
 }
 
 #[test]
 fn bad_enum_value() {
-    check("enum", Some(&GOOD.replace("ticks = 10", "ticks = 10\nmode = \"fast\"")), &["launch.toml:4:8", "unknown variant `fast`", "`lockstep`", "`realtime`"]);
+    check(
+        "enum",
+        Some(&GOOD.replace("ticks = 10", "ticks = 10\nmode = \"fast\"")),
+        &[
+            "launch.toml:4:8",
+            "unknown variant `fast`",
+            "`lockstep`",
+            "`realtime`",
+        ],
+    );
 }
 
 #[test]
 fn unknown_service() {
-    check("service", Some(&format!("{GOOD}[services.radar]\n")), &["launch.toml:9:11", "unknown service 'radar'", "allowed: physics, planner, flocking"]);
+    check(
+        "service",
+        Some(&format!("{GOOD}[services.radar]\n")),
+        &[
+            "launch.toml:9:11",
+            "unknown service 'radar'",
+            "allowed: physics, planner, flocking",
+        ],
+    );
 }
 
 #[test]
 fn missing_file() {
-    check("missing", None, &["does-not-exist.toml", "cannot read the launch file"]);
+    check(
+        "missing",
+        None,
+        &["does-not-exist.toml", "cannot read the launch file"],
+    );
 }
 
 #[test]
 fn dependency_cycle() {
-    let text = GOOD.replace("[services.physics]\n", "[services.physics]\ndepends_on = [\"flocking\"]\n");
-    check("cycle", Some(&text), &["dependency cycle", "physics -> flocking -> physics"]);
+    let text = GOOD.replace(
+        "[services.physics]\n",
+        "[services.physics]\ndepends_on = [\"flocking\"]\n",
+    );
+    check(
+        "cycle",
+        Some(&text),
+        &["dependency cycle", "physics -> flocking -> physics"],
+    );
 }
 
 #[test]
 fn missing_dependency() {
-    let text = GOOD.replace("depends_on = [\"physics\"]", "depends_on = [\"physics\", \"planner\"]");
-    check("missing-dep", Some(&text), &["launch.toml:8:26", "services.flocking.depends_on", "depends on 'planner', which is not in [services]"]);
+    let text = GOOD.replace(
+        "depends_on = [\"physics\"]",
+        "depends_on = [\"physics\", \"planner\"]",
+    );
+    check(
+        "missing-dep",
+        Some(&text),
+        &[
+            "launch.toml:8:26",
+            "services.flocking.depends_on",
+            "depends on 'planner', which is not in [services]",
+        ],
+    );
 }
 
 #[test]
 fn bad_override() {
     let dir = temp_dir("override");
     let file = write_launch(&dir, "launch.toml", GOOD);
-    let out = mpl().current_dir(&dir).arg("launch").arg(&file).args(["--set", "run.ticks=-4"]).output().unwrap();
+    let out = mpl()
+        .current_dir(&dir)
+        .arg("launch")
+        .arg(&file)
+        .args(["--set", "run.ticks=-4"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("invalid value"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("invalid value"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

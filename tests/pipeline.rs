@@ -14,10 +14,19 @@ fn run_ok(tag: &str, args: &[&str]) -> (std::path::PathBuf, serde_json::Value) {
     let dir = temp_dir(tag);
     let run_dir = dir.join("run");
     let out = launch(&default_launch(), &run_dir, args);
-    assert_eq!(out.status.code(), Some(0), "launch failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "launch failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let summary = json(&run_dir.join("summary.json"));
     assert_eq!(summary["success"], true);
-    assert!(leftover_resources(&summary).is_empty(), "leftover iceoryx2 resources: {:?}", leftover_resources(&summary));
+    assert!(
+        leftover_resources(&summary).is_empty(),
+        "leftover iceoryx2 resources: {:?}",
+        leftover_resources(&summary)
+    );
     (run_dir, summary)
 }
 
@@ -26,7 +35,10 @@ fn lockstep_2000_ticks_is_bit_identical_across_runs_and_matches_in_process() {
     let (a, sa) = run_ok("det-a", &["--ticks", "2000"]);
     let (b, _) = run_ok("det-b", &["--ticks", "2000"]);
     assert_eq!(sa["ticks"], 2000);
-    assert_eq!(sa["services"]["physics"]["report"]["commands_received"], 2000);
+    assert_eq!(
+        sa["services"]["physics"]["report"]["commands_received"],
+        2000
+    );
     let fa = final_state(&a);
     assert_eq!(fa.as_array().unwrap().len(), 5);
     assert_eq!(fa, final_state(&b), "same seed, same final state");
@@ -35,10 +47,22 @@ fn lockstep_2000_ticks_is_bit_identical_across_runs_and_matches_in_process() {
     let x = fa[0]["pos"][0].as_f64().unwrap();
     assert!(x > 100.0, "robot 0 ended at x = {x}");
 
-    let sim = mpl().arg("simulate").arg(default_launch()).args(["--set", "run.ticks=2000"]).output().unwrap();
-    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
+    let sim = mpl()
+        .arg("simulate")
+        .arg(default_launch())
+        .args(["--set", "run.ticks=2000"])
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
     let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
-    assert_eq!(sim["final_state"], fa, "multi-process must equal in-process bit for bit");
+    assert_eq!(
+        sim["final_state"], fa,
+        "multi-process must equal in-process bit for bit"
+    );
 
     let (c, _) = run_ok("det-c", &["--ticks", "2000", "--set", "seed=8"]);
     assert_ne!(final_state(&c), fa, "another seed gives another trajectory");
@@ -47,7 +71,10 @@ fn lockstep_2000_ticks_is_bit_identical_across_runs_and_matches_in_process() {
 #[test]
 fn busy_polling_gives_the_same_result_as_event_wakeup() {
     let (a, _) = run_ok("wake-event", &["--ticks", "500"]);
-    let (b, sb) = run_ok("wake-busy", &["--ticks", "500", "--set", "run.wakeup=busy-poll"]);
+    let (b, sb) = run_ok(
+        "wake-busy",
+        &["--ticks", "500", "--set", "run.wakeup=busy-poll"],
+    );
     assert_eq!(sb["wakeup"], "busy-poll");
     assert_eq!(final_state(&a), final_state(&b));
 }
@@ -61,17 +88,42 @@ fn two_runs_started_together_do_not_interfere() {
             let seed = format!("seed={}", 100 + i);
             let h = std::thread::spawn({
                 let run_dir = run_dir.clone();
-                move || launch(&default_launch(), &run_dir, &["--ticks", "1500", "--set", &seed])
+                move || {
+                    launch(
+                        &default_launch(),
+                        &run_dir,
+                        &["--ticks", "1500", "--set", &seed],
+                    )
+                }
             });
             (run_dir, h)
         })
         .collect();
     for (i, (run_dir, h)) in runs.into_iter().enumerate() {
         let out = h.join().unwrap();
-        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
-        let sim = mpl().arg("simulate").arg(default_launch()).args(["--set", "run.ticks=1500", "--set", &format!("seed={}", 100 + i)]).output().unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let sim = mpl()
+            .arg("simulate")
+            .arg(default_launch())
+            .args([
+                "--set",
+                "run.ticks=1500",
+                "--set",
+                &format!("seed={}", 100 + i),
+            ])
+            .output()
+            .unwrap();
         let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
-        assert_eq!(final_state(&run_dir), sim["final_state"], "run {i} was disturbed by the other run");
+        assert_eq!(
+            final_state(&run_dir),
+            sim["final_state"],
+            "run {i} was disturbed by the other run"
+        );
     }
 }
 
@@ -84,12 +136,20 @@ fn a_run_of_physics_alone_completes_and_hovers() {
         "name = \"alone\"\n[run]\nticks = 300\n[physics]\npreset = \"airsim\"\n[services.physics]\n",
     );
     let out = launch(&file, &dir.join("run"), &[]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let report = json(&dir.join("run").join("services").join("physics.json"));
     assert_eq!(report["ticks"], 300);
     assert_eq!(report["commands_received"], 0);
     // Told nothing, point masses hover: only the outer noise moves them, by centimetres.
     for r in report["final_state"].as_array().unwrap() {
-        assert!((r["pos"][2].as_f64().unwrap() - 10.0).abs() < 1e-9, "height is held");
+        assert!(
+            (r["pos"][2].as_f64().unwrap() - 10.0).abs() < 1e-9,
+            "height is held"
+        );
     }
 }

@@ -27,21 +27,45 @@ fn wait_for_pid(run_dir: &std::path::Path, service: &str) -> u32 {
 fn sigint_in_realtime_stops_everything_within_the_grace_period() {
     let dir = temp_dir("sigint");
     let run_dir = dir.join("run");
-    let mut bg = Background::start(&default_launch(), &run_dir, &["--mode", "realtime", "--ticks", "100000", "--set", "run.grace_s=2.0"]);
-    assert!(bg.wait_for_line("episode started", Duration::from_secs(30)), "never ready: {:?}", bg.seen);
+    let mut bg = Background::start(
+        &default_launch(),
+        &run_dir,
+        &[
+            "--mode",
+            "realtime",
+            "--ticks",
+            "100000",
+            "--set",
+            "run.grace_s=2.0",
+        ],
+    );
+    assert!(
+        bg.wait_for_line("episode started", Duration::from_secs(30)),
+        "never ready: {:?}",
+        bg.seen
+    );
     std::thread::sleep(Duration::from_millis(700));
     assert!(service_pid(&run_dir, "physics").is_some(), "physics runs");
     bg.signal(libc::SIGINT);
     let (code, took) = bg.wait_exit(Duration::from_secs(10));
     assert_eq!(code, Some(130), "interrupted runs exit 130: {:?}", bg.seen);
     assert!(took < Duration::from_secs(2), "took {took:?}, grace is 2 s");
-    assert!(processes_mentioning(&run_dir.display().to_string()).is_empty(), "processes of the run are left");
+    assert!(
+        processes_mentioning(&run_dir.display().to_string()).is_empty(),
+        "processes of the run are left"
+    );
     let summary = json(&run_dir.join("summary.json"));
     assert_eq!(summary["exit_reason"], "interrupted");
     assert_eq!(summary["mode"], "realtime");
-    assert!(leftover_resources(&summary).is_empty(), "left: {:?}", leftover_resources(&summary));
+    assert!(
+        leftover_resources(&summary).is_empty(),
+        "left: {:?}",
+        leftover_resources(&summary)
+    );
     // Real time at 20 Hz: in ~0.7 s physics did about 14 ticks, not thousands.
-    let ticks = summary["services"]["physics"]["report"]["ticks"].as_u64().unwrap();
+    let ticks = summary["services"]["physics"]["report"]["ticks"]
+        .as_u64()
+        .unwrap();
     assert!((5..100).contains(&ticks), "ticks {ticks}");
     // Every service stopped on the request (exit 0), none had to be killed.
     for s in ["physics", "flocking"] {
@@ -54,19 +78,42 @@ fn a_killed_service_is_restarted_under_on_failure_and_the_run_completes() {
     let dir = temp_dir("restart");
     let run_dir = dir.join("run");
     // 30 s of simulated flight at 50x real time: long enough to kill flocking mid-run.
-    let mut bg = Background::start(&default_launch(), &run_dir, &["--mode", "realtime", "--ticks", "600", "--set", "run.speed=50.0"]);
-    assert!(bg.wait_for_line("episode started", Duration::from_secs(30)), "{:?}", bg.seen);
+    let mut bg = Background::start(
+        &default_launch(),
+        &run_dir,
+        &[
+            "--mode",
+            "realtime",
+            "--ticks",
+            "600",
+            "--set",
+            "run.speed=50.0",
+        ],
+    );
+    assert!(
+        bg.wait_for_line("episode started", Duration::from_secs(30)),
+        "{:?}",
+        bg.seen
+    );
     std::thread::sleep(Duration::from_millis(200));
     let pid = wait_for_pid(&run_dir, "flocking");
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-    assert!(bg.wait_for_line("restarting flocking", Duration::from_secs(10)), "{:?}", bg.seen);
+    assert!(
+        bg.wait_for_line("restarting flocking", Duration::from_secs(10)),
+        "{:?}",
+        bg.seen
+    );
     let (code, _) = bg.wait_exit(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{:?}", bg.seen);
     let summary = json(&run_dir.join("summary.json"));
     assert_eq!(summary["success"], true);
     assert_eq!(summary["ticks"], 600);
     assert_eq!(summary["services"]["flocking"]["restarts"], 1);
-    assert!(leftover_resources(&summary).is_empty(), "left: {:?}", leftover_resources(&summary));
+    assert!(
+        leftover_resources(&summary).is_empty(),
+        "left: {:?}",
+        leftover_resources(&summary)
+    );
     assert!(processes_mentioning(&run_dir.display().to_string()).is_empty());
 }
 
@@ -77,9 +124,20 @@ fn a_killed_service_stops_the_run_under_never() {
     let mut bg = Background::start(
         &default_launch(),
         &run_dir,
-        &["--mode", "realtime", "--ticks", "100000", "--set", "services.flocking.restart=\"never\""],
+        &[
+            "--mode",
+            "realtime",
+            "--ticks",
+            "100000",
+            "--set",
+            "services.flocking.restart=\"never\"",
+        ],
     );
-    assert!(bg.wait_for_line("episode started", Duration::from_secs(30)), "{:?}", bg.seen);
+    assert!(
+        bg.wait_for_line("episode started", Duration::from_secs(30)),
+        "{:?}",
+        bg.seen
+    );
     let pid = wait_for_pid(&run_dir, "flocking");
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     let (code, took) = bg.wait_exit(Duration::from_secs(20));
@@ -87,8 +145,15 @@ fn a_killed_service_stops_the_run_under_never() {
     assert!(took < Duration::from_secs(5));
     let summary = json(&run_dir.join("summary.json"));
     let reason = summary["exit_reason"].as_str().unwrap();
-    assert!(reason.contains("flocking") && reason.contains("signal 9") && reason.contains("never"), "{reason}");
-    assert!(bg.seen.iter().any(|l| l.contains("service flocking died")), "{:?}", bg.seen);
+    assert!(
+        reason.contains("flocking") && reason.contains("signal 9") && reason.contains("never"),
+        "{reason}"
+    );
+    assert!(
+        bg.seen.iter().any(|l| l.contains("service flocking died")),
+        "{:?}",
+        bg.seen
+    );
     assert!(leftover_resources(&summary).is_empty());
     assert!(processes_mentioning(&run_dir.display().to_string()).is_empty());
 }
@@ -97,34 +162,77 @@ fn a_killed_service_stops_the_run_under_never() {
 fn topics_echo_and_hz_work_on_a_live_run() {
     let dir = temp_dir("introspect");
     let run_dir = dir.join("run");
-    let mut bg = Background::start(&default_launch(), &run_dir, &["--mode", "realtime", "--ticks", "100000"]);
-    assert!(bg.wait_for_line("episode started", Duration::from_secs(30)), "{:?}", bg.seen);
+    let mut bg = Background::start(
+        &default_launch(),
+        &run_dir,
+        &["--mode", "realtime", "--ticks", "100000"],
+    );
+    assert!(
+        bg.wait_for_line("episode started", Duration::from_secs(30)),
+        "{:?}",
+        bg.seen
+    );
     let run_id = announced_run_id(&bg);
 
     let topics = mpl().args(["topics", "--run", &run_id]).output().unwrap();
     let text = String::from_utf8_lossy(&topics.stdout);
-    assert!(topics.status.success(), "{}", String::from_utf8_lossy(&topics.stderr));
-    let state_line = text.lines().find(|l| l.starts_with("state ")).unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        topics.status.success(),
+        "{}",
+        String::from_utf8_lossy(&topics.stderr)
+    );
+    let state_line = text
+        .lines()
+        .find(|l| l.starts_with("state "))
+        .unwrap_or_else(|| panic!("{text}"));
     assert!(state_line.contains("mpl::State"), "{state_line}");
     let cols: Vec<&str> = state_line.split_whitespace().collect();
     assert_eq!(cols[2], "1", "one state publisher: {state_line}");
     assert!(cols[3].parse::<u32>().unwrap() >= 1, "{state_line}");
 
-    let echo = mpl().args(["echo", "state", "--count", "3", "--run", &run_id]).output().unwrap();
-    assert!(echo.status.success(), "{}", String::from_utf8_lossy(&echo.stderr));
-    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&echo.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let echo = mpl()
+        .args(["echo", "state", "--count", "3", "--run", &run_id])
+        .output()
+        .unwrap();
+    assert!(
+        echo.status.success(),
+        "{}",
+        String::from_utf8_lossy(&echo.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&echo.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(lines.len(), 3);
     assert_eq!(lines[0]["n_robots"], 5);
-    assert_eq!(lines[0]["robots"].as_array().unwrap().len(), 5, "arrays are trimmed to the robots in use");
+    assert_eq!(
+        lines[0]["robots"].as_array().unwrap().len(),
+        5,
+        "arrays are trimmed to the robots in use"
+    );
     let t0 = lines[0]["header"]["tick"].as_u64().unwrap();
     assert!(lines[2]["header"]["tick"].as_u64().unwrap() > t0);
 
-    let hz = mpl().args(["hz", "state", "--seconds", "2.5", "--run", &run_id]).output().unwrap();
+    let hz = mpl()
+        .args(["hz", "state", "--seconds", "2.5", "--run", &run_id])
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&hz.stdout);
-    let mean: f64 = text.lines().last().and_then(|l| l.split("mean ").nth(1)).and_then(|s| s.trim_end_matches(" Hz").parse().ok()).unwrap_or_else(|| panic!("{text}"));
-    assert!((15.0..25.0).contains(&mean), "state at 20 Hz, measured {mean}");
+    let mean: f64 = text
+        .lines()
+        .last()
+        .and_then(|l| l.split("mean ").nth(1))
+        .and_then(|s| s.trim_end_matches(" Hz").parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        (15.0..25.0).contains(&mean),
+        "state at 20 Hz, measured {mean}"
+    );
 
-    let bad = mpl().args(["echo", "nosuch", "--run", &run_id]).output().unwrap();
+    let bad = mpl()
+        .args(["echo", "nosuch", "--run", &run_id])
+        .output()
+        .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown topic 'nosuch'"));
 
@@ -134,5 +242,10 @@ fn topics_echo_and_hz_work_on_a_live_run() {
 
 /// The run id the launcher announced on its first line ("[mpl] run <id> -> <dir>").
 fn announced_run_id(bg: &Background) -> String {
-    bg.seen.iter().find_map(|l| l.strip_prefix("[mpl] run ")).and_then(|l| l.split_whitespace().next()).map(str::to_string).expect("the launcher announces its run id")
+    bg.seen
+        .iter()
+        .find_map(|l| l.strip_prefix("[mpl] run "))
+        .and_then(|l| l.split_whitespace().next())
+        .map(str::to_string)
+        .expect("the launcher announces its run id")
 }

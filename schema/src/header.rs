@@ -32,7 +32,11 @@ impl Validate for Header {
             return Err(ValidationError::new(
                 "Header",
                 "source",
-                format!("unknown source id {} (allowed 1..={})", self.source, SourceId::ALL.len()),
+                format!(
+                    "unknown source id {} (allowed 1..={})",
+                    self.source,
+                    SourceId::ALL.len()
+                ),
             ));
         }
         Ok(())

@@ -183,7 +183,11 @@ pub fn all_types() -> Vec<TypeLayout> {
 pub fn canonical_text() -> String {
     let mut s = format!("mpl-schema v{SCHEMA_VERSION}\n");
     for t in all_types() {
-        let _ = writeln!(s, "{} {} size={} align={}", t.name, t.type_name, t.size, t.align);
+        let _ = writeln!(
+            s,
+            "{} {} size={} align={}",
+            t.name, t.type_name, t.size, t.align
+        );
         for f in &t.fields {
             let _ = writeln!(s, "  {} @{} {}", f.name, f.offset, f.ty.canonical());
         }

@@ -40,7 +40,11 @@ pub fn mirror() -> String {
     }
     for t in all_types() {
         let _ = writeln!(py, "\n\nclass {}(ctypes.Structure):", t.name);
-        let _ = writeln!(py, "    \"\"\"Mirror of the Rust struct `{}` ({} bytes).\"\"\"\n", t.name, t.size);
+        let _ = writeln!(
+            py,
+            "    \"\"\"Mirror of the Rust struct `{}` ({} bytes).\"\"\"\n",
+            t.name, t.size
+        );
         py.push_str("    _fields_ = [\n");
         for f in &t.fields {
             let _ = writeln!(py, "        (\"{}\", {}),", f.name, ctype(&f.ty));
@@ -53,7 +57,13 @@ pub fn mirror() -> String {
         let _ = writeln!(py, "    \"{}\": {},", topic.name(), topic.message_name());
     }
     py.push_str("}\n\nTYPES = [");
-    py.push_str(&all_types().iter().map(|t| t.name).collect::<Vec<_>>().join(", "));
+    py.push_str(
+        &all_types()
+            .iter()
+            .map(|t| t.name)
+            .collect::<Vec<_>>()
+            .join(", "),
+    );
     py.push_str("]\n");
     py
 }

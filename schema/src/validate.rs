@@ -17,7 +17,11 @@ pub struct ValidationError {
 impl ValidationError {
     /// A new error for `message.field`.
     pub fn new(message: &'static str, field: impl Into<String>, reason: impl Into<String>) -> Self {
-        Self { message, field: field.into(), reason: reason.into() }
+        Self {
+            message,
+            field: field.into(),
+            reason: reason.into(),
+        }
     }
 }
 
@@ -33,14 +37,22 @@ pub fn finite(message: &'static str, field: &str, values: &[f64]) -> Result<(), 
         None => Ok(()),
         Some(i) => Err(ValidationError::new(
             message,
-            if values.len() == 1 { field.to_string() } else { format!("{field}[{i}]") },
+            if values.len() == 1 {
+                field.to_string()
+            } else {
+                format!("{field}[{i}]")
+            },
             format!("{} is not a finite number", values[i]),
         )),
     }
 }
 
 /// Fails unless every 3-vector is finite.
-pub fn finite3(message: &'static str, field: &str, values: &[[f64; 3]]) -> Result<(), ValidationError> {
+pub fn finite3(
+    message: &'static str,
+    field: &str,
+    values: &[[f64; 3]],
+) -> Result<(), ValidationError> {
     for (i, v) in values.iter().enumerate() {
         finite(message, &format!("{field}[{i}]"), v)?;
     }
@@ -48,18 +60,36 @@ pub fn finite3(message: &'static str, field: &str, values: &[[f64; 3]]) -> Resul
 }
 
 /// Fails unless `0 <= count <= max`.
-pub fn count(message: &'static str, field: &str, count: u32, max: usize) -> Result<(), ValidationError> {
+pub fn count(
+    message: &'static str,
+    field: &str,
+    count: u32,
+    max: usize,
+) -> Result<(), ValidationError> {
     if count as usize > max {
-        return Err(ValidationError::new(message, field, format!("{count} exceeds the limit {max}")));
+        return Err(ValidationError::new(
+            message,
+            field,
+            format!("{count} exceeds the limit {max}"),
+        ));
     }
     Ok(())
 }
 
 /// Fails unless `code` is one of `allowed`.
-pub fn code(message: &'static str, field: &str, code: u32, allowed: &[(u32, &str)]) -> Result<(), ValidationError> {
+pub fn code(
+    message: &'static str,
+    field: &str,
+    code: u32,
+    allowed: &[(u32, &str)],
+) -> Result<(), ValidationError> {
     if allowed.iter().any(|(c, _)| *c == code) {
         return Ok(());
     }
     let names: Vec<String> = allowed.iter().map(|(c, n)| format!("{c} ({n})")).collect();
-    Err(ValidationError::new(message, field, format!("unknown code {code}; allowed: {}", names.join(", "))))
+    Err(ValidationError::new(
+        message,
+        field,
+        format!("unknown code {code}; allowed: {}", names.join(", ")),
+    ))
 }

@@ -10,10 +10,18 @@ fn every_struct_is_fully_described_without_implicit_padding() {
     for t in all_types() {
         let mut end = 0;
         for f in &t.fields {
-            assert_eq!(f.offset, end, "{}.{} starts at {} but the previous field ends at {end}", t.name, f.name, f.offset);
+            assert_eq!(
+                f.offset, end,
+                "{}.{} starts at {} but the previous field ends at {end}",
+                t.name, f.name, f.offset
+            );
             end = f.offset + f.size;
         }
-        assert_eq!(end, t.size, "{}: fields cover {end} of {} bytes (missing field or tail padding)", t.name, t.size);
+        assert_eq!(
+            end, t.size,
+            "{}: fields cover {end} of {} bytes (missing field or tail padding)",
+            t.name, t.size
+        );
     }
 }
 
@@ -46,9 +54,18 @@ for t in s.TYPES:
     }
 print(json.dumps({"hash": s.SCHEMA_HASH, "types": out}))
 "#;
-    let output = Command::new("python3").arg("-c").arg(script).arg(&dir).output().expect("python3 must be installed");
+    let output = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(&dir)
+        .output()
+        .expect("python3 must be installed");
     std::fs::remove_dir_all(&dir).ok();
-    assert!(output.status.success(), "python failed: {}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let got: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     assert_eq!(got["hash"], schema_hash());
     let types = got["types"].as_object().unwrap();
@@ -58,10 +75,19 @@ print(json.dumps({"hash": s.SCHEMA_HASH, "types": out}))
         assert_eq!(py["size"], t.size, "{} size", t.name);
         assert_eq!(py["align"], t.align, "{} alignment", t.name);
         assert_eq!(py["type_name"], t.type_name, "{} type name", t.name);
-        let offsets: BTreeMap<String, usize> = serde_json::from_value(py["fields"].clone()).unwrap();
+        let offsets: BTreeMap<String, usize> =
+            serde_json::from_value(py["fields"].clone()).unwrap();
         assert_eq!(offsets.len(), t.fields.len(), "{} field count", t.name);
         for f in &t.fields {
             assert_eq!(offsets[f.name], f.offset, "{}.{} offset", t.name, f.name);
         }
     }
+}
+
+/// The mirror shipped with the logger is the one this schema generates.
+#[test]
+fn shipped_python_mirror_is_up_to_date() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../services/logger/mpl_schema.py");
+    let shipped = std::fs::read_to_string(path).expect("services/logger/mpl_schema.py exists");
+    assert!(shipped == python::mirror(), "services/logger/mpl_schema.py is stale: run `mpl schema python --out services/logger/mpl_schema.py`");
 }

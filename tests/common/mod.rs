@@ -15,23 +15,40 @@ pub fn mpl() -> Command {
 
 /// A fresh temporary directory for one test.
 pub fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mpl-test-{tag}-{}-{}", std::process::id(), rand_suffix()));
+    let d = std::env::temp_dir().join(format!(
+        "mpl-test-{tag}-{}-{}",
+        std::process::id(),
+        rand_suffix()
+    ));
     std::fs::create_dir_all(&d).unwrap();
     d
 }
 
 fn rand_suffix() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64 % 1_000_000_007
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
+        % 1_000_000_007
 }
 
 /// The repository's default launch file.
 pub fn default_launch() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("launch.toml")
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("launch.toml")
 }
 
 /// Runs `mpl launch` on `file` with extra arguments, waiting for it to finish.
 pub fn launch(file: &Path, run_dir: &Path, args: &[&str]) -> Output {
-    mpl().arg("launch").arg(file).arg("--run-dir").arg(run_dir).args(args).output().unwrap()
+    mpl()
+        .arg("launch")
+        .arg(file)
+        .arg("--run-dir")
+        .arg(run_dir)
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 /// Parses a JSON file.
@@ -52,8 +69,15 @@ pub fn processes_mentioning(needle: &str) -> Vec<u32> {
             let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
             let state = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
             // Zombies are already dead; their parent reaps them.
-            let zombie = state.rsplit(')').next().map(|s| s.trim_start().starts_with('Z')).unwrap_or(false);
-            !zombie && String::from_utf8_lossy(&cmd).replace('\0', " ").contains(needle)
+            let zombie = state
+                .rsplit(')')
+                .next()
+                .map(|s| s.trim_start().starts_with('Z'))
+                .unwrap_or(false);
+            !zombie
+                && String::from_utf8_lossy(&cmd)
+                    .replace('\0', " ")
+                    .contains(needle)
         })
         .collect()
 }
@@ -86,7 +110,16 @@ pub struct Background {
 impl Background {
     /// Starts `mpl launch` on `file`.
     pub fn start(file: &Path, run_dir: &Path, args: &[&str]) -> Self {
-        let mut child = mpl().arg("launch").arg(file).arg("--run-dir").arg(run_dir).args(args).stderr(Stdio::piped()).stdout(Stdio::null()).spawn().unwrap();
+        let mut child = mpl()
+            .arg("launch")
+            .arg(file)
+            .arg("--run-dir")
+            .arg(run_dir)
+            .args(args)
+            .stderr(Stdio::piped())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
         let stderr = child.stderr.take().unwrap();
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
@@ -96,7 +129,11 @@ impl Background {
                 }
             }
         });
-        Self { child, lines: rx, seen: Vec::new() }
+        Self {
+            child,
+            lines: rx,
+            seen: Vec::new(),
+        }
     }
 
     /// Waits until a stderr line contains `needle`.

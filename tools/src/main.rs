@@ -119,16 +119,38 @@ enum SchemaCmd {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Cmd::Launch { file, ticks, mode, run_dir, sets } => launcher::launch(launcher::LaunchArgs { file, ticks, mode, run_dir, sets }),
-        Cmd::Service { name, run_dir, run_id } => service::run(&name, &service::ServiceArgs { run_dir, run_id }).map(|()| 0),
+        Cmd::Launch {
+            file,
+            ticks,
+            mode,
+            run_dir,
+            sets,
+        } => launcher::launch(launcher::LaunchArgs {
+            file,
+            ticks,
+            mode,
+            run_dir,
+            sets,
+        }),
+        Cmd::Service {
+            name,
+            run_dir,
+            run_id,
+        } => service::run(&name, &service::ServiceArgs { run_dir, run_id }).map(|()| 0),
         Cmd::Topics { run } => introspect::topics(run.as_deref()),
         Cmd::Echo { topic, count, run } => introspect::echo(&topic, count, run.as_deref()),
-        Cmd::Hz { topic, seconds, run } => introspect::hz(&topic, seconds, run.as_deref()),
+        Cmd::Hz {
+            topic,
+            seconds,
+            run,
+        } => introspect::hz(&topic, seconds, run.as_deref()),
         Cmd::Simulate { file, sets } => simulate(&file, &sets),
         Cmd::Schema { what } => schema(what),
         Cmd::Bench { what } => bench::run(what),
@@ -151,7 +173,10 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
         }
     };
     let world = pipeline::simulate(&loaded)?;
-    println!("{}", serde_json::json!({"ticks": world.tick(), "final_state": pipeline::final_state_json(&world)}));
+    println!(
+        "{}",
+        serde_json::json!({"ticks": world.tick(), "final_state": pipeline::final_state_json(&world)})
+    );
     Ok(0)
 }
 

@@ -11,12 +11,26 @@ use crate::launch_file::Loaded;
 /// The flocking computation of one tick from what the robots report (own measured position,
 /// shared position): desired velocity per robot. The route advances as the centroid passes
 /// its waypoints.
-pub fn flocking_step(own_meas: &[[f64; 3]], shared: &[[f64; 3]], route: &mut Route, pref: &HumanPreference, params: &Params) -> Vec<[f64; 3]> {
+pub fn flocking_step(
+    own_meas: &[[f64; 3]],
+    shared: &[[f64; 3]],
+    route: &mut Route,
+    pref: &HumanPreference,
+    params: &Params,
+) -> Vec<[f64; 3]> {
     let own: Vec<Vector3<f64>> = own_meas.iter().map(|p| Vector3::from(*p)).collect();
-    let shared: Vec<Neighbour> = shared.iter().map(|p| Neighbour { pos: Vector3::from(*p) }).collect();
+    let shared: Vec<Neighbour> = shared
+        .iter()
+        .map(|p| Neighbour {
+            pos: Vector3::from(*p),
+        })
+        .collect();
     let centroid = own.iter().sum::<Vector3<f64>>() / own.len().max(1) as f64;
     let waypoint = route.update(&centroid);
-    desired_velocities(&own, &shared, waypoint, pref, params).into_iter().map(|v| [v.x, v.y, v.z]).collect()
+    desired_velocities(&own, &shared, waypoint, pref, params)
+        .into_iter()
+        .map(|v| [v.x, v.y, v.z])
+        .collect()
 }
 
 /// The world a launch file describes.
@@ -34,7 +48,8 @@ pub fn world_config(loaded: &Loaded) -> WorldConfig {
 
 /// The fixed preference of a launch file.
 pub fn fixed_preference(loaded: &Loaded) -> anyhow::Result<HumanPreference> {
-    HumanPreference::physical(*loaded.file.preference.fixed.get_ref()).ok_or_else(|| anyhow::anyhow!("preference.fixed is not finite"))
+    HumanPreference::physical(*loaded.file.preference.fixed.get_ref())
+        .ok_or_else(|| anyhow::anyhow!("preference.fixed is not finite"))
 }
 
 /// Runs the launch file's lockstep episode in this process with the same libraries and
@@ -60,5 +75,10 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<World> {
 
 /// The final state as the physics report writes it.
 pub fn final_state_json(world: &World) -> serde_json::Value {
-    serde_json::Value::Array(world.snapshots().map(|r| serde_json::json!({"pos": r.pos, "vel": r.vel})).collect())
+    serde_json::Value::Array(
+        world
+            .snapshots()
+            .map(|r| serde_json::json!({"pos": r.pos, "vel": r.vel}))
+            .collect(),
+    )
 }

@@ -48,7 +48,11 @@ impl Validate for Episode {
             "Episode",
             "kind",
             self.kind,
-            &[(EpisodeKind::Start as u32, "start"), (EpisodeKind::Reset as u32, "reset"), (EpisodeKind::Stop as u32, "stop")],
+            &[
+                (EpisodeKind::Start as u32, "start"),
+                (EpisodeKind::Reset as u32, "reset"),
+                (EpisodeKind::Stop as u32, "stop"),
+            ],
         )?;
         if core::str::from_utf8(crate::messages::health::trim_nul(&self.user_id)).is_err() {
             return Err(ValidationError::new("Episode", "user_id", "not UTF-8"));

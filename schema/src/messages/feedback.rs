@@ -34,10 +34,18 @@ impl Validate for Instruction {
         const M: &str = "Instruction";
         self.header.validate()?;
         if let Some(i) = self.ins.iter().position(|v| !(-1..=1).contains(v)) {
-            return Err(ValidationError::new(M, format!("ins[{i}]"), format!("{} is not one of -1, 0, +1", self.ins[i])));
+            return Err(ValidationError::new(
+                M,
+                format!("ins[{i}]"),
+                format!("{} is not one of -1, 0, +1", self.ins[i]),
+            ));
         }
         if self.judged >= 1 << N_BEHAVIOURS {
-            return Err(ValidationError::new(M, "judged", format!("bits above {N_BEHAVIOURS} set")));
+            return Err(ValidationError::new(
+                M,
+                "judged",
+                format!("bits above {N_BEHAVIOURS} set"),
+            ));
         }
         if self.intervening > 1 {
             return Err(ValidationError::new(M, "intervening", "must be 0 or 1"));
@@ -69,7 +77,11 @@ impl Validate for Preference {
         self.header.validate()?;
         finite("Preference", "h", &self.h)?;
         if let Some(i) = self.h.iter().position(|v| !(0.0..=1.0).contains(v)) {
-            return Err(ValidationError::new("Preference", format!("h[{i}]"), format!("{} is outside [0, 1]", self.h[i])));
+            return Err(ValidationError::new(
+                "Preference",
+                format!("h[{i}]"),
+                format!("{} is outside [0, 1]", self.h[i]),
+            ));
         }
         Ok(())
     }
@@ -98,7 +110,11 @@ impl Validate for Truth {
         self.header.validate()?;
         finite("Truth", "h_star", &self.h_star)?;
         if self.situation > 3 {
-            return Err(ValidationError::new("Truth", "situation", format!("{} is not 0..=3", self.situation)));
+            return Err(ValidationError::new(
+                "Truth",
+                "situation",
+                format!("{} is not 0..=3", self.situation),
+            ));
         }
         Ok(())
     }

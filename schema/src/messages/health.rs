@@ -23,7 +23,9 @@ pub enum HealthState {
 impl HealthState {
     /// The state with this wire value, if any.
     pub fn from_u32(v: u32) -> Option<Self> {
-        [Self::Ready, Self::Heartbeat, Self::Stopping].into_iter().find(|s| *s as u32 == v)
+        [Self::Ready, Self::Heartbeat, Self::Stopping]
+            .into_iter()
+            .find(|s| *s as u32 == v)
     }
 }
 
@@ -77,10 +79,18 @@ impl Validate for Health {
             "Health",
             "state",
             self.state,
-            &[(HealthState::Ready as u32, "ready"), (HealthState::Heartbeat as u32, "heartbeat"), (HealthState::Stopping as u32, "stopping")],
+            &[
+                (HealthState::Ready as u32, "ready"),
+                (HealthState::Heartbeat as u32, "heartbeat"),
+                (HealthState::Stopping as u32, "stopping"),
+            ],
         )?;
         if SourceId::from_u32(self.header.source).is_none() {
-            return Err(ValidationError::new("Health", "header.source", "unknown service"));
+            return Err(ValidationError::new(
+                "Health",
+                "header.source",
+                "unknown service",
+            ));
         }
         if core::str::from_utf8(trim_nul(&self.name)).is_err() {
             return Err(ValidationError::new("Health", "name", "not UTF-8"));

@@ -93,17 +93,30 @@ impl Validate for Scene {
         finite(M, "start", &self.start)?;
         count(M, "n_obstacles", self.n_obstacles, MAX_OBSTACLES)?;
         count(M, "n_targets", self.n_targets, MAX_TARGETS)?;
-        let shapes = [(ObstacleShape::Box as u32, "box"), (ObstacleShape::Cylinder as u32, "cylinder")];
-        for (i, o) in self.obstacles[..self.n_obstacles as usize].iter().enumerate() {
+        let shapes = [
+            (ObstacleShape::Box as u32, "box"),
+            (ObstacleShape::Cylinder as u32, "cylinder"),
+        ];
+        for (i, o) in self.obstacles[..self.n_obstacles as usize]
+            .iter()
+            .enumerate()
+        {
             finite(M, &format!("obstacles[{i}].center"), &o.center)?;
             finite(M, &format!("obstacles[{i}].half_extents"), &o.half_extents)?;
             finite(M, &format!("obstacles[{i}].yaw"), &[o.yaw])?;
             if o.half_extents.iter().any(|h| *h <= 0.0) {
-                return Err(ValidationError::new(M, format!("obstacles[{i}].half_extents"), "every half extent must be > 0"));
+                return Err(ValidationError::new(
+                    M,
+                    format!("obstacles[{i}].half_extents"),
+                    "every half extent must be > 0",
+                ));
             }
             code(M, &format!("obstacles[{i}].shape"), o.shape, &shapes)?;
         }
-        let kinds = [(TargetKind::Victim as u32, "victim"), (TargetKind::Fire as u32, "fire")];
+        let kinds = [
+            (TargetKind::Victim as u32, "victim"),
+            (TargetKind::Fire as u32, "fire"),
+        ];
         for (i, t) in self.targets[..self.n_targets as usize].iter().enumerate() {
             finite(M, &format!("targets[{i}].pos"), &t.pos)?;
             code(M, &format!("targets[{i}].kind"), t.kind, &kinds)?;

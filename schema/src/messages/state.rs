@@ -85,9 +85,24 @@ impl Validate for State {
         count(M, "n_robots", self.n_robots, MAX_ROBOTS)?;
         finite(M, "sim_time", &[self.sim_time])?;
         for (i, r) in self.active().iter().enumerate() {
-            finite3(M, &format!("robots[{i}]"), &[r.pos, r.vel, r.meas_pos, r.meas_vel, r.shared_pos, r.shared_vel])?;
+            finite3(
+                M,
+                &format!("robots[{i}]"),
+                &[
+                    r.pos,
+                    r.vel,
+                    r.meas_pos,
+                    r.meas_vel,
+                    r.shared_pos,
+                    r.shared_vel,
+                ],
+            )?;
             if r.flags & !robot_flags::ALL != 0 {
-                return Err(ValidationError::new(M, format!("robots[{i}].flags"), format!("unknown bits {:#x}", r.flags)));
+                return Err(ValidationError::new(
+                    M,
+                    format!("robots[{i}].flags"),
+                    format!("unknown bits {:#x}", r.flags),
+                ));
             }
         }
         finite(M, "behaviour", &self.behaviour)?;

@@ -43,7 +43,10 @@ mod tests {
     fn stopping_distance_inverts_the_curve() {
         for r in [0.01, 0.5, 3.9, 4.0, 4.1, 10.0, 250.0] {
             let v = braking_speed(r, A, P);
-            assert!((stopping_distance(v, A, P) - r).abs() < 1e-9 * r.max(1.0), "r = {r}");
+            assert!(
+                (stopping_distance(v, A, P) - r).abs() < 1e-9 * r.max(1.0),
+                "r = {r}"
+            );
         }
     }
 

@@ -22,6 +22,9 @@ mod tests {
         let v = cap(Vector3::new(3.0, 4.0, 0.0), 2.5);
         assert!((v.norm() - 2.5).abs() < 1e-12);
         assert!((v.x / v.y - 0.75).abs() < 1e-12);
-        assert_eq!(cap(Vector3::new(1.0, 0.0, 0.0), 2.0), Vector3::new(1.0, 0.0, 0.0));
+        assert_eq!(
+            cap(Vector3::new(1.0, 0.0, 0.0), 2.0),
+            Vector3::new(1.0, 0.0, 0.0)
+        );
     }
 }

@@ -25,15 +25,26 @@ mod tests {
 
     #[test]
     fn far_away_flies_at_the_preferred_speed_toward_the_goal() {
-        let v = goal_velocity(&Vector3::new(0.0, 0.0, 10.0), &Vector3::new(300.0, 400.0, 20.0), 5.0);
+        let v = goal_velocity(
+            &Vector3::new(0.0, 0.0, 10.0),
+            &Vector3::new(300.0, 400.0, 20.0),
+            5.0,
+        );
         assert!((v.norm() - 5.0).abs() < 1e-12);
         assert!((v.x - 3.0).abs() < 1e-12 && v.z == 0.0);
     }
 
     #[test]
     fn brakes_near_the_goal() {
-        let v = goal_velocity(&Vector3::new(0.0, 0.0, 0.0), &Vector3::new(1.0, 0.0, 0.0), 5.0);
+        let v = goal_velocity(
+            &Vector3::new(0.0, 0.0, 0.0),
+            &Vector3::new(1.0, 0.0, 0.0),
+            5.0,
+        );
         assert!((v.x - 0.5).abs() < 1e-12);
-        assert_eq!(goal_velocity(&Vector3::zeros(), &Vector3::zeros(), 5.0), Vector3::zeros());
+        assert_eq!(
+            goal_velocity(&Vector3::zeros(), &Vector3::zeros(), 5.0),
+            Vector3::zeros()
+        );
     }
 }

@@ -19,7 +19,10 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
-        Self { p_rep: P_REP, r_c: 100.0 }
+        Self {
+            p_rep: P_REP,
+            r_c: 100.0,
+        }
     }
 }
 
@@ -47,7 +50,9 @@ pub fn desired_velocities(
                 .enumerate()
                 .filter(|(j, q)| *j != i && (q.pos.xy() - p.xy()).norm() <= params.r_c)
                 .map(|(_, q)| q.pos);
-            let v_flock = waypoint.map(|w| goal_velocity(p, &w, pref.speed)).unwrap_or_else(Vector3::zeros);
+            let v_flock = waypoint
+                .map(|w| goal_velocity(p, &w, pref.speed))
+                .unwrap_or_else(Vector3::zeros);
             let v_rep = repulsion(p, neighbours, pref.inner, params.p_rep);
             cap(v_flock + v_rep, pref.speed)
         })
@@ -62,7 +67,11 @@ mod tests {
     fn a_pair_too_close_is_pushed_apart_and_capped() {
         let own = vec![Vector3::new(0.0, 0.0, 10.0), Vector3::new(0.5, 0.0, 10.0)];
         let shared: Vec<Neighbour> = own.iter().map(|p| Neighbour { pos: *p }).collect();
-        let pref = HumanPreference { inner: 5.0, speed: 3.0, ..Default::default() };
+        let pref = HumanPreference {
+            inner: 5.0,
+            speed: 3.0,
+            ..Default::default()
+        };
         let v = desired_velocities(&own, &shared, None, &pref, &Params::default());
         assert!(v[0].x < 0.0 && v[1].x > 0.0);
         assert!((v[0].norm() - 3.0).abs() < 1e-12, "capped at h_v");
@@ -72,7 +81,16 @@ mod tests {
     fn neighbours_beyond_r_c_are_ignored() {
         let own = vec![Vector3::new(0.0, 0.0, 10.0), Vector3::new(1.0, 0.0, 10.0)];
         let shared: Vec<Neighbour> = own.iter().map(|p| Neighbour { pos: *p }).collect();
-        let v = desired_velocities(&own, &shared, None, &HumanPreference::default(), &Params { r_c: 0.5, ..Default::default() });
+        let v = desired_velocities(
+            &own,
+            &shared,
+            None,
+            &HumanPreference::default(),
+            &Params {
+                r_c: 0.5,
+                ..Default::default()
+            },
+        );
         assert_eq!(v[0], Vector3::zeros());
     }
 }

@@ -24,8 +24,17 @@ impl HumanPreference {
         if values.iter().any(|v| !v.is_finite()) {
             return None;
         }
-        let c: Vec<f64> = values.iter().zip(RANGES).map(|(v, (lo, hi))| v.clamp(lo, hi)).collect();
-        Some(Self { inner: c[0], height: c[1], speed: c[2], safety: c[3] })
+        let c: Vec<f64> = values
+            .iter()
+            .zip(RANGES)
+            .map(|(v, (lo, hi))| v.clamp(lo, hi))
+            .collect();
+        Some(Self {
+            inner: c[0],
+            height: c[1],
+            speed: c[2],
+            safety: c[3],
+        })
     }
 
     /// From normalised values in [0, 1] (the `preference` message's Ĥ).
@@ -53,7 +62,12 @@ impl HumanPreference {
 impl Default for HumanPreference {
     /// The middle of every range.
     fn default() -> Self {
-        Self { inner: 3.5, height: 15.0, speed: 5.5, safety: 1.5 }
+        Self {
+            inner: 3.5,
+            height: 15.0,
+            speed: 5.5,
+            safety: 1.5,
+        }
     }
 }
 

@@ -7,7 +7,12 @@ use nalgebra::Vector3;
 pub const P_REP: f64 = 2.0;
 
 /// Σ over neighbours j with r_ij < r0_rep of p_rep (r0_rep − r_ij) e_ij, horizontal only.
-pub fn repulsion(own: &Vector3<f64>, neighbours: impl IntoIterator<Item = Vector3<f64>>, r0_rep: f64, p_rep: f64) -> Vector3<f64> {
+pub fn repulsion(
+    own: &Vector3<f64>,
+    neighbours: impl IntoIterator<Item = Vector3<f64>>,
+    r0_rep: f64,
+    p_rep: f64,
+) -> Vector3<f64> {
     let mut v = Vector3::zeros();
     for q in neighbours {
         let d = Vector3::new(own.x - q.x, own.y - q.y, 0.0);
@@ -28,7 +33,10 @@ mod tests {
         let own = Vector3::new(0.0, 0.0, 5.0);
         let v = repulsion(&own, [Vector3::new(1.0, 0.0, 5.0)], 3.0, 2.0);
         assert!((v.x + 4.0).abs() < 1e-12 && v.y == 0.0);
-        assert_eq!(repulsion(&own, [Vector3::new(3.5, 0.0, 5.0)], 3.0, 2.0), Vector3::zeros());
+        assert_eq!(
+            repulsion(&own, [Vector3::new(3.5, 0.0, 5.0)], 3.0, 2.0),
+            Vector3::zeros()
+        );
         // Vertical separation does not matter (planar model).
         let up = repulsion(&own, [Vector3::new(1.0, 0.0, 50.0)], 3.0, 2.0);
         assert_eq!(up, v);

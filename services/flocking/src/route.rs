@@ -15,13 +15,18 @@ pub struct Route {
 impl Route {
     /// A route over `waypoints` (may be empty: no goal).
     pub fn new(waypoints: Vec<[f64; 3]>) -> Self {
-        Self { waypoints: waypoints.into_iter().map(Vector3::from).collect(), current: 0 }
+        Self {
+            waypoints: waypoints.into_iter().map(Vector3::from).collect(),
+            current: 0,
+        }
     }
 
     /// Advances past every waypoint within r_wp of `centroid` (horizontally); returns the
     /// current waypoint, or the last one once the route is done.
     pub fn update(&mut self, centroid: &Vector3<f64>) -> Option<Vector3<f64>> {
-        while self.current + 1 < self.waypoints.len() && (self.waypoints[self.current].xy() - centroid.xy()).norm() < R_WAYPOINT {
+        while self.current + 1 < self.waypoints.len()
+            && (self.waypoints[self.current].xy() - centroid.xy()).norm() < R_WAYPOINT
+        {
             self.current += 1;
         }
         self.waypoints.get(self.current).copied()
@@ -40,7 +45,10 @@ impl Route {
     /// True when the last waypoint is current and within r_wp of `centroid`.
     pub fn finished(&self, centroid: &Vector3<f64>) -> bool {
         match self.waypoints.last() {
-            Some(last) => self.current + 1 == self.waypoints.len() && (last.xy() - centroid.xy()).norm() < R_WAYPOINT,
+            Some(last) => {
+                self.current + 1 == self.waypoints.len()
+                    && (last.xy() - centroid.xy()).norm() < R_WAYPOINT
+            }
             None => true,
         }
     }

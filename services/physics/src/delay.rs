@@ -10,7 +10,10 @@ pub struct DelayLine<T: Clone> {
 impl<T: Clone> DelayLine<T> {
     /// A delay line of `delay_steps` steps, pre-filled with `initial`.
     pub fn new(delay_steps: usize, initial: T) -> Self {
-        Self { slots: vec![initial; delay_steps + 1], head: 0 }
+        Self {
+            slots: vec![initial; delay_steps + 1],
+            head: 0,
+        }
     }
 
     /// Pushes the newest snapshot and returns the one `delay_steps` steps old.

@@ -21,14 +21,24 @@ pub struct PointMass {
 impl PointMass {
     /// At rest at `pos` (hovering: the point mass holds its altitude when told nothing).
     pub fn at(pos: Vector3<f64>) -> Self {
-        Self { pos, vel: Vector3::zeros(), acc: Vector3::zeros() }
+        Self {
+            pos,
+            vel: Vector3::zeros(),
+            acc: Vector3::zeros(),
+        }
     }
 
     /// Advances by `p.dt` toward the desired velocity `v_d`, given the velocity error of the
     /// robot's own measurement `vel_error` (GPS).
     ///
     /// Explicit Euler with the old velocity for the position, as in [RS]; noise acts in xy.
-    pub fn step(&mut self, v_d: &Vector3<f64>, vel_error: &Vector3<f64>, p: &FlawPreset, rng: &mut impl Rng) {
+    pub fn step(
+        &mut self,
+        v_d: &Vector3<f64>,
+        vel_error: &Vector3<f64>,
+        p: &FlawPreset,
+        rng: &mut impl Rng,
+    ) {
         let dt = p.dt;
         self.pos += self.vel * dt;
         let v_hat = self.vel + vel_error;
@@ -60,7 +70,10 @@ mod tests {
     use rand::SeedableRng;
 
     fn quiet() -> FlawPreset {
-        FlawPreset { sigma_out: 0.0, ..FlawPreset::airsim() }
+        FlawPreset {
+            sigma_out: 0.0,
+            ..FlawPreset::airsim()
+        }
     }
 
     #[test]
@@ -74,7 +87,11 @@ mod tests {
             m.step(&v_d, &Vector3::zeros(), &p, &mut rng);
         }
         // After one time constant a first-order lag reaches 1 - 1/e of the step.
-        assert!((m.vel.x - (1.0 - (-1.0f64).exp())).abs() < 0.02, "{}", m.vel.x);
+        assert!(
+            (m.vel.x - (1.0 - (-1.0f64).exp())).abs() < 0.02,
+            "{}",
+            m.vel.x
+        );
     }
 
     #[test]
@@ -82,7 +99,12 @@ mod tests {
         let p = quiet();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let mut m = PointMass::at(Vector3::new(0.0, 0.0, 10.0));
-        m.step(&Vector3::new(100.0, 0.0, 0.0), &Vector3::zeros(), &p, &mut rng);
+        m.step(
+            &Vector3::new(100.0, 0.0, 0.0),
+            &Vector3::zeros(),
+            &p,
+            &mut rng,
+        );
         assert!((m.acc.norm() - p.a_max).abs() < 1e-12);
     }
 

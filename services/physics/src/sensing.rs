@@ -89,7 +89,10 @@ mod tests {
 
     #[test]
     fn nearest_neighbour_of_a_line() {
-        let r: Vec<PointMass> = [0.0, 2.0, 5.0].iter().map(|x| PointMass::at(Vector3::new(*x, 0.0, 1.0))).collect();
+        let r: Vec<PointMass> = [0.0, 2.0, 5.0]
+            .iter()
+            .map(|x| PointMass::at(Vector3::new(*x, 0.0, 1.0)))
+            .collect();
         assert!((mean_nearest_neighbour(&r) - (2.0 + 2.0 + 3.0) / 3.0).abs() < 1e-12);
     }
 }

@@ -106,24 +106,57 @@ impl World {
     /// A world resumed at `tick` from known true states (a restarted physics process). The
     /// random streams restart from (seed, tick); the delay line starts full of the current
     /// measurement.
-    pub fn resume(cfg: WorldConfig, tick: u64, states: &[([f64; 3], [f64; 3])]) -> Result<Self, WorldError> {
+    pub fn resume(
+        cfg: WorldConfig,
+        tick: u64,
+        states: &[([f64; 3], [f64; 3])],
+    ) -> Result<Self, WorldError> {
         let robots = states
             .iter()
-            .map(|(p, v)| PointMass { pos: Vector3::from(*p), vel: Vector3::from(*v), acc: Vector3::zeros() })
+            .map(|(p, v)| PointMass {
+                pos: Vector3::from(*p),
+                vel: Vector3::from(*v),
+                acc: Vector3::zeros(),
+            })
             .collect();
-        Self::with_robots(WorldConfig { robots: states.len(), ..cfg }, robots, tick)
+        Self::with_robots(
+            WorldConfig {
+                robots: states.len(),
+                ..cfg
+            },
+            robots,
+            tick,
+        )
     }
 
-    fn with_robots(cfg: WorldConfig, robots: Vec<PointMass>, tick: u64) -> Result<Self, WorldError> {
+    fn with_robots(
+        cfg: WorldConfig,
+        robots: Vec<PointMass>,
+        tick: u64,
+    ) -> Result<Self, WorldError> {
         let check = |field: &'static str, value: f64, ok: bool, allowed: &'static str| {
             if ok && value.is_finite() {
                 Ok(())
             } else {
-                Err(WorldError::Parameter { field, value, allowed })
+                Err(WorldError::Parameter {
+                    field,
+                    value,
+                    allowed,
+                })
             }
         };
-        check("robots", cfg.robots as f64, (1..=1024).contains(&cfg.robots), "1..=1024")?;
-        check("tick_s", cfg.tick_s, cfg.tick_s >= cfg.flaws.dt && cfg.tick_s <= 1.0, "dt..=1 s")?;
+        check(
+            "robots",
+            cfg.robots as f64,
+            (1..=1024).contains(&cfg.robots),
+            "1..=1024",
+        )?;
+        check(
+            "tick_s",
+            cfg.tick_s,
+            cfg.tick_s >= cfg.flaws.dt && cfg.tick_s <= 1.0,
+            "dt..=1 s",
+        )?;
         check("dt", cfg.flaws.dt, cfg.flaws.dt > 0.0, "> 0")?;
         check("tau", cfg.flaws.tau, cfg.flaws.tau > 0.0, "> 0")?;
         check("tau_z", cfg.flaws.tau_z, cfg.flaws.tau_z > 0.0, "> 0")?;
@@ -168,9 +201,17 @@ impl World {
         let steps = p.substeps(self.cfg.tick_s);
         for _ in 0..steps {
             for (i, r) in self.robots.iter_mut().enumerate() {
-                let cmd = v_d.get(i).map(|v| Vector3::from(*v)).unwrap_or_else(Vector3::zeros);
+                let cmd = v_d
+                    .get(i)
+                    .map(|v| Vector3::from(*v))
+                    .unwrap_or_else(Vector3::zeros);
                 let g = self.gps[i];
-                r.step(&cmd, &Vector3::new(g.vel[0], g.vel[1], 0.0), &p, &mut self.rng);
+                r.step(
+                    &cmd,
+                    &Vector3::new(g.vel[0], g.vel[1], 0.0),
+                    &p,
+                    &mut self.rng,
+                );
             }
         }
         for g in &mut self.gps {
@@ -268,7 +309,11 @@ pub fn grid(n: usize, start: [f64; 3], spacing: f64) -> Vec<Vector3<f64>> {
     (0..n)
         .map(|i| {
             let (row, col) = (i / side, i % side);
-            Vector3::new(start[0] + col as f64 * spacing - offset, start[1] + row as f64 * spacing - offset, start[2])
+            Vector3::new(
+                start[0] + col as f64 * spacing - offset,
+                start[1] + row as f64 * spacing - offset,
+                start[2],
+            )
         })
         .collect()
 }
@@ -278,7 +323,14 @@ mod tests {
     use super::*;
 
     fn cfg() -> WorldConfig {
-        WorldConfig { robots: 5, start: [50.0, 50.0, 10.0], spacing: 3.0, tick_s: 0.05, flaws: FlawPreset::airsim(), seed: 42 }
+        WorldConfig {
+            robots: 5,
+            start: [50.0, 50.0, 10.0],
+            spacing: 3.0,
+            tick_s: 0.05,
+            flaws: FlawPreset::airsim(),
+            seed: 42,
+        }
     }
 
     #[test]
@@ -302,7 +354,15 @@ mod tests {
 
     #[test]
     fn neighbours_see_a_delayed_measurement() {
-        let mut w = World::new(WorldConfig { flaws: FlawPreset { gps_sigma: 0.0, sigma_out: 0.0, ..FlawPreset::airsim() }, ..cfg() }).unwrap();
+        let mut w = World::new(WorldConfig {
+            flaws: FlawPreset {
+                gps_sigma: 0.0,
+                sigma_out: 0.0,
+                ..FlawPreset::airsim()
+            },
+            ..cfg()
+        })
+        .unwrap();
         for _ in 0..50 {
             w.advance(&[[2.0, 0.0, 0.0]; 5]);
         }
@@ -324,7 +384,17 @@ mod tests {
 
     #[test]
     fn bad_parameters_are_refused() {
-        assert!(matches!(World::new(WorldConfig { robots: 0, ..cfg() }), Err(WorldError::Parameter { field: "robots", .. })));
-        assert!(World::new(WorldConfig { tick_s: f64::NAN, ..cfg() }).is_err());
+        assert!(matches!(
+            World::new(WorldConfig { robots: 0, ..cfg() }),
+            Err(WorldError::Parameter {
+                field: "robots",
+                ..
+            })
+        ));
+        assert!(World::new(WorldConfig {
+            tick_s: f64::NAN,
+            ..cfg()
+        })
+        .is_err());
     }
 }

@@ -49,6 +49,10 @@ pub enum RuntimeError {
 impl RuntimeError {
     /// A transport error from any iceoryx2 error value.
     pub fn transport(what: &'static str, topic: &str, err: impl core::fmt::Debug) -> Self {
-        Self::Transport { what, topic: topic.to_string(), detail: format!("{err:?}") }
+        Self::Transport {
+            what,
+            topic: topic.to_string(),
+            detail: format!("{err:?}"),
+        }
     }
 }

@@ -19,7 +19,11 @@ pub struct HealthReporter {
 
 impl HealthReporter {
     pub(crate) fn new(publisher: Publisher<Health>, name: &str) -> Self {
-        Self { publisher, name: name.to_string(), last: Instant::now() }
+        Self {
+            publisher,
+            name: name.to_string(),
+            last: Instant::now(),
+        }
     }
 
     /// Publishes one notice.

@@ -9,7 +9,9 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
-use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use mpl_schema::{schema_hash, Header, Message, SourceId, Topic};
 
 use crate::clock::monotonic_ns;
@@ -17,7 +19,8 @@ use crate::error::RuntimeError;
 use crate::run::Wakeup;
 use crate::settings::settings;
 
-type PubSubFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type PubSubFactory<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
 
 /// Attribute key under which every service carries the schema hash.
 pub const SCHEMA_ATTRIBUTE: &str = "mpl.schema";
@@ -27,13 +30,28 @@ pub const SCHEMA_ATTRIBUTE: &str = "mpl.schema";
 pub(crate) fn open_topic<T: Message>(
     node: &Node<ipc::Service>,
     topic: Topic,
-) -> Result<(PubSubFactory<T>, iceoryx2::service::port_factory::event::PortFactory<ipc::Service>), RuntimeError> {
+) -> Result<
+    (
+        PubSubFactory<T>,
+        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    ),
+    RuntimeError,
+> {
     let s = settings(topic);
     let name_text = topic.service_name();
-    let name: ServiceName = name_text.as_str().try_into().map_err(|e| RuntimeError::transport("name", topic.name(), e))?;
-    let key = SCHEMA_ATTRIBUTE.try_into().map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
-    let value = schema_hash().try_into().map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
-    let verifier = AttributeVerifier::new().require(&key, &value).map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
+    let name: ServiceName = name_text
+        .as_str()
+        .try_into()
+        .map_err(|e| RuntimeError::transport("name", topic.name(), e))?;
+    let key = SCHEMA_ATTRIBUTE
+        .try_into()
+        .map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
+    let value = schema_hash()
+        .try_into()
+        .map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
+    let verifier = AttributeVerifier::new()
+        .require(&key, &value)
+        .map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
     let mut tries = 0;
     let pubsub = loop {
         let result = node
@@ -49,15 +67,18 @@ pub(crate) fn open_topic<T: Message>(
         match result {
             Ok(f) => break f,
             Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                PublishSubscribeOpenError::IncompatibleAttributes | PublishSubscribeOpenError::IncompatibleTypes,
+                PublishSubscribeOpenError::IncompatibleAttributes
+                | PublishSubscribeOpenError::IncompatibleTypes,
             )) => return Err(schema_error(node, topic, &name)),
             // Another process of the run is creating or removing the service right now.
-            Err(e @ (PublishSubscribeOpenOrCreateError::SystemInFlux
-            | PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                PublishSubscribeOpenError::IsMarkedForDestruction
-                | PublishSubscribeOpenError::HangsInCreation
-                | PublishSubscribeOpenError::DoesNotExist,
-            ))) => {
+            Err(
+                e @ (PublishSubscribeOpenOrCreateError::SystemInFlux
+                | PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::IsMarkedForDestruction
+                    | PublishSubscribeOpenError::HangsInCreation
+                    | PublishSubscribeOpenError::DoesNotExist,
+                )),
+            ) => {
                 tries += 1;
                 if tries > 50 {
                     return Err(RuntimeError::transport("open", topic.name(), e));
@@ -85,10 +106,17 @@ fn schema_error(node: &Node<ipc::Service>, topic: Topic, name: &ServiceName) -> 
         .flatten()
         .and_then(|d| {
             let key = SCHEMA_ATTRIBUTE.try_into().ok()?;
-            d.static_details.attributes().key_value(&key, 0).map(|v| v.to_string())
+            d.static_details
+                .attributes()
+                .key_value(&key, 0)
+                .map(|v| v.to_string())
         })
         .unwrap_or_else(|| "<none: not an mpl process>".to_string());
-    RuntimeError::SchemaMismatch { topic: topic.name().to_string(), ours: schema_hash().to_string(), theirs }
+    RuntimeError::SchemaMismatch {
+        topic: topic.name().to_string(),
+        ours: schema_hash().to_string(),
+        theirs,
+    }
 }
 
 /// A typed publisher: stamps the header, writes in place, sends, and wakes subscribers.
@@ -101,22 +129,50 @@ pub struct Publisher<T: Message> {
 }
 
 impl<T: Message> Publisher<T> {
-    pub(crate) fn open(node: &Node<ipc::Service>, topic: Topic, source: SourceId, wakeup: Wakeup) -> Result<Self, RuntimeError> {
+    pub(crate) fn open(
+        node: &Node<ipc::Service>,
+        topic: Topic,
+        source: SourceId,
+        wakeup: Wakeup,
+    ) -> Result<Self, RuntimeError> {
         let (pubsub, event) = open_topic::<T>(node, topic)?;
-        let inner = pubsub.publisher_builder().max_loaned_samples(2).create().map_err(|e| RuntimeError::transport("create publisher", topic.name(), e))?;
+        let inner = pubsub
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| RuntimeError::transport("create publisher", topic.name(), e))?;
         let notifier = match wakeup {
-            Wakeup::Event => Some(event.notifier_builder().create().map_err(|e| RuntimeError::transport("create notifier", topic.name(), e))?),
+            Wakeup::Event => Some(
+                event
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| RuntimeError::transport("create notifier", topic.name(), e))?,
+            ),
             Wakeup::BusyPoll => None,
         };
-        Ok(Self { topic, inner, notifier, source, seq: 0 })
+        Ok(Self {
+            topic,
+            inner,
+            notifier,
+            source,
+            seq: 0,
+        })
     }
 
     /// Publishes one message for `tick`: `fill` writes the payload in place in shared memory,
     /// then the header is stamped (tick, sequence, publish time, `origin_ns`, source).
     ///
     /// The sample is not cleared first: `fill` must write every field it wants read.
-    pub fn publish(&mut self, tick: u64, origin_ns: u64, fill: impl FnOnce(&mut T)) -> Result<u64, RuntimeError> {
-        let sample = self.inner.loan_uninit().map_err(|e| RuntimeError::transport("loan", self.topic.name(), e))?;
+    pub fn publish(
+        &mut self,
+        tick: u64,
+        origin_ns: u64,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<u64, RuntimeError> {
+        let sample = self
+            .inner
+            .loan_uninit()
+            .map_err(|e| RuntimeError::transport("loan", self.topic.name(), e))?;
         // SAFETY: the chunk lies in this publisher's shared-memory data segment, which the OS
         // created zero-filled and which only this publisher writes, always with complete
         // values of `T`. Every byte is therefore initialised, and `T: Message` guarantees that
@@ -128,20 +184,32 @@ impl<T: Message> Publisher<T> {
             tick,
             seq: self.seq,
             publish_ns,
-            origin_ns: if origin_ns == 0 { publish_ns } else { origin_ns },
+            origin_ns: if origin_ns == 0 {
+                publish_ns
+            } else {
+                origin_ns
+            },
             source: self.source as u32,
             reserved: 0,
         };
-        sample.send().map_err(|e| RuntimeError::transport("send", self.topic.name(), e))?;
+        sample
+            .send()
+            .map_err(|e| RuntimeError::transport("send", self.topic.name(), e))?;
         self.seq += 1;
         if let Some(n) = &self.notifier {
-            n.notify().map_err(|e| RuntimeError::transport("notify", self.topic.name(), e))?;
+            n.notify()
+                .map_err(|e| RuntimeError::transport("notify", self.topic.name(), e))?;
         }
         Ok(publish_ns)
     }
 
     /// Publishes a complete value (copied into the loaned sample); the header is stamped.
-    pub fn publish_value(&mut self, tick: u64, origin_ns: u64, value: &T) -> Result<u64, RuntimeError> {
+    pub fn publish_value(
+        &mut self,
+        tick: u64,
+        origin_ns: u64,
+        value: &T,
+    ) -> Result<u64, RuntimeError> {
         self.publish(tick, origin_ns, |m| *m = *value)
     }
 
@@ -169,7 +237,12 @@ impl<T: Message> Received<T> {
     /// The raw bytes of the payload (for generic rendering in tools).
     pub fn bytes(&self) -> &[u8] {
         // SAFETY: a `T` is `size_of::<T>()` initialised bytes (see `Message`).
-        unsafe { core::slice::from_raw_parts(self.sample.payload() as *const T as *const u8, core::mem::size_of::<T>()) }
+        unsafe {
+            core::slice::from_raw_parts(
+                self.sample.payload() as *const T as *const u8,
+                core::mem::size_of::<T>(),
+            )
+        }
     }
 }
 
@@ -191,7 +264,12 @@ pub struct Subscriber<T: Message> {
 }
 
 impl<T: Message> Subscriber<T> {
-    pub(crate) fn open(node: &Node<ipc::Service>, topic: Topic, wakeup: Wakeup, buffer: Option<usize>) -> Result<Self, RuntimeError> {
+    pub(crate) fn open(
+        node: &Node<ipc::Service>,
+        topic: Topic,
+        wakeup: Wakeup,
+        buffer: Option<usize>,
+    ) -> Result<Self, RuntimeError> {
         let (pubsub, event) = open_topic::<T>(node, topic)?;
         let s = settings(topic);
         let inner = pubsub
@@ -200,27 +278,48 @@ impl<T: Message> Subscriber<T> {
             .create()
             .map_err(|e| RuntimeError::transport("create subscriber", topic.name(), e))?;
         let listener = match wakeup {
-            Wakeup::Event => Some(event.listener_builder().create().map_err(|e| RuntimeError::transport("create listener", topic.name(), e))?),
+            Wakeup::Event => Some(
+                event
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| RuntimeError::transport("create listener", topic.name(), e))?,
+            ),
             Wakeup::BusyPoll => None,
         };
-        Ok(Self { topic, inner, listener, stats: SubscriberStats::default() })
+        Ok(Self {
+            topic,
+            inner,
+            listener,
+            stats: SubscriberStats::default(),
+        })
     }
 
     /// The next valid message, if one is queued. Invalid ones are counted, logged and dropped.
     pub fn try_recv(&mut self) -> Result<Option<Received<T>>, RuntimeError> {
         loop {
-            let Some(sample) = self.inner.receive().map_err(|e| RuntimeError::transport("receive", self.topic.name(), e))? else {
+            let Some(sample) = self
+                .inner
+                .receive()
+                .map_err(|e| RuntimeError::transport("receive", self.topic.name(), e))?
+            else {
                 return Ok(None);
             };
             match sample.payload().validate() {
                 Ok(()) => {
                     self.stats.received += 1;
-                    return Ok(Some(Received { sample, receive_ns: monotonic_ns() }));
+                    return Ok(Some(Received {
+                        sample,
+                        receive_ns: monotonic_ns(),
+                    }));
                 }
                 Err(e) => {
                     self.stats.invalid += 1;
                     if self.stats.invalid <= 10 || self.stats.invalid.is_power_of_two() {
-                        tracing::warn!(topic = self.topic.name(), dropped = self.stats.invalid, "dropped an invalid message: {e}");
+                        tracing::warn!(
+                            topic = self.topic.name(),
+                            dropped = self.stats.invalid,
+                            "dropped an invalid message: {e}"
+                        );
                     }
                 }
             }

@@ -28,7 +28,9 @@ impl Wakeup {
 
     /// The mode with this launch.toml name.
     pub fn from_name(name: &str) -> Option<Self> {
-        [Wakeup::Event, Wakeup::BusyPoll].into_iter().find(|w| w.name() == name)
+        [Wakeup::Event, Wakeup::BusyPoll]
+            .into_iter()
+            .find(|w| w.name() == name)
     }
 }
 
@@ -50,18 +52,29 @@ pub struct RunSpec {
 impl RunSpec {
     /// A run spec after checking that the id is usable in file names.
     pub fn new(run_id: &str, wakeup: Wakeup) -> Result<Self, RuntimeError> {
-        if run_id.is_empty() || run_id.len() > 64 || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+        if run_id.is_empty()
+            || run_id.len() > 64
+            || !run_id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
             return Err(RuntimeError::InvalidRunId {
                 run_id: run_id.to_string(),
                 reason: "use 1 to 64 letters, digits, '-' or '_'".into(),
             });
         }
-        Ok(Self { run_id: run_id.to_string(), wakeup })
+        Ok(Self {
+            run_id: run_id.to_string(),
+            wakeup,
+        })
     }
 
     /// The iceoryx2 file prefix of the run: `mpl<8 hex digits>_`, unique per run id.
     pub fn prefix(&self) -> String {
-        format!("mpl{:08x}_", mpl_schema::layout::fnv1a64(self.run_id.as_bytes()) as u32)
+        format!(
+            "mpl{:08x}_",
+            mpl_schema::layout::fnv1a64(self.run_id.as_bytes()) as u32
+        )
     }
 
     /// The run's iceoryx2 root directory.
@@ -71,11 +84,16 @@ impl RunSpec {
 
     /// The explicit iceoryx2 configuration of the run (never the machine's global one).
     pub fn iceoryx_config(&self) -> Result<Config, RuntimeError> {
-        let bad = |reason: String| RuntimeError::InvalidRunId { run_id: self.run_id.clone(), reason };
+        let bad = |reason: String| RuntimeError::InvalidRunId {
+            run_id: self.run_id.clone(),
+            reason,
+        };
         let mut config = Config::default();
-        config.global.prefix = FileName::new(self.prefix().as_bytes()).map_err(|e| bad(format!("{e:?}")))?;
+        config.global.prefix =
+            FileName::new(self.prefix().as_bytes()).map_err(|e| bad(format!("{e:?}")))?;
         let root = format!("{}/", self.root_dir().display());
-        let root = iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|e| bad(format!("{e:?}")))?;
+        let root =
+            iceoryx2::prelude::Path::new(root.as_bytes()).map_err(|e| bad(format!("{e:?}")))?;
         config.global.set_root_path(&root);
         config.global.node.cleanup_dead_nodes_on_creation = true;
         config.global.service.cleanup_dead_nodes_on_open = true;
@@ -141,8 +159,12 @@ pub fn live_runs() -> Vec<String> {
     known_runs()
         .into_iter()
         .filter(|id| {
-            let Ok(spec) = RunSpec::new(id, Wakeup::Event) else { return false };
-            let Ok(config) = spec.iceoryx_config() else { return false };
+            let Ok(spec) = RunSpec::new(id, Wakeup::Event) else {
+                return false;
+            };
+            let Ok(config) = spec.iceoryx_config() else {
+                return false;
+            };
             let mut alive = false;
             let _ = Node::<ipc::Service>::list(&config, |state| {
                 if matches!(state, NodeState::Alive(_)) {

@@ -50,7 +50,10 @@ impl Runtime {
     pub fn new(spec: &RunSpec, source: SourceId, instance: &str) -> Result<Self, RuntimeError> {
         shutdown::install();
         let config = spec.iceoryx_config()?;
-        let node_err = |e: &dyn core::fmt::Debug| RuntimeError::Node { name: instance.to_string(), detail: format!("{e:?}") };
+        let node_err = |e: &dyn core::fmt::Debug| RuntimeError::Node {
+            name: instance.to_string(),
+            detail: format!("{e:?}"),
+        };
         let node_name: NodeName = instance.try_into().map_err(|e| node_err(&e))?;
         let node = NodeBuilder::new()
             .name(&node_name)
@@ -61,10 +64,20 @@ impl Runtime {
             .map_err(|e| node_err(&e))?;
         let cleaned = node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
-            tracing::info!(cleaned = cleaned.cleanups, failed = cleaned.failed_cleanups, "removed resources of dead nodes");
+            tracing::info!(
+                cleaned = cleaned.cleanups,
+                failed = cleaned.failed_cleanups,
+                "removed resources of dead nodes"
+            );
         }
         let health_pub = Publisher::open(&node, Topic::Health, source, spec.wakeup)?;
-        Ok(Self { node, spec: spec.clone(), source, health: Some(HealthReporter::new(health_pub, instance)), ticks: 0 })
+        Ok(Self {
+            node,
+            spec: spec.clone(),
+            source,
+            health: Some(HealthReporter::new(health_pub, instance)),
+            ticks: 0,
+        })
     }
 
     /// Joins the run as an observer (tools): no health notices, no stop handler override
@@ -93,7 +106,11 @@ impl Runtime {
     }
 
     /// A subscriber with a chosen buffer depth (logger, tools).
-    pub fn subscriber_with_buffer<T: Message>(&self, topic: Topic, buffer: usize) -> Result<Subscriber<T>, RuntimeError> {
+    pub fn subscriber_with_buffer<T: Message>(
+        &self,
+        topic: Topic,
+        buffer: usize,
+    ) -> Result<Subscriber<T>, RuntimeError> {
         Subscriber::open(&self.node, topic, self.spec.wakeup, Some(buffer))
     }
 
@@ -160,21 +177,29 @@ impl Runtime {
                 Wakeup::BusyPoll => {
                     core::hint::spin_loop();
                     spins = spins.wrapping_add(1);
-                    if spins % 4096 == 0 {
+                    if spins.is_multiple_of(4096) {
                         self.beat()?;
                     }
                 }
             }
             if let Some(limit) = limit {
                 if start.elapsed() >= limit {
-                    return Err(WaitError::Timeout { topic: sub.topic().name(), waited: limit });
+                    return Err(WaitError::Timeout {
+                        topic: sub.topic().name(),
+                        waited: limit,
+                    });
                 }
             }
         }
     }
 
     /// Lockstep wait: the message of exactly `tick` (older ones are dropped).
-    pub fn wait_tick<T: Message>(&mut self, sub: &mut Subscriber<T>, tick: u64, limit: Option<Duration>) -> Result<Received<T>, WaitError> {
+    pub fn wait_tick<T: Message>(
+        &mut self,
+        sub: &mut Subscriber<T>,
+        tick: u64,
+        limit: Option<Duration>,
+    ) -> Result<Received<T>, WaitError> {
         self.wait_for(sub, limit, |m| m.header().tick == tick)
     }
 }

@@ -23,24 +23,28 @@ pub struct TopicSettings {
 }
 
 /// Settings of `topic`. Every process of a run uses this table, so opens always agree.
+///
+/// Each publisher preallocates `max_subscribers * (max_buffer + 2) + history + 2` samples in
+/// shared memory, so the big per-robot topics keep these numbers small.
 pub fn settings(topic: Topic) -> TopicSettings {
     let base = TopicSettings {
-        max_publishers: 4,
-        max_subscribers: 16,
-        max_nodes: 24,
-        max_buffer: 64,
-        pipeline_buffer: 8,
+        max_publishers: 2,
+        max_subscribers: 8,
+        max_nodes: 16,
+        max_buffer: 16,
+        pipeline_buffer: 4,
         history: 1,
         safe_overflow: true,
     };
     match topic {
-        // Big per-robot payloads: keep the preallocated chunk count moderate.
-        Topic::State | Topic::Command => TopicSettings { max_buffer: 32, ..base },
-        // Large and published once; late joiners need the last one.
+        // Read by every service, the logger, the recorder and a tool or two.
+        Topic::State => TopicSettings { max_subscribers: 10, ..base },
+        Topic::Command => base,
+        // Large and published rarely; late joiners need the last one.
         Topic::Scene | Topic::Plan => TopicSettings { max_buffer: 4, pipeline_buffer: 2, ..base },
         // Every service publishes health; the launcher must not miss a notice.
-        Topic::Health => TopicSettings { max_publishers: 16, max_buffer: 256, pipeline_buffer: 256, history: 0, ..base },
-        Topic::Episode => TopicSettings { max_buffer: 16, pipeline_buffer: 16, ..base },
+        Topic::Health => TopicSettings { max_publishers: 16, max_buffer: 64, pipeline_buffer: 64, history: 0, ..base },
+        Topic::Episode => TopicSettings { max_publishers: 4, ..base },
         Topic::Instruction | Topic::Preference | Topic::Truth => base,
     }
 }

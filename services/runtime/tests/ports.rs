@@ -32,8 +32,14 @@ fn a_message_with_nan_is_counted_and_dropped() {
                 c.v_desired[1] = [2.0, 0.0, 0.0];
             })
             .unwrap();
-            let got = physics.wait_tick(&mut sub, 7, Some(Duration::from_secs(5))).unwrap();
-            assert_eq!(got.v_desired[1], [2.0, 0.0, 0.0], "the NaN message must never be handed out");
+            let got = physics
+                .wait_tick(&mut sub, 7, Some(Duration::from_secs(5)))
+                .unwrap();
+            assert_eq!(
+                got.v_desired[1],
+                [2.0, 0.0, 0.0],
+                "the NaN message must never be handed out"
+            );
             assert_eq!(sub.stats().invalid, 1);
             assert_eq!(sub.stats().received, 1);
         }
@@ -59,19 +65,34 @@ fn too_many_robots_is_refused_on_receipt() {
 fn a_peer_with_another_schema_is_refused_with_both_hashes() {
     let spec = spec("schema", Wakeup::Event);
     let config = spec.iceoryx_config().unwrap();
-    let node = NodeBuilder::new().config(&config).create::<ipc::Service>().unwrap();
+    let node = NodeBuilder::new()
+        .config(&config)
+        .create::<ipc::Service>()
+        .unwrap();
     // A service as a build with another schema would have created it.
     let _other = node
         .service_builder(&"mpl/command".try_into().unwrap())
         .publish_subscribe::<Command>()
-        .create_with_attributes(&AttributeSpecifier::new().define(&"mpl.schema".try_into().unwrap(), &"00000000deadbeef".try_into().unwrap()).unwrap())
+        .create_with_attributes(
+            &AttributeSpecifier::new()
+                .define(
+                    &"mpl.schema".try_into().unwrap(),
+                    &"00000000deadbeef".try_into().unwrap(),
+                )
+                .unwrap(),
+        )
         .unwrap();
     let rt = Runtime::new(&spec, SourceId::Physics, "physics").unwrap();
     match rt.subscriber::<Command>(Topic::Command) {
         Err(RuntimeError::SchemaMismatch { theirs, ours, .. }) => {
             assert_eq!(theirs, "00000000deadbeef");
             assert_eq!(ours, mpl_schema::schema_hash());
-            let msg = RuntimeError::SchemaMismatch { topic: "command".into(), ours: ours.clone(), theirs: theirs.clone() }.to_string();
+            let msg = RuntimeError::SchemaMismatch {
+                topic: "command".into(),
+                ours: ours.clone(),
+                theirs: theirs.clone(),
+            }
+            .to_string();
             assert!(msg.contains(&ours) && msg.contains(&theirs), "{msg}");
         }
         Err(e) => panic!("expected a schema mismatch, got {e}"),

@@ -33,8 +33,18 @@ macro_rules! blob {
                     size: $bytes,
                     align: 8,
                     fields: vec![
-                        Field { name: "header", offset: 0, size: h, ty: Ty::Struct("Header") },
-                        Field { name: "data", offset: h, size: $bytes - h, ty: Ty::Array(Box::new(Ty::U8), $bytes - h) },
+                        Field {
+                            name: "header",
+                            offset: 0,
+                            size: h,
+                            ty: Ty::Struct("Header"),
+                        },
+                        Field {
+                            name: "data",
+                            offset: h,
+                            size: $bytes - h,
+                            ty: Ty::Array(Box::new(Ty::U8), $bytes - h),
+                        },
                     ],
                 }
             }
@@ -63,7 +73,13 @@ blob!(Blob1M, 1 << 20, "mpl::bench::Blob1M");
 const PING: Topic = Topic::Instruction;
 const PONG: Topic = Topic::Preference;
 const STOP: u64 = u64::MAX;
-const CASES: [&str; 5] = ["runtime-event", "raw-event", "runtime-busy", "raw-busy", "unix-socket"];
+const CASES: [&str; 5] = [
+    "runtime-event",
+    "raw-event",
+    "runtime-busy",
+    "raw-busy",
+    "unix-socket",
+];
 
 /// Round-trip times of one case.
 struct Stats {
@@ -76,12 +92,20 @@ fn stats(mut samples: Vec<Duration>) -> Stats {
     samples.sort();
     let us = |d: Duration| d.as_secs_f64() * 1e6;
     let n = samples.len();
-    Stats { p50_us: us(samples[n / 2]), p99_us: us(samples[(n * 99 / 100).min(n - 1)]), mean_us: samples.iter().map(|d| us(*d)).sum::<f64>() / n as f64 }
+    Stats {
+        p50_us: us(samples[n / 2]),
+        p99_us: us(samples[(n * 99 / 100).min(n - 1)]),
+        mean_us: samples.iter().map(|d| us(*d)).sum::<f64>() / n as f64,
+    }
 }
 
 fn spawn_peer(case: &str, size: usize, run_id: &str) -> anyhow::Result<Child> {
     let exe = std::env::current_exe()?;
-    Command::new(exe).args(["bench", "echo-peer", case, &size.to_string(), run_id]).stdin(Stdio::null()).spawn().context("starting the echo peer")
+    Command::new(exe)
+        .args(["bench", "echo-peer", case, &size.to_string(), run_id])
+        .stdin(Stdio::null())
+        .spawn()
+        .context("starting the echo peer")
 }
 
 fn wakeup_of(case: &str) -> Wakeup {
@@ -97,7 +121,12 @@ pub fn run(iterations: u64) -> anyhow::Result<i32> {
     println!("| payload | case | p50 µs | p99 µs | mean µs | p50 ratio |");
     println!("|---|---|---|---|---|---|");
     for size in [64usize, 4096, 1 << 20] {
-        let iters = if size == 1 << 20 { iterations / 10 } else { iterations }.max(100);
+        let iters = if size == 1 << 20 {
+            iterations / 10
+        } else {
+            iterations
+        }
+        .max(100);
         let mut results: Vec<(&str, Stats)> = Vec::new();
         for case in CASES {
             let run_id = format!("bench-{}-{case}-{size}", std::process::id());
@@ -108,7 +137,13 @@ pub fn run(iterations: u64) -> anyhow::Result<i32> {
             };
             results.push((case, s));
         }
-        let p50 = |name: &str| results.iter().find(|(c, _)| *c == name).map(|(_, s)| s.p50_us).unwrap_or(f64::NAN);
+        let p50 = |name: &str| {
+            results
+                .iter()
+                .find(|(c, _)| *c == name)
+                .map(|(_, s)| s.p50_us)
+                .unwrap_or(f64::NAN)
+        };
         for (case, s) in &results {
             let ratio = match *case {
                 "runtime-event" => format!("{:.2}x raw-event", s.p50_us / p50("raw-event")),
@@ -116,7 +151,13 @@ pub fn run(iterations: u64) -> anyhow::Result<i32> {
                 "unix-socket" => format!("{:.2}x raw-event", s.p50_us / p50("raw-event")),
                 _ => "1.00 (baseline)".to_string(),
             };
-            println!("| {} | {case} | {:.2} | {:.2} | {:.2} | {ratio} |", human(size), s.p50_us, s.p99_us, s.mean_us);
+            println!(
+                "| {} | {case} | {:.2} | {:.2} | {:.2} | {ratio} |",
+                human(size),
+                s.p50_us,
+                s.p99_us,
+                s.mean_us
+            );
         }
     }
     Ok(0)
@@ -139,7 +180,12 @@ fn measure<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -> any
     }
 }
 
-fn runtime_ping<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -> anyhow::Result<Stats> {
+fn runtime_ping<T: Message>(
+    case: &str,
+    size: usize,
+    run_id: &str,
+    iters: u64,
+) -> anyhow::Result<Stats> {
     let spec = RunSpec::new(run_id, wakeup_of(case))?;
     let result = (|| {
         let mut rt = Runtime::new(&spec, SourceId::Tool, "bench-ping")?;
@@ -150,7 +196,10 @@ fn runtime_ping<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -
         let mut k = 0;
         loop {
             ping.publish(k, 0, |_| {})?;
-            if rt.wait_tick(&mut pong, k, Some(Duration::from_millis(50))).is_ok() {
+            if rt
+                .wait_tick(&mut pong, k, Some(Duration::from_millis(50)))
+                .is_ok()
+            {
                 break;
             }
             k += 1;

@@ -6,7 +6,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail};
 use mpl_runtime::{run, RunSpec, Runtime, Wakeup};
-use mpl_schema::{Command, Episode, Health, Instruction, Message, Plan, Preference, Scene, State, Topic, Truth};
+use mpl_schema::{
+    Command, Episode, Health, Instruction, Message, Plan, Preference, Scene, State, Topic, Truth,
+};
 
 /// Calls `$f::<T>($args)` with the message type `T` of `$topic`.
 macro_rules! with_type {
@@ -31,14 +33,25 @@ fn pick_run(run: Option<&str>) -> anyhow::Result<RunSpec> {
     let id = match run {
         Some(id) => {
             if !live.iter().any(|l| l == id) {
-                bail!("run '{id}' is not live; live runs: {}", if live.is_empty() { "none".into() } else { live.join(", ") });
+                bail!(
+                    "run '{id}' is not live; live runs: {}",
+                    if live.is_empty() {
+                        "none".into()
+                    } else {
+                        live.join(", ")
+                    }
+                );
             }
             id.to_string()
         }
         None => match live.as_slice() {
             [one] => one.clone(),
             [] => bail!("no live run found (start one with `mpl launch`)"),
-            many => bail!("{} live runs; choose one with --run: {}", many.len(), many.join(", ")),
+            many => bail!(
+                "{} live runs; choose one with --run: {}",
+                many.len(),
+                many.join(", ")
+            ),
         },
     };
     // Tools poll, so they work whatever wakeup mode the run uses.
@@ -46,11 +59,15 @@ fn pick_run(run: Option<&str>) -> anyhow::Result<RunSpec> {
 }
 
 fn topic_arg(name: &str) -> anyhow::Result<Topic> {
-    Topic::from_name(name).ok_or_else(|| anyhow!("unknown topic '{name}'; allowed: {}", Topic::allowed()))
+    Topic::from_name(name)
+        .ok_or_else(|| anyhow!("unknown topic '{name}'; allowed: {}", Topic::allowed()))
 }
 
 fn observer(spec: &RunSpec, what: &str) -> anyhow::Result<Runtime> {
-    Ok(Runtime::observer(spec, &format!("mpl-{what}-{}", std::process::id()))?)
+    Ok(Runtime::observer(
+        spec,
+        &format!("mpl-{what}-{}", std::process::id()),
+    )?)
 }
 
 fn ports<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<(usize, usize)> {
@@ -62,17 +79,26 @@ pub fn topics(run: Option<&str>) -> anyhow::Result<i32> {
     let spec = pick_run(run)?;
     let rt = observer(&spec, "topics")?;
     println!("run {}", spec.run_id);
-    println!("{:<12} {:<18} {:>10} {:>11}", "topic", "message", "publishers", "subscribers");
+    println!(
+        "{:<12} {:<18} {:>10} {:>11}",
+        "topic", "message", "publishers", "subscribers"
+    );
     for topic in Topic::ALL {
         let (p, s) = with_type!(topic, ports(&rt, topic))?;
-        let t = mpl_schema::all_types().into_iter().find(|t| t.name == topic.message_name());
+        let t = mpl_schema::all_types()
+            .into_iter()
+            .find(|t| t.name == topic.message_name());
         let type_name = t.map(|t| t.type_name).unwrap_or("?");
         println!("{:<12} {:<18} {:>10} {:>11}", topic.name(), type_name, p, s);
     }
     Ok(0)
 }
 
-fn echo_typed<T: Message>(rt: &mut Runtime, topic: Topic, count: Option<u64>) -> anyhow::Result<i32> {
+fn echo_typed<T: Message>(
+    rt: &mut Runtime,
+    topic: Topic,
+    count: Option<u64>,
+) -> anyhow::Result<i32> {
     let mut sub = rt.subscriber_with_buffer::<T>(topic, mpl_runtime::settings(topic).max_buffer)?;
     let mut printed = 0;
     while count.is_none_or(|c| printed < c) {
@@ -99,7 +125,11 @@ pub fn echo(topic: &str, count: Option<u64>, run: Option<&str>) -> anyhow::Resul
     with_type!(topic, echo_typed(&mut rt, topic, count))
 }
 
-fn hz_typed<T: Message>(rt: &mut Runtime, topic: Topic, seconds: Option<f64>) -> anyhow::Result<i32> {
+fn hz_typed<T: Message>(
+    rt: &mut Runtime,
+    topic: Topic,
+    seconds: Option<f64>,
+) -> anyhow::Result<i32> {
     let mut sub = rt.subscriber_with_buffer::<T>(topic, mpl_runtime::settings(topic).max_buffer)?;
     let start = Instant::now();
     let mut window = Instant::now();
@@ -113,7 +143,11 @@ fn hz_typed<T: Message>(rt: &mut Runtime, topic: Topic, seconds: Option<f64>) ->
             got = true;
         }
         if window.elapsed() >= Duration::from_secs(1) {
-            println!("{}: {:.1} Hz", topic.name(), in_window as f64 / window.elapsed().as_secs_f64());
+            println!(
+                "{}: {:.1} Hz",
+                topic.name(),
+                in_window as f64 / window.elapsed().as_secs_f64()
+            );
             window = Instant::now();
             in_window = 0;
         }
@@ -122,7 +156,11 @@ fn hz_typed<T: Message>(rt: &mut Runtime, topic: Topic, seconds: Option<f64>) ->
         }
     }
     let secs = start.elapsed().as_secs_f64();
-    println!("{}: {total} messages in {secs:.2} s, mean {:.1} Hz", topic.name(), total as f64 / secs.max(1e-9));
+    println!(
+        "{}: {total} messages in {secs:.2} s, mean {:.1} Hz",
+        topic.name(),
+        total as f64 / secs.max(1e-9)
+    );
     Ok(0)
 }
 

@@ -37,10 +37,20 @@ fn size_of(types: &HashMap<&str, TypeLayout>, t: &Ty) -> usize {
     }
 }
 
-fn render_value(types: &HashMap<&str, TypeLayout>, t: &Ty, bytes: &[u8], at: usize, limit: Option<usize>) -> Value {
+fn render_value(
+    types: &HashMap<&str, TypeLayout>,
+    t: &Ty,
+    bytes: &[u8],
+    at: usize,
+    limit: Option<usize>,
+) -> Value {
     match t {
-        Ty::F64 => serde_json::Number::from_f64(f64::from_ne_bytes(read(bytes, at))).map(Value::Number).unwrap_or(Value::Null),
-        Ty::F32 => serde_json::Number::from_f64(f64::from(f32::from_ne_bytes(read(bytes, at)))).map(Value::Number).unwrap_or(Value::Null),
+        Ty::F64 => serde_json::Number::from_f64(f64::from_ne_bytes(read(bytes, at)))
+            .map(Value::Number)
+            .unwrap_or(Value::Null),
+        Ty::F32 => serde_json::Number::from_f64(f64::from(f32::from_ne_bytes(read(bytes, at))))
+            .map(Value::Number)
+            .unwrap_or(Value::Null),
         Ty::U64 => Value::from(u64::from_ne_bytes(read(bytes, at))),
         Ty::U32 => Value::from(u32::from_ne_bytes(read(bytes, at))),
         Ty::I32 => Value::from(i32::from_ne_bytes(read(bytes, at))),
@@ -52,14 +62,20 @@ fn render_value(types: &HashMap<&str, TypeLayout>, t: &Ty, bytes: &[u8], at: usi
         Ty::Array(inner, n) => {
             let step = size_of(types, inner);
             let used = limit.unwrap_or(*n).min(*n);
-            Value::Array((0..used).map(|i| render_value(types, inner, bytes, at + i * step, None)).collect())
+            Value::Array(
+                (0..used)
+                    .map(|i| render_value(types, inner, bytes, at + i * step, None))
+                    .collect(),
+            )
         }
         Ty::Struct(s) => render_struct(types, s, &bytes[at..at + size_of(types, t)]),
     }
 }
 
 fn render_struct(types: &HashMap<&str, TypeLayout>, name: &str, bytes: &[u8]) -> Value {
-    let Some(layout) = types.get(name) else { return Value::Null };
+    let Some(layout) = types.get(name) else {
+        return Value::Null;
+    };
     let count = |field: &str| -> Option<usize> {
         let (_, counter) = COUNTED.iter().find(|(f, _)| *f == field)?;
         let c = layout.fields.iter().find(|f| f.name == *counter)?;
@@ -70,7 +86,10 @@ fn render_struct(types: &HashMap<&str, TypeLayout>, name: &str, bytes: &[u8]) ->
         if f.name == "reserved" {
             continue;
         }
-        obj.insert(f.name.to_string(), render_value(types, &f.ty, bytes, f.offset, count(f.name)));
+        obj.insert(
+            f.name.to_string(),
+            render_value(types, &f.ty, bytes, f.offset, count(f.name)),
+        );
     }
     Value::Object(obj)
 }

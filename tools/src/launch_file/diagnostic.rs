@@ -36,7 +36,12 @@ impl fmt::Display for ConfigError {
             write!(f, "{}: {}", self.field, self.message)?;
         }
         if let Some(s) = &self.snippet {
-            write!(f, "\n  {:>4} | {s}\n       | {}^", self.line, " ".repeat(self.col.saturating_sub(1)))?;
+            write!(
+                f,
+                "\n  {:>4} | {s}\n       | {}^",
+                self.line,
+                " ".repeat(self.col.saturating_sub(1))
+            )?;
         }
         Ok(())
     }
@@ -47,7 +52,12 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());
     let before = &text[..offset];
     let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0) + 1;
+    let col = before
+        .rsplit('\n')
+        .next()
+        .map(|l| l.chars().count())
+        .unwrap_or(0)
+        + 1;
     (line, col)
 }
 
@@ -55,16 +65,37 @@ impl ConfigError {
     /// An error at `span` of `text` (an empty span at 0 means "no place").
     pub fn at(path: &Path, text: &str, span: Range<usize>, field: &str, message: String) -> Self {
         if span == (0..0) {
-            return Self { path: path.to_path_buf(), line: 0, col: 0, field: field.into(), message, snippet: None };
+            return Self {
+                path: path.to_path_buf(),
+                line: 0,
+                col: 0,
+                field: field.into(),
+                message,
+                snippet: None,
+            };
         }
         let (line, col) = line_col(text, span.start);
         let snippet = text.lines().nth(line - 1).map(str::to_string);
-        Self { path: path.to_path_buf(), line, col, field: field.into(), message, snippet }
+        Self {
+            path: path.to_path_buf(),
+            line,
+            col,
+            field: field.into(),
+            message,
+            snippet,
+        }
     }
 
     /// A file that cannot be read.
     pub fn io(path: &Path, e: &std::io::Error) -> Self {
-        Self { path: path.to_path_buf(), line: 0, col: 0, field: String::new(), message: format!("cannot read the launch file: {e}"), snippet: None }
+        Self {
+            path: path.to_path_buf(),
+            line: 0,
+            col: 0,
+            field: String::new(),
+            message: format!("cannot read the launch file: {e}"),
+            snippet: None,
+        }
     }
 
     /// A syntax or type error reported by the TOML parser.
@@ -72,7 +103,14 @@ impl ConfigError {
         let message = e.message().trim().to_string();
         match e.span() {
             Some(span) => Self::at(path, text, span, "", message),
-            None => Self { path: path.to_path_buf(), line: 0, col: 0, field: String::new(), message, snippet: None },
+            None => Self {
+                path: path.to_path_buf(),
+                line: 0,
+                col: 0,
+                field: String::new(),
+                message,
+                snippet: None,
+            },
         }
     }
 }

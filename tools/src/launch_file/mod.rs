@@ -17,7 +17,9 @@ pub use diagnostic::ConfigError;
 pub use order::start_order;
 
 /// Services this build knows, in their natural start order.
-pub const KNOWN_SERVICES: [&str; 6] = ["physics", "planner", "flocking", "learner", "oracle", "logger"];
+pub const KNOWN_SERVICES: [&str; 6] = [
+    "physics", "planner", "flocking", "learner", "oracle", "logger",
+];
 /// Services this build can start.
 pub const AVAILABLE_SERVICES: [&str; 2] = ["physics", "flocking"];
 
@@ -170,7 +172,12 @@ pub struct ScenarioSection {
 
 impl Default for ScenarioSection {
     fn default() -> Self {
-        Self { robots: default_robots(), start: default_start(), spacing: default_spacing(), waypoints: Vec::new() }
+        Self {
+            robots: default_robots(),
+            start: default_start(),
+            spacing: default_spacing(),
+            waypoints: Vec::new(),
+        }
     }
 }
 
@@ -204,7 +211,9 @@ pub struct PreferenceSection {
 
 impl Default for PreferenceSection {
     fn default() -> Self {
-        Self { fixed: default_fixed() }
+        Self {
+            fixed: default_fixed(),
+        }
     }
 }
 
@@ -275,7 +284,11 @@ pub struct Loaded {
 impl Loaded {
     /// Settings of service `name`, if listed.
     pub fn service(&self, name: &str) -> Option<&ServiceSection> {
-        self.file.services.iter().find(|(k, _)| k.get_ref() == name).map(|(_, v)| v)
+        self.file
+            .services
+            .iter()
+            .find(|(k, _)| k.get_ref() == name)
+            .map(|(_, v)| v)
     }
 
     /// True when `name` is listed.
@@ -293,28 +306,55 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Loaded, ConfigError> {
 
 /// Parses and validates launch-file text; `path` names it in errors.
 pub fn parse(path: &Path, text: &str) -> Result<Loaded, ConfigError> {
-    let file: LaunchFile = toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
+    let file: LaunchFile =
+        toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
     validate(path, text, &file)?;
     let order = start_order(path, text, &file)?;
-    Ok(Loaded { file, text: text.to_string(), order })
+    Ok(Loaded {
+        file,
+        text: text.to_string(),
+        order,
+    })
 }
 
 fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> {
-    let err = |span: std::ops::Range<usize>, field: &str, msg: String| ConfigError::at(path, text, span, field, msg);
+    let err = |span: std::ops::Range<usize>, field: &str, msg: String| {
+        ConfigError::at(path, text, span, field, msg)
+    };
     let name = f.name.get_ref();
-    if name.is_empty() || name.len() > 32 || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
-        return Err(err(f.name.span(), "name", format!("{name:?} is not allowed: use 1 to 32 letters, digits, '-' or '_'")));
+    if name.is_empty()
+        || name.len() > 32
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(err(
+            f.name.span(),
+            "name",
+            format!("{name:?} is not allowed: use 1 to 32 letters, digits, '-' or '_'"),
+        ));
     }
     let r = &f.run;
     if *r.ticks.get_ref() == 0 || *r.ticks.get_ref() > 100_000_000 {
-        return Err(err(r.ticks.span(), "run.ticks", format!("{} is out of range; allowed 1..=100000000", r.ticks.get_ref())));
+        return Err(err(
+            r.ticks.span(),
+            "run.ticks",
+            format!(
+                "{} is out of range; allowed 1..=100000000",
+                r.ticks.get_ref()
+            ),
+        ));
     }
     let ranged = |v: &Spanned<f64>, field: &str, lo: f64, hi: f64| {
         let x = *v.get_ref();
         if x.is_finite() && x >= lo && x <= hi {
             Ok(())
         } else {
-            Err(err(v.span(), field, format!("{x} is out of range; allowed {lo}..={hi}")))
+            Err(err(
+                v.span(),
+                field,
+                format!("{x} is out of range; allowed {lo}..={hi}"),
+            ))
         }
     };
     ranged(&r.tick_s, "run.tick_s", 0.01, 1.0)?;
@@ -323,11 +363,26 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
     ranged(&r.ready_timeout_s, "run.ready_timeout_s", 1.0, 600.0)?;
     let robots = *f.scenario.robots.get_ref();
     if !(1..=mpl_schema::MAX_ROBOTS as u32).contains(&robots) {
-        return Err(err(f.scenario.robots.span(), "scenario.robots", format!("{robots} is out of range; allowed 1..={}", mpl_schema::MAX_ROBOTS)));
+        return Err(err(
+            f.scenario.robots.span(),
+            "scenario.robots",
+            format!(
+                "{robots} is out of range; allowed 1..={}",
+                mpl_schema::MAX_ROBOTS
+            ),
+        ));
     }
     ranged(&f.scenario.spacing, "scenario.spacing", 0.5, 100.0)?;
     if f.scenario.waypoints.len() > mpl_schema::MAX_WAYPOINTS {
-        return Err(err(0..0, "scenario.waypoints", format!("{} waypoints; allowed at most {}", f.scenario.waypoints.len(), mpl_schema::MAX_WAYPOINTS)));
+        return Err(err(
+            0..0,
+            "scenario.waypoints",
+            format!(
+                "{} waypoints; allowed at most {}",
+                f.scenario.waypoints.len(),
+                mpl_schema::MAX_WAYPOINTS
+            ),
+        ));
     }
     let fixed = f.preference.fixed.get_ref();
     let ranges = mpl_flocking::preference::RANGES;
@@ -338,28 +393,49 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
             return Err(err(
                 f.preference.fixed.span(),
                 "preference.fixed",
-                format!("{} = {} is out of range; allowed {lo}..={hi}", names[i], fixed[i]),
+                format!(
+                    "{} = {} is out of range; allowed {lo}..={hi}",
+                    names[i], fixed[i]
+                ),
             ));
         }
     }
     for (svc, section) in &f.services {
         let n = svc.get_ref().as_str();
         if !KNOWN_SERVICES.contains(&n) {
-            return Err(err(svc.span(), "services", format!("unknown service '{n}'; allowed: {}", KNOWN_SERVICES.join(", "))));
+            return Err(err(
+                svc.span(),
+                "services",
+                format!(
+                    "unknown service '{n}'; allowed: {}",
+                    KNOWN_SERVICES.join(", ")
+                ),
+            ));
         }
         if !AVAILABLE_SERVICES.contains(&n) {
             return Err(err(
                 svc.span(),
                 "services",
-                format!("service '{n}' is not available in this build yet; available: {}", AVAILABLE_SERVICES.join(", ")),
+                format!(
+                    "service '{n}' is not available in this build yet; available: {}",
+                    AVAILABLE_SERVICES.join(", ")
+                ),
             ));
         }
         if section.max_restarts > 100 {
-            return Err(err(svc.span(), &format!("services.{n}.max_restarts"), format!("{} is out of range; allowed 0..=100", section.max_restarts)));
+            return Err(err(
+                svc.span(),
+                &format!("services.{n}.max_restarts"),
+                format!("{} is out of range; allowed 0..=100", section.max_restarts),
+            ));
         }
     }
     if !f.services.keys().any(|k| k.get_ref() == "physics") {
-        return Err(err(0..0, "services", "no [services.physics]: physics owns the clock and must run".into()));
+        return Err(err(
+            0..0,
+            "services",
+            "no [services.physics]: physics owns the clock and must run".into(),
+        ));
     }
     Ok(())
 }

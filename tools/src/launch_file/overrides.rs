@@ -13,22 +13,38 @@ pub fn apply(path: &Path, text: &str, overrides: &[String]) -> Result<String, Co
     if overrides.is_empty() {
         return Ok(text.to_string());
     }
-    let bad = |msg: String| ConfigError { path: path.to_path_buf(), line: 0, col: 0, field: "--set".into(), message: msg, snippet: None };
+    let bad = |msg: String| ConfigError {
+        path: path.to_path_buf(),
+        line: 0,
+        col: 0,
+        field: "--set".into(),
+        message: msg,
+        snippet: None,
+    };
     let mut doc: DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| {
         let span = e.span().unwrap_or(0..0);
         ConfigError::at(path, text, span, "", e.message().to_string())
     })?;
     for o in overrides {
-        let (key, raw) = o.split_once('=').ok_or_else(|| bad(format!("'{o}' is not of the form section.key=value")))?;
+        let (key, raw) = o
+            .split_once('=')
+            .ok_or_else(|| bad(format!("'{o}' is not of the form section.key=value")))?;
         let parts: Vec<&str> = key.trim().split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {
             return Err(bad(format!("'{key}' is not a dotted key like run.ticks")));
         }
-        let value: Value = raw.trim().parse().unwrap_or_else(|_| Value::from(raw.trim()));
+        let value: Value = raw
+            .trim()
+            .parse()
+            .unwrap_or_else(|_| Value::from(raw.trim()));
         let mut table = doc.as_table_mut();
         for p in &parts[..parts.len() - 1] {
-            let entry = table.entry(p).or_insert(Item::Table(toml_edit::Table::new()));
-            table = entry.as_table_mut().ok_or_else(|| bad(format!("'{p}' in '{key}' is not a table")))?;
+            let entry = table
+                .entry(p)
+                .or_insert(Item::Table(toml_edit::Table::new()));
+            table = entry
+                .as_table_mut()
+                .ok_or_else(|| bad(format!("'{p}' in '{key}' is not a table")))?;
         }
         table.insert(parts[parts.len() - 1], Item::Value(value));
     }
@@ -41,8 +57,18 @@ mod tests {
 
     #[test]
     fn sets_nested_keys_and_keeps_the_rest() {
-        let out = apply(Path::new("x.toml"), "name = \"a\"\n[run]\nticks = 5\n", &["run.ticks=7".into(), "run.mode=realtime".into()]).unwrap();
-        assert!(out.contains("ticks = 7") && out.contains("mode = \"realtime\"") && out.contains("name = \"a\""), "{out}");
+        let out = apply(
+            Path::new("x.toml"),
+            "name = \"a\"\n[run]\nticks = 5\n",
+            &["run.ticks=7".into(), "run.mode=realtime".into()],
+        )
+        .unwrap();
+        assert!(
+            out.contains("ticks = 7")
+                && out.contains("mode = \"realtime\"")
+                && out.contains("name = \"a\""),
+            "{out}"
+        );
         assert!(apply(Path::new("x.toml"), "", &["nokey".into()]).is_err());
     }
 }

@@ -67,7 +67,16 @@ fn signal_name(s: i32) -> &'static str {
 impl Supervised {
     /// A service not started yet.
     pub fn new(name: &str, section: ServiceSection) -> Self {
-        Self { name: name.to_string(), section, child: None, phase: Phase::Exited, restarts: 0, last_exit: None, ticks: 0, started: Instant::now() }
+        Self {
+            name: name.to_string(),
+            section,
+            child: None,
+            phase: Phase::Exited,
+            restarts: 0,
+            last_exit: None,
+            ticks: 0,
+            started: Instant::now(),
+        }
     }
 
     /// Starts the process: `mpl service NAME`, its own process group, killed if the launcher
@@ -75,11 +84,23 @@ impl Supervised {
     pub fn spawn(&mut self, run_dir: &Path, run_id: &str) -> anyhow::Result<()> {
         let exe = std::env::current_exe().context("locating the mpl executable")?;
         let log_path = crate::run_dir::service_log(run_dir, &self.name);
-        let log = OpenOptions::new().create(true).append(true).open(&log_path).with_context(|| format!("opening {}", log_path.display()))?;
+        let log = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .with_context(|| format!("opening {}", log_path.display()))?;
         let err = log.try_clone()?;
         let mut cmd = Command::new(exe);
-        cmd.arg("service").arg(&self.name).arg("--run-dir").arg(run_dir).arg("--run-id").arg(run_id);
-        cmd.stdin(Stdio::null()).stdout(Stdio::from(log)).stderr(Stdio::from(err)).process_group(0);
+        cmd.arg("service")
+            .arg(&self.name)
+            .arg("--run-dir")
+            .arg(run_dir)
+            .arg("--run-id")
+            .arg(run_id);
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::from(log))
+            .stderr(Stdio::from(err))
+            .process_group(0);
         // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
         unsafe {
             cmd.pre_exec(|| {
@@ -89,7 +110,9 @@ impl Supervised {
                 Ok(())
             });
         }
-        let child = cmd.spawn().with_context(|| format!("starting service {}", self.name))?;
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("starting service {}", self.name))?;
         self.child = Some(child);
         self.phase = Phase::Starting;
         self.started = Instant::now();
@@ -121,7 +144,11 @@ impl Supervised {
 
     /// Backoff before the next restart: backoff_ms doubled per restart, at most 10 s.
     pub fn backoff(&self) -> std::time::Duration {
-        let ms = self.section.backoff_ms.saturating_mul(1u64 << self.restarts.min(16)).min(10_000);
+        let ms = self
+            .section
+            .backoff_ms
+            .saturating_mul(1u64 << self.restarts.min(16))
+            .min(10_000);
         std::time::Duration::from_millis(ms)
     }
 

@@ -79,26 +79,47 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
         None => unique_dir(Path::new("runs"), &format!("{stamp}-{name}")),
     };
     for sub in ["logs", "services"] {
-        std::fs::create_dir_all(run_dir.join(sub)).with_context(|| format!("creating {}", run_dir.join(sub).display()))?;
+        std::fs::create_dir_all(run_dir.join(sub))
+            .with_context(|| format!("creating {}", run_dir.join(sub).display()))?;
     }
-    crate::run_dir::write_atomic(&crate::run_dir::launch_file(&run_dir), loaded.text.as_bytes())?;
+    crate::run_dir::write_atomic(
+        &crate::run_dir::launch_file(&run_dir),
+        loaded.text.as_bytes(),
+    )?;
     let spec = RunSpec::new(&run_id, loaded.file.run.wakeup.wakeup())?;
     say(&format!("run {run_id} -> {}", run_dir.display()));
 
     let started = Instant::now();
-    let mut services: Vec<Supervised> = loaded.order.iter().map(|n| Supervised::new(n, loaded.service(n).cloned().unwrap_or_default())).collect();
+    let mut services: Vec<Supervised> = loaded
+        .order
+        .iter()
+        .map(|n| Supervised::new(n, loaded.service(n).cloned().unwrap_or_default()))
+        .collect();
     let outcome = {
         let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
-        let mut health = rt.subscriber_with_buffer::<Health>(Topic::Health, mpl_runtime::settings(Topic::Health).max_buffer)?;
+        let mut health = rt.subscriber_with_buffer::<Health>(
+            Topic::Health,
+            mpl_runtime::settings(Topic::Health).max_buffer,
+        )?;
         let mut episodes = rt.publisher::<Episode>(Topic::Episode)?;
         let outcome = match start_all(&loaded, &spec, &run_dir, &mut services, &mut health) {
             Ok(()) => {
                 start_episode(&mut episodes, &loaded)?;
-                supervise(&loaded, &spec, &run_dir, &mut services, &mut health, &mut episodes)?
+                supervise(
+                    &loaded,
+                    &spec,
+                    &run_dir,
+                    &mut services,
+                    &mut health,
+                    &mut episodes,
+                )?
             }
             Err(o) => o,
         };
-        stop_all(&mut services, Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()));
+        stop_all(
+            &mut services,
+            Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()),
+        );
         drop((health, episodes));
         drop(rt);
         outcome
@@ -107,7 +128,10 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
     let wall = started.elapsed().as_secs_f64();
     summary::write(&run_dir, &loaded, &spec, &services, &outcome, wall, removed)?;
     match &outcome {
-        Outcome::Completed => say(&format!("run completed in {wall:.2} s; summary in {}", run_dir.join("summary.json").display())),
+        Outcome::Completed => say(&format!(
+            "run completed in {wall:.2} s; summary in {}",
+            run_dir.join("summary.json").display()
+        )),
         Outcome::Interrupted => say("run interrupted; every service stopped"),
         Outcome::Failed(why) => say(&format!("run failed: {why}")),
     }
@@ -136,12 +160,21 @@ fn start_episode(episodes: &mut Publisher<Episode>, loaded: &Loaded) -> anyhow::
 }
 
 /// Reads pending health notices; returns the names that reported ready.
-fn drain_health(health: &mut Subscriber<Health>, services: &mut [Supervised]) -> anyhow::Result<Vec<String>> {
+fn drain_health(
+    health: &mut Subscriber<Health>,
+    services: &mut [Supervised],
+) -> anyhow::Result<Vec<String>> {
     let mut ready = Vec::new();
     while let Some(h) = health.try_recv()? {
-        let Some(s) = services.iter_mut().find(|s| s.name == h.name_str() && s.pid() == Some(h.pid)) else { continue };
+        let Some(s) = services
+            .iter_mut()
+            .find(|s| s.name == h.name_str() && s.pid() == Some(h.pid))
+        else {
+            continue;
+        };
         s.ticks = h.ticks;
-        if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting {
+        if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting
+        {
             s.phase = Phase::Ready;
             ready.push(s.name.clone());
         }
@@ -150,12 +183,20 @@ fn drain_health(health: &mut Subscriber<Health>, services: &mut [Supervised]) ->
 }
 
 /// Starts every service in order, each only after its dependencies are ready.
-fn start_all(loaded: &Loaded, spec: &RunSpec, run_dir: &Path, services: &mut [Supervised], health: &mut Subscriber<Health>) -> Result<(), Outcome> {
+fn start_all(
+    loaded: &Loaded,
+    spec: &RunSpec,
+    run_dir: &Path,
+    services: &mut [Supervised],
+    health: &mut Subscriber<Health>,
+) -> Result<(), Outcome> {
     let timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
     let total = services.len();
     let fail = |m: String| Outcome::Failed(m);
     for i in 0..total {
-        services[i].spawn(run_dir, &spec.run_id).map_err(|e| fail(format!("{e:#}")))?;
+        services[i]
+            .spawn(run_dir, &spec.run_id)
+            .map_err(|e| fail(format!("{e:#}")))?;
         let t0 = Instant::now();
         loop {
             if shutdown::requested() {
@@ -167,10 +208,18 @@ fn start_all(loaded: &Loaded, spec: &RunSpec, run_dir: &Path, services: &mut [Su
             }
             if let Some(status) = services[i].poll_exit() {
                 services[i].phase = Phase::Exited;
-                return Err(fail(format!("service {} exited before it was ready ({}); see {}", services[i].name, describe(&status), crate::run_dir::service_log(run_dir, &services[i].name).display())));
+                return Err(fail(format!(
+                    "service {} exited before it was ready ({}); see {}",
+                    services[i].name,
+                    describe(&status),
+                    crate::run_dir::service_log(run_dir, &services[i].name).display()
+                )));
             }
             if t0.elapsed() > timeout {
-                return Err(fail(format!("service {} did not report ready within {:?}", services[i].name, timeout)));
+                return Err(fail(format!(
+                    "service {} did not report ready within {:?}",
+                    services[i].name, timeout
+                )));
             }
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -195,7 +244,12 @@ fn supervise(
 ) -> anyhow::Result<Outcome> {
     let total_ticks = *loaded.file.run.ticks.get_ref();
     let progress = indicatif::ProgressBar::new(total_ticks);
-    progress.set_style(indicatif::ProgressStyle::with_template("[mpl] {bar:30} {pos}/{len} ticks ({per_sec}, {eta} left)").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    progress.set_style(
+        indicatif::ProgressStyle::with_template(
+            "[mpl] {bar:30} {pos}/{len} ticks ({per_sec}, {eta} left)",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     let outcome = loop {
         if shutdown::requested() {
             break Outcome::Interrupted;
@@ -215,26 +269,46 @@ fn supervise(
             if let Phase::Backoff(at) = s.phase {
                 if Instant::now() >= at {
                     s.restarts += 1;
-                    say(&format!("restarting {} (restart {}/{})", s.name, s.restarts, s.section.max_restarts));
+                    say(&format!(
+                        "restarting {} (restart {}/{})",
+                        s.name, s.restarts, s.section.max_restarts
+                    ));
                     s.spawn(run_dir, &spec.run_id)?;
                 }
                 continue;
             }
-            let Some(status) = s.poll_exit() else { continue };
+            let Some(status) = s.poll_exit() else {
+                continue;
+            };
             if s.name == "physics" && status.success() && summary::physics_finished(run_dir) {
                 s.phase = Phase::Exited;
                 completed = true;
                 continue;
             }
             if s.should_restart(&status) {
-                say(&format!("{} stopped ({}); restarting in {:?}", s.name, describe(&status), s.backoff()));
+                say(&format!(
+                    "{} stopped ({}); restarting in {:?}",
+                    s.name,
+                    describe(&status),
+                    s.backoff()
+                ));
                 s.phase = Phase::Backoff(Instant::now() + s.backoff());
             } else {
                 s.phase = Phase::Exited;
                 let why = if s.section.restart == crate::launch_file::Restart::Never {
-                    format!("service {} died ({}) and its restart policy is \"never\"", s.name, describe(&status))
+                    format!(
+                        "service {} died ({}) and its restart policy is \"never\"",
+                        s.name,
+                        describe(&status)
+                    )
                 } else {
-                    format!("service {} died ({}) after {} restarts (max_restarts = {})", s.name, describe(&status), s.restarts, s.section.max_restarts)
+                    format!(
+                        "service {} died ({}) after {} restarts (max_restarts = {})",
+                        s.name,
+                        describe(&status),
+                        s.restarts,
+                        s.section.max_restarts
+                    )
                 };
                 failure = Some(why);
             }
@@ -266,7 +340,10 @@ fn stop_all(services: &mut [Supervised], grace: Duration) {
     }
     for s in services.iter_mut() {
         if let Some(mut c) = s.child.take() {
-            say(&format!("{} did not stop within {grace:?}; killing it", s.name));
+            say(&format!(
+                "{} did not stop within {grace:?}; killing it",
+                s.name
+            ));
             s.signal(libc::SIGKILL);
             let _ = c.kill();
             if let Ok(status) = c.wait() {

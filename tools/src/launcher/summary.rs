@@ -10,16 +10,29 @@ use super::Outcome;
 use crate::launch_file::Loaded;
 
 fn read_report(run_dir: &Path, name: &str) -> Value {
-    std::fs::read_to_string(crate::run_dir::service_report(run_dir, name)).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or(Value::Null)
+    std::fs::read_to_string(crate::run_dir::service_report(run_dir, name))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null)
 }
 
 /// True when the physics report says every tick was simulated.
 pub fn physics_finished(run_dir: &Path) -> bool {
-    read_report(run_dir, "physics")["finished"].as_bool().unwrap_or(false)
+    read_report(run_dir, "physics")["finished"]
+        .as_bool()
+        .unwrap_or(false)
 }
 
 /// Writes `summary.json`.
-pub fn write(run_dir: &Path, loaded: &Loaded, spec: &RunSpec, services: &[Supervised], outcome: &Outcome, wall_s: f64, removed: usize) -> anyhow::Result<()> {
+pub fn write(
+    run_dir: &Path,
+    loaded: &Loaded,
+    spec: &RunSpec,
+    services: &[Supervised],
+    outcome: &Outcome,
+    wall_s: f64,
+    removed: usize,
+) -> anyhow::Result<()> {
     let physics = read_report(run_dir, "physics");
     let ticks = physics["ticks"].as_u64().unwrap_or(0);
     let physics_wall = physics["wall_s"].as_f64().unwrap_or(0.0);

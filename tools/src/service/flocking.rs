@@ -79,7 +79,10 @@ mod checkpoint {
 
     /// The saved waypoint index (0 when none was saved).
     pub fn load(run_dir: &Path) -> usize {
-        std::fs::read_to_string(path(run_dir)).ok().and_then(|t| t.trim().parse().ok()).unwrap_or(0)
+        std::fs::read_to_string(path(run_dir))
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+            .unwrap_or(0)
     }
 
     /// Saves the waypoint index atomically.

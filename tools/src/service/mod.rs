@@ -20,17 +20,23 @@ pub struct ServiceArgs {
 
 fn load(run_dir: &Path) -> anyhow::Result<Loaded> {
     let path = crate::run_dir::launch_file(run_dir);
-    launch_file::load(&path, &[]).map_err(|e| anyhow::anyhow!("{e}")).context("loading the run's launch file")
+    launch_file::load(&path, &[])
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .context("loading the run's launch file")
 }
 
 /// Runs service `name` until it finishes or is asked to stop.
 pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     let loaded = load(&args.run_dir)?;
     let spec = RunSpec::new(&args.run_id, loaded.file.run.wakeup.wakeup())?;
-    std::fs::create_dir_all(args.run_dir.join("services")).context("creating the services report directory")?;
+    std::fs::create_dir_all(args.run_dir.join("services"))
+        .context("creating the services report directory")?;
     match name {
         "physics" => physics::run(&loaded, &spec, &args.run_dir),
         "flocking" => flocking::run(&loaded, &spec, &args.run_dir),
-        other => bail!("unknown service '{other}'; available: {}", launch_file::AVAILABLE_SERVICES.join(", ")),
+        other => bail!(
+            "unknown service '{other}'; available: {}",
+            launch_file::AVAILABLE_SERVICES.join(", ")
+        ),
     }
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use mpl_physics::World;
-use mpl_runtime::{Publisher, Runtime, RunSpec, WaitError};
+use mpl_runtime::{Publisher, RunSpec, Runtime, WaitError};
 use mpl_schema::{Command, Episode, EpisodeKind, RobotState, SourceId, State, Topic};
 use serde_json::json;
 
@@ -69,8 +69,24 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Err(e) => return Err(e.into()),
         }
         match f.run.mode {
-            Mode::Lockstep => lockstep(&mut rt, &mut world, &mut states, &mut commands, commander, ticks, &mut c),
-            Mode::Realtime => realtime(&mut rt, &mut world, &mut states, &mut commands, ticks, *f.run.tick_s.get_ref() / *f.run.speed.get_ref(), &mut c),
+            Mode::Lockstep => lockstep(
+                &mut rt,
+                &mut world,
+                &mut states,
+                &mut commands,
+                commander,
+                ticks,
+                &mut c,
+            ),
+            Mode::Realtime => realtime(
+                &mut rt,
+                &mut world,
+                &mut states,
+                &mut commands,
+                ticks,
+                *f.run.tick_s.get_ref() / *f.run.speed.get_ref(),
+                &mut c,
+            ),
         }
     })();
     let wall = started.elapsed().as_secs_f64();

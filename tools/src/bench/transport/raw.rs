@@ -24,21 +24,53 @@ struct Ends<T: Message> {
 }
 
 fn open<T: Message>(run_id: &str, busy: bool, send: &str, recv: &str) -> anyhow::Result<Ends<T>> {
+    // The same quality of service as the runtime's ports, so only the API layer differs.
+    let qos = mpl_runtime::settings(super::PING);
     let config = RunSpec::new(run_id, mpl_runtime::Wakeup::Event)?.iceoryx_config()?;
-    let node = NodeBuilder::new().config(&config).create::<ipc::Service>().map_err(|e| anyhow!("{e:?}"))?;
+    let node = NodeBuilder::new()
+        .config(&config)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("{e:?}"))?;
     let svc = |name: &str| -> anyhow::Result<_> {
         let n: ServiceName = name.try_into().map_err(|e| anyhow!("{e:?}"))?;
-        let ps = node.service_builder(&n).publish_subscribe::<T>().subscriber_max_buffer_size(8).history_size(0).open_or_create().map_err(|e| anyhow!("{e:?}"))?;
-        let ev = node.service_builder(&n).event().open_or_create().map_err(|e| anyhow!("{e:?}"))?;
+        let ps = node
+            .service_builder(&n)
+            .publish_subscribe::<T>()
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .max_nodes(qos.max_nodes)
+            .subscriber_max_buffer_size(qos.max_buffer)
+            .history_size(qos.history)
+            .enable_safe_overflow(qos.safe_overflow)
+            .open_or_create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let ev = node
+            .service_builder(&n)
+            .event()
+            .open_or_create()
+            .map_err(|e| anyhow!("{e:?}"))?;
         Ok((ps, ev))
     };
     let (ps_out, ev_out) = svc(send)?;
     let (ps_in, ev_in) = svc(recv)?;
     Ok(Ends {
-        publisher: ps_out.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?,
-        notifier: ev_out.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?,
-        subscriber: ps_in.subscriber_builder().buffer_size(8).create().map_err(|e| anyhow!("{e:?}"))?,
-        listener: ev_in.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?,
+        publisher: ps_out
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?,
+        notifier: ev_out
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?,
+        subscriber: ps_in
+            .subscriber_builder()
+            .buffer_size(qos.pipeline_buffer)
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?,
+        listener: ev_in
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?,
         _node: node,
         busy,
     })
@@ -62,7 +94,10 @@ impl<T: Message> Ends<T> {
         Ok(())
     }
 
-    fn recv(&self, limit: Duration) -> anyhow::Result<Option<iceoryx2::sample::Sample<ipc::Service, T, ()>>> {
+    fn recv(
+        &self,
+        limit: Duration,
+    ) -> anyhow::Result<Option<iceoryx2::sample::Sample<ipc::Service, T, ()>>> {
         let t0 = Instant::now();
         loop {
             if let Some(s) = self.subscriber.receive().map_err(|e| anyhow!("{e:?}"))? {
@@ -74,14 +109,21 @@ impl<T: Message> Ends<T> {
             if self.busy {
                 core::hint::spin_loop();
             } else {
-                self.listener.timed_wait(|_| {}, Duration::from_millis(10)).map_err(|e| anyhow!("{e:?}"))?;
+                self.listener
+                    .timed_wait(|_| {}, Duration::from_millis(10))
+                    .map_err(|e| anyhow!("{e:?}"))?;
             }
         }
     }
 }
 
 /// Ping side of the raw baseline.
-pub fn ping<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -> anyhow::Result<Stats> {
+pub fn ping<T: Message>(
+    case: &str,
+    size: usize,
+    run_id: &str,
+    iters: u64,
+) -> anyhow::Result<Stats> {
     let busy = case.ends_with("busy");
     let result = (|| {
         let ends = open::<T>(run_id, busy, "bench/ping", "bench/pong")?;
@@ -89,10 +131,17 @@ pub fn ping<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -> an
         let mut k = 0;
         loop {
             ends.send(k, None)?;
-            if let Some(s) = ends.recv(Duration::from_millis(50))? {
+            // Drain stale answers until the one for k arrives or 50 ms pass.
+            let t0 = Instant::now();
+            let mut answered = false;
+            while let Some(s) = ends.recv(Duration::from_millis(50).saturating_sub(t0.elapsed()))? {
                 if s.payload().header().tick == k {
+                    answered = true;
                     break;
                 }
+            }
+            if answered {
+                break;
             }
             k += 1;
         }
@@ -102,7 +151,9 @@ pub fn ping<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -> an
             let t0 = Instant::now();
             ends.send(tick, None)?;
             loop {
-                let s = ends.recv(Duration::from_secs(5))?.ok_or_else(|| anyhow!("the echo peer stopped answering"))?;
+                let s = ends
+                    .recv(Duration::from_secs(5))?
+                    .ok_or_else(|| anyhow!("the echo peer stopped answering"))?;
                 if s.payload().header().tick == tick {
                     break;
                 }
@@ -121,7 +172,9 @@ pub fn ping<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -> an
 pub fn echo<T: Message>(case: &str, run_id: &str) -> anyhow::Result<i32> {
     let ends = open::<T>(run_id, case.ends_with("busy"), "bench/pong", "bench/ping")?;
     loop {
-        let Some(m) = ends.recv(Duration::from_secs(30))? else { return Ok(1) };
+        let Some(m) = ends.recv(Duration::from_secs(30))? else {
+            return Ok(1);
+        };
         let tick = m.payload().header().tick;
         if tick == STOP {
             return Ok(0);
