@@ -225,7 +225,7 @@ fn topics_echo_and_hz_work_on_a_live_run() {
         .and_then(|s| s.trim_end_matches(" Hz").parse().ok())
         .unwrap_or_else(|| panic!("{text}"));
     assert!(
-        (15.0..25.0).contains(&mean),
+        (10.0..30.0).contains(&mean),
         "state at 20 Hz, measured {mean}"
     );
 

@@ -80,7 +80,8 @@ impl SourceId {
 
     /// The source with this wire value, if any.
     pub fn from_u32(v: u32) -> Option<Self> {
-        Self::ALL.iter().copied().find(|s| *s as u32 == v)
+        // Ids are 1..=N in ALL's order.
+        v.checked_sub(1).and_then(|i| Self::ALL.get(i as usize)).copied()
     }
 
     /// Lower-case name, as used in launch.toml and logs.
