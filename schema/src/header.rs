@@ -81,7 +81,9 @@ impl SourceId {
     /// The source with this wire value, if any.
     pub fn from_u32(v: u32) -> Option<Self> {
         // Ids are 1..=N in ALL's order.
-        v.checked_sub(1).and_then(|i| Self::ALL.get(i as usize)).copied()
+        v.checked_sub(1)
+            .and_then(|i| Self::ALL.get(i as usize))
+            .copied()
     }
 
     /// Lower-case name, as used in launch.toml and logs.

@@ -87,7 +87,10 @@ print(json.dumps({"hash": s.SCHEMA_HASH, "types": out}))
 /// The mirror shipped with the logger is the one this schema generates.
 #[test]
 fn shipped_python_mirror_is_up_to_date() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../services/logger/mpl_schema.py");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../services/logger/mpl_schema.py"
+    );
     let shipped = std::fs::read_to_string(path).expect("services/logger/mpl_schema.py exists");
     assert!(shipped == python::mirror(), "services/logger/mpl_schema.py is stale: run `mpl schema python --out services/logger/mpl_schema.py`");
 }

@@ -88,11 +88,29 @@ impl Runtime {
         Ok(rt)
     }
 
-    /// Publishers and subscribers currently connected to `topic` (opens it if needed).
-    pub fn topic_ports<T: Message>(&self, topic: Topic) -> Result<(usize, usize), RuntimeError> {
+    /// Publishers and subscribers connected to `topic`; `None` when no process of the run has
+    /// opened it.
+    pub fn topic_ports<T: Message>(
+        &self,
+        topic: Topic,
+    ) -> Result<Option<(usize, usize)>, RuntimeError> {
+        let name: ServiceName = topic
+            .service_name()
+            .as_str()
+            .try_into()
+            .map_err(|e| RuntimeError::transport("name", topic.name(), e))?;
+        let exists = ipc::Service::does_exist(
+            &name,
+            self.node.config(),
+            MessagingPattern::PublishSubscribe,
+        )
+        .map_err(|e| RuntimeError::transport("look up", topic.name(), e))?;
+        if !exists {
+            return Ok(None);
+        }
         let (pubsub, _) = crate::pubsub::open_topic::<T>(&self.node, topic)?;
         let d = pubsub.dynamic_config();
-        Ok((d.number_of_publishers(), d.number_of_subscribers()))
+        Ok(Some((d.number_of_publishers(), d.number_of_subscribers())))
     }
 
     /// A publisher on `topic`, stamped with this service's source id.

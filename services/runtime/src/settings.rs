@@ -38,13 +38,29 @@ pub fn settings(topic: Topic) -> TopicSettings {
     };
     match topic {
         // Read by every service, the logger, the recorder and a tool or two.
-        Topic::State => TopicSettings { max_subscribers: 10, ..base },
+        Topic::State => TopicSettings {
+            max_subscribers: 10,
+            ..base
+        },
         Topic::Command => base,
         // Large and published rarely; late joiners need the last one.
-        Topic::Scene | Topic::Plan => TopicSettings { max_buffer: 4, pipeline_buffer: 2, ..base },
+        Topic::Scene | Topic::Plan => TopicSettings {
+            max_buffer: 4,
+            pipeline_buffer: 2,
+            ..base
+        },
         // Every service publishes health; the launcher must not miss a notice.
-        Topic::Health => TopicSettings { max_publishers: 16, max_buffer: 64, pipeline_buffer: 64, history: 0, ..base },
-        Topic::Episode => TopicSettings { max_publishers: 4, ..base },
+        Topic::Health => TopicSettings {
+            max_publishers: 16,
+            max_buffer: 64,
+            pipeline_buffer: 64,
+            history: 0,
+            ..base
+        },
+        Topic::Episode => TopicSettings {
+            max_publishers: 4,
+            ..base
+        },
         Topic::Instruction | Topic::Preference | Topic::Truth => base,
     }
 }

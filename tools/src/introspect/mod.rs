@@ -70,7 +70,7 @@ fn observer(spec: &RunSpec, what: &str) -> anyhow::Result<Runtime> {
     )?)
 }
 
-fn ports<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<(usize, usize)> {
+fn ports<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<Option<(usize, usize)>> {
     Ok(rt.topic_ports::<T>(topic)?)
 }
 
@@ -84,11 +84,14 @@ pub fn topics(run: Option<&str>) -> anyhow::Result<i32> {
         "topic", "message", "publishers", "subscribers"
     );
     for topic in Topic::ALL {
-        let (p, s) = with_type!(topic, ports(&rt, topic))?;
         let t = mpl_schema::all_types()
             .into_iter()
             .find(|t| t.name == topic.message_name());
         let type_name = t.map(|t| t.type_name).unwrap_or("?");
+        let (p, s) = match with_type!(topic, ports(&rt, topic))? {
+            Some((p, s)) => (p.to_string(), s.to_string()),
+            None => ("-".to_string(), "-".to_string()),
+        };
         println!("{:<12} {:<18} {:>10} {:>11}", topic.name(), type_name, p, s);
     }
     Ok(0)

@@ -7,7 +7,7 @@ mod order;
 mod overrides;
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use mpl_physics::PresetName;
 use serde::Deserialize;
@@ -301,7 +301,13 @@ impl Loaded {
 pub fn load(path: &Path, overrides: &[String]) -> Result<Loaded, ConfigError> {
     let original = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, &e))?;
     let text = overrides::apply(path, &original, overrides)?;
-    parse(path, &text)
+    parse(path, &text).map_err(|mut e| {
+        if !overrides.is_empty() {
+            // Lines and columns then refer to the file with the overrides applied.
+            e.path = PathBuf::from(format!("{} (with command-line overrides)", path.display()));
+        }
+        e
+    })
 }
 
 /// Parses and validates launch-file text; `path` names it in errors.
