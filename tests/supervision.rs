@@ -25,11 +25,8 @@ fn wait_for_pid(run_dir: &std::path::Path, service: &str) -> u32 {
 
 #[test]
 fn sigint_in_realtime_stops_everything_within_the_grace_period() {
-    let dir = temp_dir("sigint");
-    let run_dir = dir.join("run");
-    let mut bg = Background::start(
-        &default_launch(),
-        &run_dir,
+    let (run_dir, mut bg) = Background::ready(
+        "sigint",
         &[
             "--mode",
             "realtime",
@@ -38,11 +35,6 @@ fn sigint_in_realtime_stops_everything_within_the_grace_period() {
             "--set",
             "run.grace_s=2.0",
         ],
-    );
-    assert!(
-        bg.wait_for_line("episode started", Duration::from_secs(30)),
-        "never ready: {:?}",
-        bg.seen
     );
     std::thread::sleep(Duration::from_millis(700));
     assert!(service_pid(&run_dir, "physics").is_some(), "physics runs");
@@ -75,12 +67,8 @@ fn sigint_in_realtime_stops_everything_within_the_grace_period() {
 
 #[test]
 fn a_killed_service_is_restarted_under_on_failure_and_the_run_completes() {
-    let dir = temp_dir("restart");
-    let run_dir = dir.join("run");
-    // 30 s of simulated flight at 50x real time: long enough to kill flocking mid-run.
-    let mut bg = Background::start(
-        &default_launch(),
-        &run_dir,
+    let (run_dir, mut bg) = Background::ready(
+        "restart",
         &[
             "--mode",
             "realtime",
@@ -89,11 +77,6 @@ fn a_killed_service_is_restarted_under_on_failure_and_the_run_completes() {
             "--set",
             "run.speed=50.0",
         ],
-    );
-    assert!(
-        bg.wait_for_line("episode started", Duration::from_secs(30)),
-        "{:?}",
-        bg.seen
     );
     std::thread::sleep(Duration::from_millis(200));
     let pid = wait_for_pid(&run_dir, "flocking");
@@ -119,11 +102,8 @@ fn a_killed_service_is_restarted_under_on_failure_and_the_run_completes() {
 
 #[test]
 fn a_killed_service_stops_the_run_under_never() {
-    let dir = temp_dir("never");
-    let run_dir = dir.join("run");
-    let mut bg = Background::start(
-        &default_launch(),
-        &run_dir,
+    let (run_dir, mut bg) = Background::ready(
+        "never",
         &[
             "--mode",
             "realtime",
@@ -132,11 +112,6 @@ fn a_killed_service_stops_the_run_under_never() {
             "--set",
             "services.flocking.restart=\"never\"",
         ],
-    );
-    assert!(
-        bg.wait_for_line("episode started", Duration::from_secs(30)),
-        "{:?}",
-        bg.seen
     );
     let pid = wait_for_pid(&run_dir, "flocking");
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
@@ -160,18 +135,8 @@ fn a_killed_service_stops_the_run_under_never() {
 
 #[test]
 fn topics_echo_and_hz_work_on_a_live_run() {
-    let dir = temp_dir("introspect");
-    let run_dir = dir.join("run");
-    let mut bg = Background::start(
-        &default_launch(),
-        &run_dir,
-        &["--mode", "realtime", "--ticks", "100000"],
-    );
-    assert!(
-        bg.wait_for_line("episode started", Duration::from_secs(30)),
-        "{:?}",
-        bg.seen
-    );
+    let (_run_dir, mut bg) =
+        Background::ready("introspect", &["--mode", "realtime", "--ticks", "100000"]);
     let run_id = announced_run_id(&bg);
 
     let topics = mpl().args(["topics", "--run", &run_id]).output().unwrap();

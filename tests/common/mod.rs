@@ -136,6 +136,19 @@ impl Background {
         }
     }
 
+    /// Starts `mpl launch` on the default launch file in a fresh directory and waits until
+    /// the episode has started. Returns the run directory and the launcher.
+    pub fn ready(tag: &str, args: &[&str]) -> (PathBuf, Self) {
+        let run_dir = temp_dir(tag).join("run");
+        let mut bg = Self::start(&default_launch(), &run_dir, args);
+        assert!(
+            bg.wait_for_line("episode started", Duration::from_secs(30)),
+            "{tag}: never ready: {:?}",
+            bg.seen
+        );
+        (run_dir, bg)
+    }
+
     /// Waits until a stderr line contains `needle`.
     pub fn wait_for_line(&mut self, needle: &str, limit: Duration) -> bool {
         let t0 = Instant::now();

@@ -39,6 +39,14 @@ fn publish_state(publisher: &mut Publisher<State>, world: &World) -> anyhow::Res
     Ok(ns)
 }
 
+/// Copies a command's desired velocities into the held set (robots it does not mention keep
+/// their last command).
+fn hold(v_d: &mut [[f64; 3]], command: &[[f64; 3]]) {
+    for (dst, src) in v_d.iter_mut().zip(command) {
+        *dst = *src;
+    }
+}
+
 /// Counters reported at exit.
 #[derive(Default)]
 struct Counters {
@@ -136,9 +144,7 @@ fn lockstep(
                 }
             };
             c.commands += 1;
-            for (dst, src) in v_d.iter_mut().zip(cmd.active()) {
-                *dst = *src;
-            }
+            hold(&mut v_d, cmd.active());
         }
         world.advance(&v_d);
         rt.tick_done()?;
@@ -178,9 +184,7 @@ fn realtime(
         // The newest command wins; without one the last is held (zero-order hold).
         if let Some(cmd) = commands.latest()? {
             c.commands += 1;
-            for (dst, src) in v_d.iter_mut().zip(cmd.active()) {
-                *dst = *src;
-            }
+            hold(&mut v_d, cmd.active());
         }
         world.advance(&v_d);
         rt.tick_done()?;
