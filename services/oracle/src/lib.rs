@@ -1,5 +1,23 @@
-//! The oracle library: simulated supervisors (user profiles, true preference h*, the
-//! instruction model of paper eq. 3, interventions).
+//! The oracle library: simulated supervisors.
 //!
-//! Not implemented yet: this crate reserves its place in the workspace; the user model lands
-//! with the oracle issue (#6). `mpl launch` refuses a launch file that starts an oracle.
+//! A [`User`] is the latent tuple (type, a, c, b) of the `mpl-synth-1` task family
+//! (`peers/meta/README.md`); its true preference h*(I) is [`synth::h_star`] applied to the
+//! live feature vector I. The [`instruction`] module is the supervisor's rule (paper eq. 3,
+//! spec/mpl.md section 4), [`interventions`] turns instructions into interventions, and
+//! [`supervisor::Supervisor`] runs one episode tick by tick. Nothing here knows iceoryx2.
+
+pub mod instruction;
+pub mod interventions;
+pub mod sampler;
+pub mod supervisor;
+pub mod synth;
+pub mod user;
+pub mod user_file;
+
+pub use instruction::{instruct, Judgement, PATIENCE_BAND, THRESHOLD};
+pub use interventions::{Intervention, InterventionLog};
+pub use sampler::{sample_users, Split};
+pub use supervisor::{PeriodReport, Supervisor, SupervisorConfig};
+pub use synth::{h_star, situation_of, Family, Situation};
+pub use user::{User, UserError, UserType};
+pub use user_file::{load_users, save_users, UserFileError};

@@ -1,0 +1,180 @@
+//! User files: the hand-written TOML a lab keeps for its volunteers (spec/mpl.md section 3).
+//!
+//! ```toml
+//! [[user]]
+//! id = "volunteer-07"
+//! type = "reserved"        # aggressive | medium | reserved
+//! a = -0.72                # [-1, 1]
+//! c = 0.35                 # [-1, 1]
+//! b = [0.01, -0.02, 0.0, 0.03]
+//! ```
+
+use std::collections::HashSet;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::user::User;
+
+/// A problem with a user file; names the file, the line, the user and the field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UserFileError {
+    /// The file.
+    pub path: PathBuf,
+    /// 1-based line, 0 when unknown.
+    pub line: usize,
+    /// 1-based `[[user]]` entry, when the problem is inside one.
+    pub entry: Option<usize>,
+    /// The user's id, when known.
+    pub user: Option<String>,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+impl std::error::Error for UserFileError {}
+
+impl fmt::Display for UserFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.path.display())?;
+        if self.line > 0 {
+            write!(f, ":{}", self.line)?;
+        }
+        match (&self.user, self.entry) {
+            (Some(id), Some(n)) => write!(f, ": user {id:?} (entry {n})")?,
+            (None, Some(n)) => write!(f, ": user entry {n}")?,
+            (Some(id), None) => write!(f, ": user {id:?}")?,
+            (None, None) => {}
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct Doc {
+    #[serde(default)]
+    user: Vec<toml::Spanned<User>>,
+}
+
+#[derive(Serialize)]
+struct DocOut<'a> {
+    user: &'a [User],
+}
+
+/// The `[[user]]` entry (1-based) that contains byte `offset`, and its `id` if it has one.
+fn entry_at(text: &str, offset: usize) -> (Option<usize>, Option<String>) {
+    let starts: Vec<usize> = text.match_indices("[[user]]").map(|(i, _)| i).collect();
+    let Some(k) = starts.iter().rposition(|s| *s <= offset) else { return (None, None) };
+    let end = starts.get(k + 1).copied().unwrap_or(text.len());
+    let id = text[starts[k]..end].lines().find_map(|l| {
+        let rest = l.trim().strip_prefix("id")?.trim_start().strip_prefix('=')?.trim();
+        Some(rest.trim_matches('"').to_string())
+    });
+    (Some(k + 1), id)
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Parses user-file text; `path` names it in errors. Unknown keys, unknown types, values out
+/// of range and duplicate ids are refused.
+pub fn parse_users(path: &Path, text: &str) -> Result<Vec<User>, UserFileError> {
+    let err = |line: usize, entry: Option<usize>, user: Option<String>, message: String| UserFileError { path: path.to_path_buf(), line, entry, user, message };
+    let doc: Doc = toml::from_str(text).map_err(|e| {
+        let offset = e.span().map(|s| s.start).unwrap_or(0);
+        let (entry, user) = entry_at(text, offset);
+        let line = if e.span().is_some() { line_of(text, offset) } else { 0 };
+        err(line, entry, user, e.message().trim().to_string())
+    })?;
+    let mut seen = HashSet::new();
+    let mut users = Vec::with_capacity(doc.user.len());
+    for (i, spanned) in doc.user.into_iter().enumerate() {
+        let line = line_of(text, spanned.span().start);
+        let u = spanned.into_inner();
+        u.validate().map_err(|e| err(line, Some(i + 1), Some(u.id.clone()), e.field_and_reason()))?;
+        if !seen.insert(u.id.clone()) {
+            return Err(err(line, Some(i + 1), Some(u.id.clone()), "id is a duplicate: every id must be unique in the file".into()));
+        }
+        users.push(u);
+    }
+    if users.is_empty() {
+        return Err(err(0, None, None, "no [[user]] entries".into()));
+    }
+    Ok(users)
+}
+
+/// Reads and parses a user file.
+pub fn load_users(path: &Path) -> Result<Vec<User>, UserFileError> {
+    let text = std::fs::read_to_string(path).map_err(|e| UserFileError { path: path.to_path_buf(), line: 0, entry: None, user: None, message: format!("cannot read the user file: {e}") })?;
+    parse_users(path, &text)
+}
+
+/// The TOML text of a user file holding `users`.
+pub fn users_to_toml(users: &[User]) -> String {
+    toml::to_string(&DocOut { user: users }).unwrap_or_default()
+}
+
+/// Writes `users` to `path` atomically (temporary file, then rename).
+pub fn save_users(path: &Path, users: &[User]) -> std::io::Result<()> {
+    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
+    std::fs::write(&tmp, users_to_toml(users))?;
+    std::fs::rename(&tmp, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::user::UserType;
+
+    const GOOD: &str = r#"
+[[user]]
+id = "volunteer-07"
+type = "reserved"
+a = -0.72
+c = 0.35
+b = [0.01, -0.02, 0.0, 0.03]
+
+[[user]]
+id = "volunteer-08"
+type = "aggressive"
+a = 0.9
+c = -0.1
+b = [0.0, 0.0, 0.0, 0.0]
+"#;
+
+    fn bad(text: &str) -> String {
+        parse_users(Path::new("users.toml"), text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn a_hand_written_file_round_trips() {
+        let users = parse_users(Path::new("users.toml"), GOOD).unwrap();
+        assert_eq!(users.len(), 2);
+        assert_eq!(users[0].user_type, UserType::Reserved);
+        assert_eq!(users[0].b, [0.01, -0.02, 0.0, 0.03]);
+        let again = parse_users(Path::new("again.toml"), &users_to_toml(&users)).unwrap();
+        assert_eq!(again, users);
+    }
+
+    #[test]
+    fn each_bad_file_names_the_user_and_the_field() {
+        let m = bad(&GOOD.replace("c = -0.1", "c = -0.1\nmood = 3"));
+        assert!(m.contains("users.toml:14") && m.contains("\"volunteer-08\" (entry 2)") && m.contains("unknown field `mood`"), "{m}");
+        let m = bad(&GOOD.replace("a = 0.9", "a = 1.5"));
+        assert!(m.contains("\"volunteer-08\" (entry 2)") && m.contains("a = 1.5 is out of range; allowed -1..=1"), "{m}");
+        let m = bad(&GOOD.replace("volunteer-08", "volunteer-07"));
+        assert!(m.contains("\"volunteer-07\" (entry 2)") && m.contains("duplicate"), "{m}");
+        let m = bad(&GOOD.replace("\"reserved\"", "\"grumpy\""));
+        assert!(m.contains("\"volunteer-07\" (entry 1)") && m.contains("unknown variant `grumpy`") && m.contains("`aggressive`, `medium`, `reserved`"), "{m}");
+        let m = bad(&GOOD.replace("b = [0.01, -0.02, 0.0, 0.03]", "b = [0.01, -0.02, 0.0]"));
+        assert!(m.contains("\"volunteer-07\" (entry 1)") && m.contains("expected"), "{m}");
+        let m = bad(&GOOD.replace("b = [0.0, 0.0, 0.0, 0.0]", "b = [0.0, 0.0, 2.0, 0.0]"));
+        assert!(m.contains("b[2] = 2 is out of range"), "{m}");
+        let m = bad("");
+        assert!(m.contains("no [[user]] entries"), "{m}");
+        let m = bad(&GOOD.replace("id = \"volunteer-08\"\n", ""));
+        assert!(m.contains("entry 2") && m.contains("missing field `id`"), "{m}");
+    }
+}
