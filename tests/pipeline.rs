@@ -63,6 +63,15 @@ fn lockstep_2000_ticks_is_bit_identical_across_runs_and_matches_in_process() {
         sim["final_state"], fa,
         "multi-process must equal in-process bit for bit"
     );
+    let oracle = json(&a.join("services").join("oracle.json"));
+    assert_eq!(
+        sim["oracle"]["intervention_log"], oracle["intervention_log"],
+        "the supervisor too"
+    );
+    assert_eq!(
+        oracle["intervention_log"],
+        json(&b.join("services").join("oracle.json"))["intervention_log"]
+    );
 
     let (c, _) = run_ok("det-c", &["--ticks", "2000", "--set", "seed=8"]);
     assert_ne!(final_state(&c), fa, "another seed gives another trajectory");

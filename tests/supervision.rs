@@ -194,6 +194,19 @@ fn topics_echo_and_hz_work_on_a_live_run() {
         "state at 20 Hz, measured {mean}"
     );
 
+    // The oracle publishes h* every tick.
+    let truth = mpl()
+        .args(["echo", "truth", "--count", "2", "--run", &run_id])
+        .output()
+        .unwrap();
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&truth.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2, "{}", String::from_utf8_lossy(&truth.stderr));
+    assert_eq!(lines[0]["h_star"].as_array().unwrap().len(), 4);
+    assert_eq!(lines[0]["header"]["source"], 5, "published by the oracle");
+
     let bad = mpl()
         .args(["echo", "nosuch", "--run", &run_id])
         .output()

@@ -8,6 +8,7 @@ mod launcher;
 mod pipeline;
 mod run_dir;
 mod service;
+mod users;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -52,6 +53,9 @@ enum Cmd {
         /// The run id.
         #[arg(long)]
         run_id: String,
+        /// Folder of the original launch file (default: the run directory).
+        #[arg(long)]
+        base_dir: Option<PathBuf>,
     },
     /// List the topics of a live run: publishers, subscribers, message type.
     Topics {
@@ -90,6 +94,11 @@ enum Cmd {
         /// Override any key: --set section.key=value (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         sets: Vec<String>,
+    },
+    /// Simulated users: sample a user file, check a hand-written one.
+    Users {
+        #[command(subcommand)]
+        what: users::UsersCmd,
     },
     /// Schema tools.
     Schema {
@@ -143,7 +152,19 @@ fn main() -> ExitCode {
             name,
             run_dir,
             run_id,
-        } => service::run(&name, &service::ServiceArgs { run_dir, run_id }).map(|()| 0),
+            base_dir,
+        } => {
+            let base_dir = base_dir.unwrap_or_else(|| run_dir.clone());
+            service::run(
+                &name,
+                &service::ServiceArgs {
+                    run_dir,
+                    run_id,
+                    base_dir,
+                },
+            )
+            .map(|()| 0)
+        }
         Cmd::Topics { run } => introspect::topics(run.as_deref()),
         Cmd::Echo { topic, count, run } => introspect::echo(&topic, count, run.as_deref()),
         Cmd::Hz {
@@ -152,6 +173,7 @@ fn main() -> ExitCode {
             run,
         } => introspect::hz(&topic, seconds, run.as_deref()),
         Cmd::Simulate { file, sets } => simulate(&file, &sets),
+        Cmd::Users { what } => users::run(what),
         Cmd::Schema { what } => schema(what),
         Cmd::Bench { what } => bench::run(what),
     };
@@ -172,10 +194,11 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
             return Ok(2);
         }
     };
-    let world = pipeline::simulate(&loaded)?;
+    let sim = pipeline::simulate(&loaded)?;
+    let oracle = sim.supervisor.as_ref().map(pipeline::oracle_report);
     println!(
         "{}",
-        serde_json::json!({"ticks": world.tick(), "final_state": pipeline::final_state_json(&world)})
+        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "oracle": oracle})
     );
     Ok(0)
 }

@@ -3,6 +3,7 @@
 //! exactly the same results; the tests compare the two bit for bit.
 
 use mpl_flocking::{desired_velocities, HumanPreference, Neighbour, Params, Route};
+use mpl_oracle::Supervisor;
 use mpl_physics::{FlawPreset, World, WorldConfig};
 use nalgebra::Vector3;
 
@@ -52,14 +53,27 @@ pub fn fixed_preference(loaded: &Loaded) -> anyhow::Result<HumanPreference> {
         .ok_or_else(|| anyhow::anyhow!("preference.fixed is not finite"))
 }
 
-/// Runs the launch file's lockstep episode in this process with the same libraries and
-/// returns the final world.
-pub fn simulate(loaded: &Loaded) -> anyhow::Result<World> {
+/// The outcome of an in-process episode.
+pub struct Simulated {
+    /// The final world.
+    pub world: World,
+    /// The supervisor, when the launch file runs an oracle.
+    pub supervisor: Option<Supervisor>,
+}
+
+/// Runs the launch file's lockstep episode in this process with the same libraries, in the
+/// order the services compute: state k, then command k (flocking) and truth/instruction k
+/// (oracle), then physics advances.
+pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
     let mut world = World::new(world_config(loaded))?;
     let pref = fixed_preference(loaded)?;
     let params = Params::default();
     let mut route = Route::new(loaded.file.scenario.waypoints.clone());
     let commander = loaded.has("flocking");
+    let mut supervisor = loaded
+        .has("oracle")
+        .then(|| Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()));
+    let h_hat = pref.normalised();
     let mut v_d = vec![[0.0; 3]; world.len()];
     while world.tick() < *loaded.file.run.ticks.get_ref() {
         if commander {
@@ -68,9 +82,17 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<World> {
             let shared: Vec<[f64; 3]> = snaps.iter().map(|s| s.shared_pos).collect();
             v_d = flocking_step(&own, &shared, &mut route, &pref, &params);
         }
+        if let Some(s) = &mut supervisor {
+            s.observe(
+                world.tick(),
+                &world.behaviour(),
+                &world.features(),
+                Some(&h_hat),
+            );
+        }
         world.advance(&v_d);
     }
-    Ok(world)
+    Ok(Simulated { world, supervisor })
 }
 
 /// The final state as the physics report writes it.
@@ -81,4 +103,26 @@ pub fn final_state_json(world: &World) -> serde_json::Value {
             .map(|r| serde_json::json!({"pos": r.pos, "vel": r.vel}))
             .collect(),
     )
+}
+
+/// The supervisor's report: the user, the counts and the intervention log (as the oracle
+/// service writes it to `services/oracle.json`).
+pub fn oracle_report(sup: &Supervisor) -> serde_json::Value {
+    let log = sup.log();
+    let (mean, sd) = log
+        .duration_stats()
+        .map(|(m, s)| (Some(m), Some(s)))
+        .unwrap_or((None, None));
+    serde_json::json!({
+        "service": "oracle",
+        "user": sup.user(),
+        "periods": log.periods,
+        "interventions": log.count(),
+        "intervention_duration_mean": mean,
+        "intervention_duration_sd": sd,
+        "instruction_steps": log.instruction_steps,
+        "qualified_periods": log.qualified_periods,
+        "qualified_since_period": log.qualified_since,
+        "intervention_log": log.all(),
+    })
 }

@@ -49,7 +49,13 @@ pub fn rule(h_star: f64, r: f64) -> i32 {
 /// period, `h_hat` the preference the team was last told to fly (None: unknown),
 /// `near_obstacle` whether safety is observable, `patience` whether to wait on behaviours
 /// still moving toward Ĥ.
-pub fn instruct(h_star: &[f64; 4], r: &[f64; 4], h_hat: Option<&[f64; 4]>, near_obstacle: bool, patience: bool) -> Judgement {
+pub fn instruct(
+    h_star: &[f64; 4],
+    r: &[f64; 4],
+    h_hat: Option<&[f64; 4]>,
+    near_obstacle: bool,
+    patience: bool,
+) -> Judgement {
     let mut j = Judgement::default();
     for b in 0..4 {
         if b == SAFETY && !near_obstacle {
@@ -112,8 +118,14 @@ mod tests {
         assert_eq!(waiting.waiting, 0b0001);
         assert!(!waiting.qualified());
         // Patience off: the plain rule of the paper.
-        assert_eq!(instruct(&h_star, &r, Some(&[0.6, 0.5, 0.5, 0.5]), false, false).ins, [1, 0, 0, 0]);
+        assert_eq!(
+            instruct(&h_star, &r, Some(&[0.6, 0.5, 0.5, 0.5]), false, false).ins,
+            [1, 0, 0, 0]
+        );
         // Arrived where it was told (within 0.05) but that is not what the user wants.
-        assert_eq!(instruct(&h_star, &r, Some(&[0.22, 0.5, 0.5, 0.5]), false, true).ins, [1, 0, 0, 0]);
+        assert_eq!(
+            instruct(&h_star, &r, Some(&[0.22, 0.5, 0.5, 0.5]), false, true).ins,
+            [1, 0, 0, 0]
+        );
     }
 }

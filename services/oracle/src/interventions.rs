@@ -48,7 +48,12 @@ impl InterventionLog {
         }
         if j.intervening() {
             self.instruction_steps += 1;
-            let run = self.open.get_or_insert(Intervention { start_tick: tick, start_period: period, duration: 0, instructions: [0; 4] });
+            let run = self.open.get_or_insert(Intervention {
+                start_tick: tick,
+                start_period: period,
+                duration: 0,
+                instructions: [0; 4],
+            });
             run.duration += 1;
             for (n, i) in run.instructions.iter_mut().zip(j.ins) {
                 *n += u64::from(i != 0);
@@ -87,20 +92,36 @@ mod tests {
     use super::*;
 
     fn j(ins: [i32; 4]) -> Judgement {
-        Judgement { ins, judged: 0b0111, waiting: 0 }
+        Judgement {
+            ins,
+            judged: 0b0111,
+            waiting: 0,
+        }
     }
 
     /// A scripted episode: 0 . + + . . - . + (periods of 20 ticks).
     #[test]
     fn runs_are_counted_with_their_durations() {
-        let script = [[0; 4], [1, 0, 0, 0], [1, 1, 0, 0], [0; 4], [0; 4], [0, 0, -1, 0], [0; 4], [0, 1, 0, 0]];
+        let script = [
+            [0; 4],
+            [1, 0, 0, 0],
+            [1, 1, 0, 0],
+            [0; 4],
+            [0; 4],
+            [0, 0, -1, 0],
+            [0; 4],
+            [0, 1, 0, 0],
+        ];
         let mut log = InterventionLog::default();
         for (p, ins) in script.iter().enumerate() {
             log.record(p as u64, 19 + 20 * p as u64, &j(*ins));
         }
         let all = log.all();
         assert_eq!(log.count(), 3);
-        assert_eq!(all.iter().map(|i| i.duration).collect::<Vec<_>>(), [2, 1, 1]);
+        assert_eq!(
+            all.iter().map(|i| i.duration).collect::<Vec<_>>(),
+            [2, 1, 1]
+        );
         assert_eq!(all[0].start_period, 1);
         assert_eq!(all[0].start_tick, 39);
         assert_eq!(all[0].instructions, [2, 1, 0, 0]);
@@ -116,7 +137,10 @@ mod tests {
     #[test]
     fn qualified_since_tracks_the_last_unqualified_period() {
         let mut log = InterventionLog::default();
-        for (p, ins) in [[1, 0, 0, 0], [0; 4], [1, 0, 0, 0], [0; 4], [0; 4]].iter().enumerate() {
+        for (p, ins) in [[1, 0, 0, 0], [0; 4], [1, 0, 0, 0], [0; 4], [0; 4]]
+            .iter()
+            .enumerate()
+        {
             log.record(p as u64, p as u64, &j(*ins));
         }
         assert_eq!(log.qualified_since, Some(3));

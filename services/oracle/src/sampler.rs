@@ -40,7 +40,9 @@ impl Split {
 
     /// The split with this name.
     pub fn from_name(name: &str) -> Option<Self> {
-        [Split::Train, Split::Val, Split::Test].into_iter().find(|s| s.name() == name)
+        [Split::Train, Split::Val, Split::Test]
+            .into_iter()
+            .find(|s| s.name() == name)
     }
 }
 
@@ -59,12 +61,20 @@ pub fn sample_users(seed: u64, split: Split, family: Family, count: usize) -> Ve
     let mut rng = stream(seed, split, family);
     (0..count)
         .map(|i| {
-            let user_type = UserType::from_index(rng.random_range(0..3)).unwrap_or(UserType::Medium);
-            let a = (user_type.a_centre() + A_SD * rng.sample::<f64, _>(StandardNormal)).clamp(-1.0, 1.0);
+            let user_type =
+                UserType::from_index(rng.random_range(0..3)).unwrap_or(UserType::Medium);
+            let a = (user_type.a_centre() + A_SD * rng.sample::<f64, _>(StandardNormal))
+                .clamp(-1.0, 1.0);
             let c = rng.random_range(-1.0..1.0);
             let b = [0; 4].map(|_| B_SD * rng.sample::<f64, _>(StandardNormal));
             let c = if family == Family::V1 { c } else { 0.0 };
-            User { id: format!("{}-{seed}-{i:05}", split.name()), user_type, a, c, b }
+            User {
+                id: format!("{}-{seed}-{i:05}", split.name()),
+                user_type,
+                a,
+                c,
+                b,
+            }
         })
         .collect()
 }
@@ -91,12 +101,17 @@ mod tests {
             let share = of.len() as f64 / users.len() as f64;
             assert!((share - 1.0 / 3.0).abs() < 0.02, "{t:?} share {share}");
             let mean_a = of.iter().map(|u| u.a).sum::<f64>() / of.len() as f64;
-            assert!((mean_a - t.a_centre()).abs() < 0.02, "{t:?} mean a {mean_a}");
+            assert!(
+                (mean_a - t.a_centre()).abs() < 0.02,
+                "{t:?} mean a {mean_a}"
+            );
         }
         let mean_c = users.iter().map(|u| u.c).sum::<f64>() / users.len() as f64;
         assert!(mean_c.abs() < 0.03);
         let sd_b = (users.iter().map(|u| u.b[0] * u.b[0]).sum::<f64>() / users.len() as f64).sqrt();
         assert!((sd_b - B_SD).abs() < 0.002, "sd b {sd_b}");
-        assert!(sample_users(0, Split::Train, Family::V0, 10).iter().all(|u| u.c == 0.0));
+        assert!(sample_users(0, Split::Train, Family::V0, 10)
+            .iter()
+            .all(|u| u.c == 0.0));
     }
 }

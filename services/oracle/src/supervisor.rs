@@ -20,7 +20,11 @@ pub struct SupervisorConfig {
 
 impl Default for SupervisorConfig {
     fn default() -> Self {
-        Self { family: Family::V1, period_ticks: 20, patience: true }
+        Self {
+            family: Family::V1,
+            period_ticks: 20,
+            patience: true,
+        }
     }
 }
 
@@ -62,7 +66,14 @@ pub struct Supervisor {
 impl Supervisor {
     /// A supervisor for `user`, at the start of an episode.
     pub fn new(cfg: SupervisorConfig, user: User) -> Self {
-        Self { cfg, user, sum: [0.0; 4], ticks_in_period: 0, period: 0, log: InterventionLog::default() }
+        Self {
+            cfg,
+            user,
+            sum: [0.0; 4],
+            ticks_in_period: 0,
+            period: 0,
+            log: InterventionLog::default(),
+        }
     }
 
     /// The user.
@@ -78,8 +89,17 @@ impl Supervisor {
     /// Watches the state of `tick` (measured behaviour R and feature vector I); `h_hat` is the
     /// preference the team currently flies (None when unknown). Returns the truth of this
     /// tick and, at the end of a period, the period's instructions.
-    pub fn observe(&mut self, tick: u64, behaviour: &[f64; 4], features: &[f64; 20], h_hat: Option<&[f64; 4]>) -> (Truth, Option<PeriodReport>) {
-        let truth = Truth { h_star: h_star(self.cfg.family, &self.user, features), situation: situation_bits(features) };
+    pub fn observe(
+        &mut self,
+        tick: u64,
+        behaviour: &[f64; 4],
+        features: &[f64; 20],
+        h_hat: Option<&[f64; 4]>,
+    ) -> (Truth, Option<PeriodReport>) {
+        let truth = Truth {
+            h_star: h_star(self.cfg.family, &self.user, features),
+            situation: situation_bits(features),
+        };
         for (s, r) in self.sum.iter_mut().zip(behaviour) {
             *s += r;
         }
@@ -89,9 +109,21 @@ impl Supervisor {
         }
         let n = f64::from(self.ticks_in_period);
         let avg = self.sum.map(|s| s / n);
-        let judgement = instruct(&truth.h_star, &avg, h_hat, truth.situation & 1 != 0, self.cfg.patience);
+        let judgement = instruct(
+            &truth.h_star,
+            &avg,
+            h_hat,
+            truth.situation & 1 != 0,
+            self.cfg.patience,
+        );
         self.log.record(self.period, tick, &judgement);
-        let report = PeriodReport { period: self.period, tick, judgement, behaviour: avg, h_star: truth.h_star };
+        let report = PeriodReport {
+            period: self.period,
+            tick,
+            judgement,
+            behaviour: avg,
+            h_star: truth.h_star,
+        };
         self.period += 1;
         self.sum = [0.0; 4];
         self.ticks_in_period = 0;
@@ -106,8 +138,18 @@ mod tests {
 
     #[test]
     fn instructs_once_per_period_on_the_average_behaviour() {
-        let user = User { id: "u".into(), user_type: UserType::Medium, a: 0.0, c: 0.0, b: [0.0; 4] };
-        let cfg = SupervisorConfig { period_ticks: 4, patience: false, ..Default::default() };
+        let user = User {
+            id: "u".into(),
+            user_type: UserType::Medium,
+            a: 0.0,
+            c: 0.0,
+            b: [0.0; 4],
+        };
+        let cfg = SupervisorConfig {
+            period_ticks: 4,
+            patience: false,
+            ..Default::default()
+        };
         let mut s = Supervisor::new(cfg, user);
         let mut x = [0.0; 20];
         (x[0], x[1], x[7], x[11], x[15]) = (0.5, 0.5, 0.5, 1.0, 1.0);

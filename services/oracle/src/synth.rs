@@ -30,9 +30,17 @@ pub enum Situation {
 /// "Near" radius in normalised distance (0.3 = 9 m to an obstacle, 15 m to a target).
 pub const R_NEAR: f64 = 0.3;
 
-const BASE: [[f64; 4]; 3] = [[0.50, 0.55, 0.55, 0.35], [0.45, 0.55, 0.40, 0.45], [0.50, 0.40, 0.45, 0.40]];
+const BASE: [[f64; 4]; 3] = [
+    [0.50, 0.55, 0.55, 0.35],
+    [0.45, 0.55, 0.40, 0.45],
+    [0.50, 0.40, 0.45, 0.40],
+];
 const A_DIR_V0: [[f64; 4]; 3] = [[-0.25, 0.25, 0.25, -0.25]; 3];
-const A_DIR_V1: [[f64; 4]; 3] = [[-0.25, 0.20, 0.30, -0.20], [-0.25, 0.30, 0.20, -0.30], [0.25, -0.25, 0.20, 0.05]];
+const A_DIR_V1: [[f64; 4]; 3] = [
+    [-0.25, 0.20, 0.30, -0.20],
+    [-0.25, 0.30, 0.20, -0.30],
+    [0.25, -0.25, 0.20, 0.05],
+];
 const C_DIR_V1: [[f64; 4]; 3] = [[0.0; 4], [0.10, -0.10, -0.15, 0.12], [0.0; 4]];
 
 /// Situation of a feature vector: near_obs (I[16]) wins over near_tgt (I[17]).
@@ -85,7 +93,13 @@ mod tests {
     use crate::user::UserType;
 
     fn centre(t: UserType) -> User {
-        User { id: "u".into(), user_type: t, a: t.a_centre(), c: 0.0, b: [0.0; 4] }
+        User {
+            id: "u".into(),
+            user_type: t,
+            a: t.a_centre(),
+            c: 0.0,
+            b: [0.0; 4],
+        }
     }
 
     /// Shared terms at mid values: pz = v = density = 0.5, far from everything.
@@ -111,7 +125,12 @@ mod tests {
         for (t, want) in expect {
             let h = h_star(Family::V1, &centre(t), &x);
             for j in 0..4 {
-                assert!((h[j] - want[j]).abs() < 0.005, "{t:?}[{j}] = {} want {}", h[j], want[j]);
+                assert!(
+                    (h[j] - want[j]).abs() < 0.005,
+                    "{t:?}[{j}] = {} want {}",
+                    h[j],
+                    want[j]
+                );
             }
         }
     }

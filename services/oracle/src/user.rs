@@ -58,7 +58,11 @@ pub struct UserError {
 impl UserError {
     /// "a = 1.5 is out of range ...", "b[2] = ...": the field and what is wrong with it.
     pub fn field_and_reason(&self) -> String {
-        let sep = if self.reason.starts_with('[') { "" } else { " " };
+        let sep = if self.reason.starts_with('[') {
+            ""
+        } else {
+            " "
+        };
         format!("{}{sep}{}", self.field, self.reason)
     }
 }
@@ -86,17 +90,36 @@ pub struct User {
 impl User {
     /// Checks every field; the error names the user and the field.
     pub fn validate(&self) -> Result<(), UserError> {
-        let err = |field: &'static str, reason: String| UserError { id: self.id.clone(), field, reason };
-        if self.id.is_empty() || self.id.len() > MAX_ID_LEN || self.id.chars().any(|c| c.is_control()) {
-            return Err(err("id", format!("must be 1 to {MAX_ID_LEN} bytes without control characters")));
+        let err = |field: &'static str, reason: String| UserError {
+            id: self.id.clone(),
+            field,
+            reason,
+        };
+        if self.id.is_empty()
+            || self.id.len() > MAX_ID_LEN
+            || self.id.chars().any(|c| c.is_control())
+        {
+            return Err(err(
+                "id",
+                format!("must be 1 to {MAX_ID_LEN} bytes without control characters"),
+            ));
         }
         for (field, v) in [("a", self.a), ("c", self.c)] {
             if !(v.is_finite() && (-1.0..=1.0).contains(&v)) {
                 return Err(err(field, format!("= {v} is out of range; allowed -1..=1")));
             }
         }
-        if let Some((i, v)) = self.b.iter().enumerate().find(|(_, v)| !(v.is_finite() && (-1.0..=1.0).contains(*v))) {
-            return Err(UserError { id: self.id.clone(), field: "b", reason: format!("[{i}] = {v} is out of range; allowed -1..=1") });
+        if let Some((i, v)) = self
+            .b
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(v.is_finite() && (-1.0..=1.0).contains(*v)))
+        {
+            return Err(UserError {
+                id: self.id.clone(),
+                field: "b",
+                reason: format!("[{i}] = {v} is out of range; allowed -1..=1"),
+            });
         }
         Ok(())
     }

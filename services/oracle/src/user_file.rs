@@ -65,13 +65,43 @@ struct DocOut<'a> {
 /// The `[[user]]` entry (1-based) that contains byte `offset`, and its `id` if it has one.
 fn entry_at(text: &str, offset: usize) -> (Option<usize>, Option<String>) {
     let starts: Vec<usize> = text.match_indices("[[user]]").map(|(i, _)| i).collect();
-    let Some(k) = starts.iter().rposition(|s| *s <= offset) else { return (None, None) };
+    let Some(k) = starts.iter().rposition(|s| *s <= offset) else {
+        return (None, None);
+    };
     let end = starts.get(k + 1).copied().unwrap_or(text.len());
     let id = text[starts[k]..end].lines().find_map(|l| {
-        let rest = l.trim().strip_prefix("id")?.trim_start().strip_prefix('=')?.trim();
+        let rest = l
+            .trim()
+            .strip_prefix("id")?
+            .trim_start()
+            .strip_prefix('=')?
+            .trim();
         Some(rest.trim_matches('"').to_string())
     });
     (Some(k + 1), id)
+}
+
+/// Byte range of the `index`-th (0-based) `[[user]]` entry.
+fn entry_range(text: &str, index: usize) -> Option<std::ops::Range<usize>> {
+    let starts: Vec<usize> = text.match_indices("[[user]]").map(|(i, _)| i).collect();
+    let start = *starts.get(index)?;
+    Some(start..starts.get(index + 1).copied().unwrap_or(text.len()))
+}
+
+/// The line of `field = ...` inside the entry spanning `span`.
+fn field_line(text: &str, span: std::ops::Range<usize>, field: &str) -> Option<usize> {
+    let body = text.get(span.clone())?;
+    let mut offset = span.start;
+    for l in body.split_inclusive('\n') {
+        let t = l.trim_start();
+        if t.strip_prefix(field)
+            .is_some_and(|rest| rest.trim_start().starts_with('='))
+        {
+            return Some(line_of(text, offset));
+        }
+        offset += l.len();
+    }
+    None
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -81,21 +111,45 @@ fn line_of(text: &str, offset: usize) -> usize {
 /// Parses user-file text; `path` names it in errors. Unknown keys, unknown types, values out
 /// of range and duplicate ids are refused.
 pub fn parse_users(path: &Path, text: &str) -> Result<Vec<User>, UserFileError> {
-    let err = |line: usize, entry: Option<usize>, user: Option<String>, message: String| UserFileError { path: path.to_path_buf(), line, entry, user, message };
+    let err =
+        |line: usize, entry: Option<usize>, user: Option<String>, message: String| UserFileError {
+            path: path.to_path_buf(),
+            line,
+            entry,
+            user,
+            message,
+        };
     let doc: Doc = toml::from_str(text).map_err(|e| {
         let offset = e.span().map(|s| s.start).unwrap_or(0);
         let (entry, user) = entry_at(text, offset);
-        let line = if e.span().is_some() { line_of(text, offset) } else { 0 };
+        let line = if e.span().is_some() {
+            line_of(text, offset)
+        } else {
+            0
+        };
         err(line, entry, user, e.message().trim().to_string())
     })?;
     let mut seen = HashSet::new();
     let mut users = Vec::with_capacity(doc.user.len());
     for (i, spanned) in doc.user.into_iter().enumerate() {
         let line = line_of(text, spanned.span().start);
+        let span = entry_range(text, i).unwrap_or(spanned.span());
         let u = spanned.into_inner();
-        u.validate().map_err(|e| err(line, Some(i + 1), Some(u.id.clone()), e.field_and_reason()))?;
+        u.validate().map_err(|e| {
+            err(
+                field_line(text, span.clone(), e.field).unwrap_or(line),
+                Some(i + 1),
+                Some(u.id.clone()),
+                e.field_and_reason(),
+            )
+        })?;
         if !seen.insert(u.id.clone()) {
-            return Err(err(line, Some(i + 1), Some(u.id.clone()), "id is a duplicate: every id must be unique in the file".into()));
+            return Err(err(
+                line,
+                Some(i + 1),
+                Some(u.id.clone()),
+                "id is a duplicate: every id must be unique in the file".into(),
+            ));
         }
         users.push(u);
     }
@@ -107,7 +161,13 @@ pub fn parse_users(path: &Path, text: &str) -> Result<Vec<User>, UserFileError> 
 
 /// Reads and parses a user file.
 pub fn load_users(path: &Path) -> Result<Vec<User>, UserFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| UserFileError { path: path.to_path_buf(), line: 0, entry: None, user: None, message: format!("cannot read the user file: {e}") })?;
+    let text = std::fs::read_to_string(path).map_err(|e| UserFileError {
+        path: path.to_path_buf(),
+        line: 0,
+        entry: None,
+        user: None,
+        message: format!("cannot read the user file: {e}"),
+    })?;
     parse_users(path, &text)
 }
 
@@ -145,7 +205,9 @@ b = [0.0, 0.0, 0.0, 0.0]
 "#;
 
     fn bad(text: &str) -> String {
-        parse_users(Path::new("users.toml"), text).unwrap_err().to_string()
+        parse_users(Path::new("users.toml"), text)
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -161,20 +223,44 @@ b = [0.0, 0.0, 0.0, 0.0]
     #[test]
     fn each_bad_file_names_the_user_and_the_field() {
         let m = bad(&GOOD.replace("c = -0.1", "c = -0.1\nmood = 3"));
-        assert!(m.contains("users.toml:14") && m.contains("\"volunteer-08\" (entry 2)") && m.contains("unknown field `mood`"), "{m}");
+        assert!(
+            m.contains("users.toml:14")
+                && m.contains("\"volunteer-08\" (entry 2)")
+                && m.contains("unknown field `mood`"),
+            "{m}"
+        );
         let m = bad(&GOOD.replace("a = 0.9", "a = 1.5"));
-        assert!(m.contains("\"volunteer-08\" (entry 2)") && m.contains("a = 1.5 is out of range; allowed -1..=1"), "{m}");
+        assert!(
+            m.contains("users.toml:12:")
+                && m.contains("\"volunteer-08\" (entry 2)")
+                && m.contains("a = 1.5 is out of range; allowed -1..=1"),
+            "{m}"
+        );
         let m = bad(&GOOD.replace("volunteer-08", "volunteer-07"));
-        assert!(m.contains("\"volunteer-07\" (entry 2)") && m.contains("duplicate"), "{m}");
+        assert!(
+            m.contains("\"volunteer-07\" (entry 2)") && m.contains("duplicate"),
+            "{m}"
+        );
         let m = bad(&GOOD.replace("\"reserved\"", "\"grumpy\""));
-        assert!(m.contains("\"volunteer-07\" (entry 1)") && m.contains("unknown variant `grumpy`") && m.contains("`aggressive`, `medium`, `reserved`"), "{m}");
+        assert!(
+            m.contains("\"volunteer-07\" (entry 1)")
+                && m.contains("unknown variant `grumpy`")
+                && m.contains("`aggressive`, `medium`, `reserved`"),
+            "{m}"
+        );
         let m = bad(&GOOD.replace("b = [0.01, -0.02, 0.0, 0.03]", "b = [0.01, -0.02, 0.0]"));
-        assert!(m.contains("\"volunteer-07\" (entry 1)") && m.contains("expected"), "{m}");
+        assert!(
+            m.contains("\"volunteer-07\" (entry 1)") && m.contains("expected"),
+            "{m}"
+        );
         let m = bad(&GOOD.replace("b = [0.0, 0.0, 0.0, 0.0]", "b = [0.0, 0.0, 2.0, 0.0]"));
         assert!(m.contains("b[2] = 2 is out of range"), "{m}");
         let m = bad("");
         assert!(m.contains("no [[user]] entries"), "{m}");
         let m = bad(&GOOD.replace("id = \"volunteer-08\"\n", ""));
-        assert!(m.contains("entry 2") && m.contains("missing field `id`"), "{m}");
+        assert!(
+            m.contains("entry 2") && m.contains("missing field `id`"),
+            "{m}"
+        );
     }
 }

@@ -30,11 +30,27 @@ fn generate(family: &str, dir: &Path) -> PathBuf {
     let out = dir.join(format!("data_{family}.npz"));
     let status = Command::new(python())
         .arg(&script)
-        .args(["--family", family, "--seed", "5", "--train-users", "20", "--val-users", "5", "--test-users", "30", "--out"])
+        .args([
+            "--family",
+            family,
+            "--seed",
+            "5",
+            "--train-users",
+            "20",
+            "--val-users",
+            "5",
+            "--test-users",
+            "30",
+            "--out",
+        ])
         .arg(&out)
         .output()
         .expect("run the peer's data generator");
-    assert!(status.status.success(), "mpl_data.py failed (is numpy installed? run tools/test): {}", String::from_utf8_lossy(&status.stderr));
+    assert!(
+        status.status.success(),
+        "mpl_data.py failed (is numpy installed? run tools/test): {}",
+        String::from_utf8_lossy(&status.stderr)
+    );
     out
 }
 
@@ -44,11 +60,24 @@ struct Array {
 }
 
 fn read(npz: &mut npyz::npz::NpzArchive<std::io::BufReader<std::fs::File>>, name: &str) -> Array {
-    let npy = npz.by_name(name).unwrap().unwrap_or_else(|| panic!("{name} missing"));
+    let npy = npz
+        .by_name(name)
+        .unwrap()
+        .unwrap_or_else(|| panic!("{name} missing"));
     let shape = npy.shape().to_vec();
     let data = match npy.dtype() {
-        npyz::DType::Plain(t) if t.type_char() == npyz::TypeChar::Int => npy.into_vec::<i8>().unwrap().into_iter().map(f64::from).collect(),
-        _ => npy.into_vec::<f32>().unwrap().into_iter().map(f64::from).collect(),
+        npyz::DType::Plain(t) if t.type_char() == npyz::TypeChar::Int => npy
+            .into_vec::<i8>()
+            .unwrap()
+            .into_iter()
+            .map(f64::from)
+            .collect(),
+        _ => npy
+            .into_vec::<f32>()
+            .unwrap()
+            .into_iter()
+            .map(f64::from)
+            .collect(),
     };
     Array { shape, data }
 }
@@ -68,13 +97,22 @@ fn check(family: Family, name: &str) {
             user_type: UserType::from_index(types.data[u] as usize).unwrap(),
             a: a.data[u],
             c: c.data[u],
-            b: [b.data[4 * u], b.data[4 * u + 1], b.data[4 * u + 2], b.data[4 * u + 3]],
+            b: [
+                b.data[4 * u],
+                b.data[4 * u + 1],
+                b.data[4 * u + 2],
+                b.data[4 * u + 3],
+            ],
         })
         .collect();
     assert_eq!(users.len(), 30);
     let mut checked = 0;
     let mut worst: f64 = 0.0;
-    for (xs, hs) in [("test_xs", "test_hs"), ("test_xq", "test_hq"), ("test_xs1", "test_hs1")] {
+    for (xs, hs) in [
+        ("test_xs", "test_hs"),
+        ("test_xq", "test_hq"),
+        ("test_xs1", "test_hs1"),
+    ] {
         let x = read(&mut npz, xs);
         let h = read(&mut npz, hs);
         let per_user = x.shape[1] as usize;
@@ -83,11 +121,14 @@ fn check(family: Family, name: &str) {
                 let row = (u * per_user + s) * 20;
                 let feat: [f64; 20] = x.data[row..row + 20].try_into().unwrap();
                 let got = h_star(family, user, &feat);
-                for j in 0..4 {
-                    let want = h.data[(u * per_user + s) * 4 + j];
-                    let err = (got[j] - want).abs();
+                let row = (u * per_user + s) * 4;
+                for (j, (g, want)) in got.iter().zip(&h.data[row..row + 4]).enumerate() {
+                    let err = (g - want).abs();
                     worst = worst.max(err);
-                    assert!(err < 1e-6, "{name} {hs} user {u} sample {s} output {j}: {} vs peer {want}", got[j]);
+                    assert!(
+                        err < 1e-6,
+                        "{name} {hs} user {u} sample {s} output {j}: {g} vs peer {want}"
+                    );
                 }
                 checked += 1;
             }

@@ -3,6 +3,7 @@
 //! allowed values.
 
 mod diagnostic;
+mod oracle;
 mod order;
 mod overrides;
 
@@ -14,6 +15,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 pub use diagnostic::ConfigError;
+pub use oracle::OracleSection;
 pub use order::start_order;
 
 /// Services this build knows, in their natural start order.
@@ -21,7 +23,7 @@ pub const KNOWN_SERVICES: [&str; 6] = [
     "physics", "planner", "flocking", "learner", "oracle", "logger",
 ];
 /// Services this build can start.
-pub const AVAILABLE_SERVICES: [&str; 2] = ["physics", "flocking"];
+pub const AVAILABLE_SERVICES: [&str; 3] = ["physics", "flocking", "oracle"];
 
 /// The whole launch file.
 #[derive(Debug, Clone, Deserialize)]
@@ -45,6 +47,9 @@ pub struct LaunchFile {
     /// The preference when no learner runs.
     #[serde(default)]
     pub preference: PreferenceSection,
+    /// The simulated supervisor.
+    #[serde(default)]
+    pub oracle: OracleSection,
     /// The services to start, by name.
     pub services: BTreeMap<Spanned<String>, ServiceSection>,
 }
@@ -279,6 +284,10 @@ pub struct Loaded {
     pub text: String,
     /// Service names in start order.
     pub order: Vec<String>,
+    /// The folder relative paths in the file are resolved against.
+    pub base_dir: PathBuf,
+    /// The supervisor `[oracle]` names (sampled test user 0 when the section is absent).
+    pub user: mpl_oracle::User,
 }
 
 impl Loaded {
@@ -297,11 +306,27 @@ impl Loaded {
     }
 }
 
-/// Reads, overrides (`--set section.key=value`), parses and validates a launch file.
+/// Reads, overrides (`--set section.key=value`), parses and validates a launch file; relative
+/// paths in it are resolved against the file's folder.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Loaded, ConfigError> {
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let base = std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf());
+    load_with_base(path, overrides, &base)
+}
+
+/// As [`load`], resolving relative paths against `base` (services read the run directory's
+/// copy of the file but resolve against the original's folder).
+pub fn load_with_base(
+    path: &Path,
+    overrides: &[String],
+    base: &Path,
+) -> Result<Loaded, ConfigError> {
     let original = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, &e))?;
     let text = overrides::apply(path, &original, overrides)?;
-    parse(path, &text).map_err(|mut e| {
+    parse(path, &text, base).map_err(|mut e| {
         if !overrides.is_empty() {
             // Lines and columns then refer to the file with the overrides applied.
             e.path = PathBuf::from(format!("{} (with command-line overrides)", path.display()));
@@ -310,16 +335,20 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Loaded, ConfigError> {
     })
 }
 
-/// Parses and validates launch-file text; `path` names it in errors.
-pub fn parse(path: &Path, text: &str) -> Result<Loaded, ConfigError> {
+/// Parses and validates launch-file text; `path` names it in errors, `base` resolves its
+/// relative paths.
+pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError> {
     let file: LaunchFile =
         toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
     validate(path, text, &file)?;
     let order = start_order(path, text, &file)?;
+    let user = oracle::resolve_user(path, text, &file.oracle, base)?;
     Ok(Loaded {
         file,
         text: text.to_string(),
         order,
+        base_dir: base.to_path_buf(),
+        user,
     })
 }
 

@@ -81,7 +81,7 @@ impl Supervised {
 
     /// Starts the process: `mpl service NAME`, its own process group, killed if the launcher
     /// dies (PR_SET_PDEATHSIG), output appended to `logs/NAME.log`.
-    pub fn spawn(&mut self, run_dir: &Path, run_id: &str) -> anyhow::Result<()> {
+    pub fn spawn(&mut self, run_dir: &Path, run_id: &str, base_dir: &Path) -> anyhow::Result<()> {
         let exe = std::env::current_exe().context("locating the mpl executable")?;
         let log_path = crate::run_dir::service_log(run_dir, &self.name);
         let log = OpenOptions::new()
@@ -96,7 +96,9 @@ impl Supervised {
             .arg("--run-dir")
             .arg(run_dir)
             .arg("--run-id")
-            .arg(run_id);
+            .arg(run_id)
+            .arg("--base-dir")
+            .arg(base_dir);
         cmd.stdin(Stdio::null())
             .stdout(Stdio::from(log))
             .stderr(Stdio::from(err))

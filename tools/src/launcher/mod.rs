@@ -152,9 +152,15 @@ fn start_episode(episodes: &mut Publisher<Episode>, loaded: &Loaded) -> anyhow::
     episodes.publish(0, 0, |e| {
         e.kind = EpisodeKind::Start as u32;
         e.method = 0;
-        e.user_index = 0;
         e.seed = loaded.file.seed;
-        mpl_schema::write_id(&mut e.user_id, "fixed");
+        e.user_index = loaded
+            .file
+            .oracle
+            .sample
+            .as_ref()
+            .map(|s| u64::from(s.get_ref().index))
+            .unwrap_or(0);
+        mpl_schema::write_id(&mut e.user_id, &loaded.user.id);
     })?;
     Ok(())
 }
@@ -195,7 +201,7 @@ fn start_all(
     let fail = |m: String| Outcome::Failed(m);
     for i in 0..total {
         services[i]
-            .spawn(run_dir, &spec.run_id)
+            .spawn(run_dir, &spec.run_id, &loaded.base_dir)
             .map_err(|e| fail(format!("{e:#}")))?;
         let t0 = Instant::now();
         loop {
@@ -273,7 +279,7 @@ fn supervise(
                         "restarting {} (restart {}/{})",
                         s.name, s.restarts, s.section.max_restarts
                     ));
-                    s.spawn(run_dir, &spec.run_id)?;
+                    s.spawn(run_dir, &spec.run_id, &loaded.base_dir)?;
                 }
                 continue;
             }

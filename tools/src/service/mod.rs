@@ -1,6 +1,7 @@
 //! `mpl service NAME`: one pipeline service as its own process (started by `mpl launch`).
 
 mod flocking;
+mod oracle;
 mod physics;
 
 use std::path::{Path, PathBuf};
@@ -16,24 +17,27 @@ pub struct ServiceArgs {
     pub run_dir: PathBuf,
     /// The run id (iceoryx2 root and prefix).
     pub run_id: String,
+    /// The folder of the original launch file (relative paths resolve against it).
+    pub base_dir: PathBuf,
 }
 
-fn load(run_dir: &Path) -> anyhow::Result<Loaded> {
+fn load(run_dir: &Path, base_dir: &Path) -> anyhow::Result<Loaded> {
     let path = crate::run_dir::launch_file(run_dir);
-    launch_file::load(&path, &[])
+    launch_file::load_with_base(&path, &[], base_dir)
         .map_err(|e| anyhow::anyhow!("{e}"))
         .context("loading the run's launch file")
 }
 
 /// Runs service `name` until it finishes or is asked to stop.
 pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
-    let loaded = load(&args.run_dir)?;
+    let loaded = load(&args.run_dir, &args.base_dir)?;
     let spec = RunSpec::new(&args.run_id, loaded.file.run.wakeup.wakeup())?;
     std::fs::create_dir_all(args.run_dir.join("services"))
         .context("creating the services report directory")?;
     match name {
         "physics" => physics::run(&loaded, &spec, &args.run_dir),
         "flocking" => flocking::run(&loaded, &spec, &args.run_dir),
+        "oracle" => oracle::run(&loaded, &spec, &args.run_dir),
         other => bail!(
             "unknown service '{other}'; available: {}",
             launch_file::AVAILABLE_SERVICES.join(", ")

@@ -5,8 +5,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use mpl_physics::World;
-use mpl_runtime::{Publisher, RunSpec, Runtime, WaitError};
-use mpl_schema::{Command, Episode, EpisodeKind, RobotState, SourceId, State, Topic};
+use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
+use mpl_schema::{Command, Episode, EpisodeKind, RobotState, SourceId, State, Topic, Truth};
 use serde_json::json;
 
 use crate::launch_file::{Loaded, Mode};
@@ -61,10 +61,17 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let f = &loaded.file;
     let mut world = World::new(crate::pipeline::world_config(loaded))?;
     let ticks = *f.run.ticks.get_ref();
-    let commander = loaded.has("flocking");
     let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
     let mut states = rt.publisher::<State>(Topic::State)?;
-    let mut commands = rt.subscriber::<Command>(Topic::Command)?;
+    let mut peers = LockstepPeers {
+        commands: rt.subscriber::<Command>(Topic::Command)?,
+        commander: loaded.has("flocking"),
+        truths: if loaded.has("oracle") {
+            Some(rt.subscriber::<Truth>(Topic::Truth)?)
+        } else {
+            None
+        },
+    };
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
     rt.ready()?;
     let mut c = Counters::default();
@@ -77,20 +84,12 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Err(e) => return Err(e.into()),
         }
         match f.run.mode {
-            Mode::Lockstep => lockstep(
-                &mut rt,
-                &mut world,
-                &mut states,
-                &mut commands,
-                commander,
-                ticks,
-                &mut c,
-            ),
+            Mode::Lockstep => lockstep(&mut rt, &mut world, &mut states, &mut peers, ticks, &mut c),
             Mode::Realtime => realtime(
                 &mut rt,
                 &mut world,
                 &mut states,
-                &mut commands,
+                &mut peers.commands,
                 ticks,
                 *f.run.tick_s.get_ref() / *f.run.speed.get_ref(),
                 &mut c,
@@ -109,7 +108,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "wall_s": wall,
             "collision_events": world.collision_events(),
             "commands_received": c.commands,
-            "command_invalid_dropped": commands.stats().invalid,
+            "command_invalid_dropped": peers.commands.stats().invalid,
             "states_resent": c.resent,
             "deadline_misses": c.deadline_misses,
             "final_state": final_state,
@@ -118,12 +117,41 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     result
 }
 
+/// Waits for the message of tick `k` on `sub`, publishing the state of `k` again whenever
+/// `RESEND_AFTER` passes without it (a restarted peer then picks it up). `None`: stop.
+fn await_tick<T: mpl_schema::Message>(
+    rt: &mut Runtime,
+    sub: &mut Subscriber<T>,
+    k: u64,
+    states: &mut Publisher<State>,
+    world: &World,
+    c: &mut Counters,
+) -> anyhow::Result<Option<mpl_runtime::Received<T>>> {
+    loop {
+        match rt.wait_tick(sub, k, Some(RESEND_AFTER)) {
+            Ok(m) => return Ok(Some(m)),
+            Err(WaitError::Timeout { .. }) => {
+                publish_state(states, world)?;
+                c.resent += 1;
+            }
+            Err(WaitError::Shutdown) => return Ok(None),
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+/// The lockstep peers physics waits for every tick: flocking's command, the oracle's truth.
+struct LockstepPeers {
+    commands: Subscriber<Command>,
+    commander: bool,
+    truths: Option<Subscriber<Truth>>,
+}
+
 fn lockstep(
     rt: &mut Runtime,
     world: &mut World,
     states: &mut Publisher<State>,
-    commands: &mut mpl_runtime::Subscriber<Command>,
-    commander: bool,
+    peers: &mut LockstepPeers,
     ticks: u64,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
@@ -131,20 +159,18 @@ fn lockstep(
     while world.tick() < ticks {
         let k = world.tick();
         publish_state(states, world)?;
-        if commander {
-            let cmd = loop {
-                match rt.wait_tick(commands, k, Some(RESEND_AFTER)) {
-                    Ok(cmd) => break cmd,
-                    Err(WaitError::Timeout { .. }) => {
-                        publish_state(states, world)?;
-                        c.resent += 1;
-                    }
-                    Err(WaitError::Shutdown) => return Ok(()),
-                    Err(e) => return Err(e.into()),
-                }
+        if peers.commander {
+            let Some(cmd) = await_tick(rt, &mut peers.commands, k, states, world, c)? else {
+                return Ok(());
             };
             c.commands += 1;
             hold(&mut v_d, cmd.active());
+        }
+        if let Some(truths) = &mut peers.truths {
+            // The oracle must see every state: physics moves on only once it has.
+            if await_tick(rt, truths, k, states, world, c)?.is_none() {
+                return Ok(());
+            }
         }
         world.advance(&v_d);
         rt.tick_done()?;
@@ -159,7 +185,7 @@ fn realtime(
     rt: &mut Runtime,
     world: &mut World,
     states: &mut Publisher<State>,
-    commands: &mut mpl_runtime::Subscriber<Command>,
+    commands: &mut Subscriber<Command>,
     ticks: u64,
     period_s: f64,
     c: &mut Counters,
