@@ -216,3 +216,76 @@ fn users_sample_and_check() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("allowed: train, val, test"));
 }
+
+#[test]
+fn one_running_pipeline_serves_users_one_after_another() {
+    let dir = temp_dir("oracle-episodes");
+    let file = launch_with_users(&dir, "users = \"volunteers.toml\"\nuser = \"volunteer-08\"");
+    let run_dir = dir.join("run");
+    let mut bg = Background::start(
+        &file,
+        &run_dir,
+        &[
+            "--mode",
+            "realtime",
+            "--ticks",
+            "100000",
+            "--set",
+            "run.speed=4.0",
+        ],
+    );
+    assert!(
+        bg.wait_for_line("episode started", std::time::Duration::from_secs(30)),
+        "{:?}",
+        bg.seen
+    );
+    let run_id = bg
+        .seen
+        .iter()
+        .find_map(|l| l.strip_prefix("[mpl] run "))
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap()
+        .to_string();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    {
+        let spec = mpl_runtime::RunSpec::new(&run_id, mpl_runtime::Wakeup::Event).unwrap();
+        let rt = mpl_runtime::Runtime::observer(&spec, "test-episodes").unwrap();
+        let mut episodes = rt
+            .publisher::<mpl_schema::Episode>(mpl_schema::Topic::Episode)
+            .unwrap();
+        episodes
+            .publish(0, 0, |e| {
+                e.kind = mpl_schema::EpisodeKind::Start as u32;
+                e.method = 0;
+                e.user_index = 0;
+                e.seed = 1;
+                mpl_schema::write_id(&mut e.user_id, "volunteer-07");
+            })
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+    }
+    bg.signal(libc::SIGINT);
+    assert_eq!(
+        bg.wait_exit(std::time::Duration::from_secs(10)).0,
+        Some(130)
+    );
+    let report = json(&run_dir.join("services").join("oracle.json"));
+    let episodes = report["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 2, "{report}");
+    assert_eq!(episodes[0]["user"]["id"], "volunteer-08");
+    assert_eq!(episodes[1]["user"]["id"], "volunteer-07");
+    assert_eq!(
+        report["user"]["id"], "volunteer-07",
+        "the current episode is the second user's"
+    );
+    assert!(
+        episodes[0]["periods"].as_u64().unwrap() >= 3,
+        "{}",
+        episodes[0]
+    );
+    assert!(
+        episodes[1]["periods"].as_u64().unwrap() >= 3,
+        "{}",
+        episodes[1]
+    );
+}

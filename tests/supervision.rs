@@ -65,10 +65,11 @@ fn sigint_in_realtime_stops_everything_within_the_grace_period() {
     }
 }
 
-#[test]
-fn a_killed_service_is_restarted_under_on_failure_and_the_run_completes() {
+/// Kills `service` mid-run under "on-failure": it comes back and the run completes.
+fn restart_case(service: &str) {
+    // 30 s of simulated flight at 50x real time: long enough to kill the service mid-run.
     let (run_dir, mut bg) = Background::ready(
-        "restart",
+        &format!("restart-{service}"),
         &[
             "--mode",
             "realtime",
@@ -79,10 +80,10 @@ fn a_killed_service_is_restarted_under_on_failure_and_the_run_completes() {
         ],
     );
     std::thread::sleep(Duration::from_millis(200));
-    let pid = wait_for_pid(&run_dir, "flocking");
+    let pid = wait_for_pid(&run_dir, service);
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     assert!(
-        bg.wait_for_line("restarting flocking", Duration::from_secs(10)),
+        bg.wait_for_line(&format!("restarting {service}"), Duration::from_secs(10)),
         "{:?}",
         bg.seen
     );
@@ -91,13 +92,23 @@ fn a_killed_service_is_restarted_under_on_failure_and_the_run_completes() {
     let summary = json(&run_dir.join("summary.json"));
     assert_eq!(summary["success"], true);
     assert_eq!(summary["ticks"], 600);
-    assert_eq!(summary["services"]["flocking"]["restarts"], 1);
+    assert_eq!(summary["services"][service]["restarts"], 1);
     assert!(
         leftover_resources(&summary).is_empty(),
         "left: {:?}",
         leftover_resources(&summary)
     );
     assert!(processes_mentioning(&run_dir.display().to_string()).is_empty());
+}
+
+#[test]
+fn a_killed_flocking_is_restarted_under_on_failure_and_the_run_completes() {
+    restart_case("flocking");
+}
+
+#[test]
+fn a_killed_oracle_is_restarted_under_on_failure_and_the_run_completes() {
+    restart_case("oracle");
 }
 
 #[test]

@@ -262,9 +262,8 @@ fn supervise(
         }
         for name in drain_health(health, services)? {
             say(&format!("{name} is ready again"));
-            if name == "physics" {
-                start_episode(episodes, loaded)?;
-            }
+            // A restarted service waits for the episode: announce the running one again.
+            start_episode(episodes, loaded)?;
         }
         if let Some(p) = services.iter().find(|s| s.name == "physics") {
             progress.set_position(p.ticks.min(total_ticks));

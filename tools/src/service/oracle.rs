@@ -36,9 +36,64 @@ fn user_for(loaded: &Loaded, e: &Episode) -> mpl_oracle::User {
         .unwrap_or_else(|| loaded.user.clone())
 }
 
+/// The episodes the oracle has supervised: the current one and those before it.
+struct Episodes {
+    current: Supervisor,
+    judging: bool,
+    finished: Vec<serde_json::Value>,
+    /// (user id, user index, seed, method) of the running episode's start.
+    started: Option<([u8; mpl_schema::ID_LEN], u64, u64, u32)>,
+}
+
+impl Episodes {
+    /// Applies an `episode` message: start (a new user), reset (same user, from scratch) or
+    /// stop (archive; truths go on, instructions pause until the next start).
+    fn apply(&mut self, loaded: &Loaded, e: &Episode) {
+        let cfg = loaded.file.oracle.supervisor();
+        let archive = |ep: &mut Self| {
+            if ep.judging {
+                ep.finished
+                    .push(crate::pipeline::oracle_report(&ep.current));
+            }
+        };
+        match e.kind {
+            k if k == EpisodeKind::Start as u32 => {
+                let key = (e.user_id, e.user_index, e.seed, e.method);
+                if self.judging && self.started == Some(key) {
+                    // The launcher announces the running episode again after a restart.
+                    return;
+                }
+                self.started = Some(key);
+                archive(self);
+                self.current = Supervisor::new(cfg, user_for(loaded, e));
+                self.judging = true;
+            }
+            k if k == EpisodeKind::Reset as u32 => {
+                archive(self);
+                self.current = Supervisor::new(cfg, self.current.user().clone());
+                self.judging = true;
+            }
+            _ => {
+                archive(self);
+                self.judging = false;
+            }
+        }
+    }
+
+    /// The report: the current episode at top level, every episode under `episodes`.
+    fn report(&self) -> serde_json::Value {
+        let mut all = self.finished.clone();
+        let mut report = crate::pipeline::oracle_report(&self.current);
+        if self.judging {
+            all.push(report.clone());
+        }
+        report["episodes"] = json!(all);
+        report
+    }
+}
+
 /// Runs until stopped; writes the intervention log at exit.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
-    let cfg = loaded.file.oracle.supervisor();
     let fixed = crate::pipeline::fixed_preference(loaded)?.normalised();
     let mut rt = Runtime::new(spec, SourceId::Oracle, "oracle")?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
@@ -47,18 +102,20 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut instructions = rt.publisher::<Instruction>(Topic::Instruction)?;
     let mut truths = rt.publisher::<Truth>(Topic::Truth)?;
     rt.ready()?;
-    let mut sup = Supervisor::new(cfg, loaded.user.clone());
+    let mut ep = Episodes {
+        current: Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()),
+        judging: false,
+        finished: Vec::new(),
+        started: None,
+    };
     let mut h_hat = fixed;
     let mut last_tick: Option<u64> = None;
     let outcome = (|| -> anyhow::Result<()> {
-        let start = match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32)
-        {
-            Ok(e) => e,
+        match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {
+            Ok(e) => ep.apply(loaded, &e),
             Err(WaitError::Shutdown) => return Ok(()),
             Err(e) => return Err(e.into()),
-        };
-        sup = Supervisor::new(cfg, user_for(loaded, &start));
-        drop(start);
+        }
         loop {
             let mut st = match rt.wait_for(&mut states, None, |s| Some(s.header.tick) != last_tick)
             {
@@ -71,14 +128,20 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                     st = newer;
                 }
             }
+            // One running pipeline can serve many users one after another.
+            while let Some(e) = episodes.try_recv()? {
+                ep.apply(loaded, &e);
+            }
             if let Some(p) = prefs.latest()? {
                 h_hat = p.h;
             }
             let tick = st.header.tick;
             let origin = st.header.publish_ns;
-            let (truth, report) = sup.observe(tick, &st.behaviour, &st.features, Some(&h_hat));
+            let (truth, report) =
+                ep.current
+                    .observe(tick, &st.behaviour, &st.features, Some(&h_hat));
             drop(st);
-            if let Some(r) = report {
+            if let (Some(r), true) = (report, ep.judging) {
                 instructions.publish(tick, origin, |m| {
                     m.ins = r.judgement.ins;
                     m.judged = r.judgement.judged;
@@ -98,7 +161,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             rt.tick_done()?;
         }
     })();
-    let mut report = crate::pipeline::oracle_report(&sup);
+    let mut report = ep.report();
     report["ticks"] = json!(rt.ticks());
     report["state_invalid_dropped"] = json!(states.stats().invalid);
     crate::run_dir::write_json(&crate::run_dir::service_report(run_dir, "oracle"), &report)?;
