@@ -77,6 +77,9 @@ fn the_oracle_judges_every_period_and_matches_the_in_process_run() {
         summary["services"]["oracle"]["report"]["interventions"],
         report["interventions"]
     );
+    assert_eq!(summary["interventions"]["count"], report["interventions"]);
+    assert_eq!(summary["interventions"]["user"], "volunteer-08");
+    assert_eq!(summary["interventions"]["log"], report["intervention_log"]);
 }
 
 #[test]

@@ -78,5 +78,19 @@ pub fn write(
         "schema_hash": mpl_schema::schema_hash(),
         "services": per_service,
     });
+    let mut summary = summary;
+    let oracle = read_report(run_dir, "oracle");
+    if !oracle.is_null() {
+        summary["interventions"] = json!({
+            "user": oracle["user"]["id"],
+            "count": oracle["interventions"],
+            "duration_mean": oracle["intervention_duration_mean"],
+            "duration_sd": oracle["intervention_duration_sd"],
+            "instruction_steps": oracle["instruction_steps"],
+            "periods": oracle["periods"],
+            "qualified_periods": oracle["qualified_periods"],
+            "log": oracle["intervention_log"],
+        });
+    }
     crate::run_dir::write_json(&run_dir.join("summary.json"), &summary)
 }
