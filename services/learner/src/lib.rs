@@ -1,5 +1,18 @@
-//! The learner library: the preference model M(θ) (20 → 64 → 64 → 4 MLP), exact MAML,
-//! FOMAML, Reptile, the pooled baseline and online adaptation.
+//! The learner library: the preference model M(θ) and its meta-learning algorithms
+//! (spec/mpl.md section 5).
 //!
-//! Not implemented yet: this crate reserves its place in the workspace; the algorithms land
-//! with the learner issue (#7). `mpl launch` refuses a launch file that starts a learner.
+//! The network's forward pass, backward pass and exact Hessian-vector product (Pearlmutter's
+//! R-operator applied to the backward pass) are written here by hand, because no Rust
+//! autodiff crate offers second-order gradients; every one of them is tested against finite
+//! differences and against the JAX peer's golden vectors (`peers/meta`). The library knows
+//! nothing of simulated users or of iceoryx2.
+//!
+//! Parameters are one flat vector laid out as the peer lays them out: layer by layer, the
+//! weight matrix W (`[fan_in, fan_out]`, row-major) then the bias b.
+
+pub mod golden;
+pub mod maml;
+pub mod mlp;
+
+pub use maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
+pub use mlp::{Batch, Mlp};
