@@ -10,9 +10,18 @@
 //! Parameters are one flat vector laid out as the peer lays them out: layer by layer, the
 //! weight matrix W (`[fan_in, fan_out]`, row-major) then the bias b.
 
+pub mod adam;
+pub mod dataset;
+pub mod eval;
 pub mod golden;
 pub mod maml;
 pub mod mlp;
+pub mod online;
+pub mod train;
+pub mod weights;
 
 pub use maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
+pub use dataset::{Split, TaskSet};
 pub use mlp::{Batch, Mlp};
+pub use train::{Algo, TrainConfig};
+pub use weights::{Model, WeightsError};

@@ -9,6 +9,7 @@
 pub mod instruction;
 pub mod interventions;
 pub mod sampler;
+pub mod states;
 pub mod supervisor;
 pub mod synth;
 pub mod user;
