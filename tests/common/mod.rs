@@ -32,11 +32,30 @@ fn rand_suffix() -> u64 {
         % 1_000_000_007
 }
 
-/// The repository's default launch file.
-pub fn default_launch() -> PathBuf {
+/// The repository's launch file.
+pub fn repo_launch() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("..")
         .join("launch.toml")
+}
+
+/// The repository's default launch file without its learner service (so that tests do not
+/// need a trained model), written to a temporary folder.
+pub fn default_launch() -> PathBuf {
+    let text = std::fs::read_to_string(repo_launch()).unwrap();
+    let start = text
+        .find("[services.learner]")
+        .expect("the default launch file runs a learner");
+    let end = text[start..]
+        .find("\n[services.")
+        .map(|i| start + i + 1)
+        .unwrap_or(text.len());
+    let text = format!("{}{}", &text[..start], &text[end..]).replace(
+        "depends_on = [\"physics\", \"learner\"]",
+        "depends_on = [\"physics\"]",
+    );
+    let dir = temp_dir("launch");
+    write_launch(&dir, "launch.toml", &text)
 }
 
 /// Runs `mpl launch` on `file` with extra arguments, waiting for it to finish.

@@ -5,6 +5,7 @@ mod bench;
 mod introspect;
 mod launch_file;
 mod launcher;
+mod learn;
 mod pipeline;
 mod run_dir;
 mod service;
@@ -95,6 +96,15 @@ enum Cmd {
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         sets: Vec<String>,
     },
+    /// Meta-train (or train a baseline) preference model and save its weights.
+    Train(learn::TrainArgs),
+    /// Print the learner's golden vectors (the fields of the JAX peer's `golden` event).
+    Golden,
+    /// Evaluate preference models.
+    Eval {
+        #[command(subcommand)]
+        what: EvalCmd,
+    },
     /// Simulated users: sample a user file, check a hand-written one.
     Users {
         #[command(subcommand)]
@@ -110,6 +120,12 @@ enum Cmd {
         #[command(subcommand)]
         what: bench::BenchCmd,
     },
+}
+
+#[derive(Subcommand)]
+enum EvalCmd {
+    /// Loss after 0, 1, 2 and 5 updates on the test users, per method, support and protocol.
+    Offline(learn::EvalArgs),
 }
 
 #[derive(Subcommand)]
@@ -174,6 +190,11 @@ fn main() -> ExitCode {
         } => introspect::hz(&topic, seconds, run.as_deref()),
         Cmd::Simulate { file, sets } => simulate(&file, &sets),
         Cmd::Users { what } => users::run(what),
+        Cmd::Train(a) => learn::train_cmd(&a),
+        Cmd::Golden => learn::golden_cmd(),
+        Cmd::Eval {
+            what: EvalCmd::Offline(a),
+        } => learn::eval_cmd(&a),
         Cmd::Schema { what } => schema(what),
         Cmd::Bench { what } => bench::run(what),
     };

@@ -66,29 +66,45 @@ pub struct Simulated {
 /// (oracle), then physics advances.
 pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
     let mut world = World::new(world_config(loaded))?;
-    let pref = fixed_preference(loaded)?;
+    let fixed = fixed_preference(loaded)?;
     let params = Params::default();
     let mut route = Route::new(loaded.file.scenario.waypoints.clone());
     let commander = loaded.has("flocking");
     let mut supervisor = loaded
         .has("oracle")
         .then(|| Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()));
-    let h_hat = pref.normalised();
+    let mut learner = if loaded.has("learner") {
+        Some(crate::service::learner::adapter(loaded)?)
+    } else {
+        None
+    };
+    let mut pending: Option<(u64, [i32; 4], [f64; 20])> = None;
     let mut v_d = vec![[0.0; 3]; world.len()];
     while world.tick() < *loaded.file.run.ticks.get_ref() {
+        let tick = world.tick();
+        let features = world.features();
+        // Learner: the instruction of an earlier tick, then Ĥ of this state.
+        let (pref, h_hat) = match &mut learner {
+            Some(l) => {
+                if let Some((_, ins, x)) = pending.take() {
+                    l.instruct(&x, &ins);
+                }
+                let (h, _) = crate::service::learner::preference_of(&l.predict(&features));
+                (HumanPreference::from_normalised(h).unwrap_or(fixed), h)
+            }
+            None => (fixed, fixed.normalised()),
+        };
+        if let Some(s) = &mut supervisor {
+            let (_, report) = s.observe(tick, &world.behaviour(), &features, Some(&h_hat));
+            if let Some(r) = report.filter(|r| r.judgement.intervening()) {
+                pending = Some((tick, r.judgement.ins, features));
+            }
+        }
         if commander {
             let snaps: Vec<_> = world.snapshots().collect();
             let own: Vec<[f64; 3]> = snaps.iter().map(|s| s.meas_pos).collect();
             let shared: Vec<[f64; 3]> = snaps.iter().map(|s| s.shared_pos).collect();
             v_d = flocking_step(&own, &shared, &mut route, &pref, &params);
-        }
-        if let Some(s) = &mut supervisor {
-            s.observe(
-                world.tick(),
-                &world.behaviour(),
-                &world.features(),
-                Some(&h_hat),
-            );
         }
         world.advance(&v_d);
     }

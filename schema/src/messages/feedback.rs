@@ -63,19 +63,22 @@ pub struct Preference {
     pub header: Header,
     /// Ĥ normalised to [0, 1]: inner distance, height, speed, safety distance.
     pub h: [f64; N_BEHAVIOURS],
+    /// Ĥ in physical units: m, m, m/s, m.
+    pub h_physical: [f64; N_BEHAVIOURS],
     /// Adaptation updates applied for the current user so far.
     pub updates: u32,
     /// Explicit padding, always 0.
     pub reserved: u32,
 }
 
-describe!(Preference as "mpl::Preference" { header, h, updates, reserved });
+describe!(Preference as "mpl::Preference" { header, h, h_physical, updates, reserved });
 message!(Preference);
 
 impl Validate for Preference {
     fn validate(&self) -> Result<(), ValidationError> {
         self.header.validate()?;
         finite("Preference", "h", &self.h)?;
+        finite("Preference", "h_physical", &self.h_physical)?;
         if let Some(i) = self.h.iter().position(|v| !(0.0..=1.0).contains(v)) {
             return Err(ValidationError::new(
                 "Preference",

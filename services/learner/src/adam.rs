@@ -12,7 +12,12 @@ pub struct Adam {
 impl Adam {
     /// Adam with learning rate `lr` for `n` parameters.
     pub fn new(lr: f64, n: usize) -> Self {
-        Self { lr, m: vec![0.0; n], v: vec![0.0; n], t: 0 }
+        Self {
+            lr,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+            t: 0,
+        }
     }
 
     /// One update of `params` along the gradient `g`.

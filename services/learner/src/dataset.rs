@@ -63,17 +63,31 @@ impl Split {
     }
 
     /// (x, y, h) of user `u`'s support set.
-    pub fn support(&self, u: usize, which: Support, d_in: usize, d_out: usize) -> (&[f64], &[f64], &[f64]) {
+    pub fn support(
+        &self,
+        u: usize,
+        which: Support,
+        d_in: usize,
+        d_out: usize,
+    ) -> (&[f64], &[f64], &[f64]) {
         let (x, y, h) = match which {
             Support::Iid => (&self.xs, &self.ys, &self.hs),
             Support::Single => (&self.xs1, &self.ys1, &self.hs1),
         };
-        (Self::rows(x, u, self.k, d_in), Self::rows(y, u, self.k, d_out), Self::rows(h, u, self.k, d_out))
+        (
+            Self::rows(x, u, self.k, d_in),
+            Self::rows(y, u, self.k, d_out),
+            Self::rows(h, u, self.k, d_out),
+        )
     }
 
     /// (x, y, h) of user `u`'s query set.
     pub fn query(&self, u: usize, d_in: usize, d_out: usize) -> (&[f64], &[f64], &[f64]) {
-        (Self::rows(&self.xq, u, self.q, d_in), Self::rows(&self.yq, u, self.q, d_out), Self::rows(&self.hq, u, self.q, d_out))
+        (
+            Self::rows(&self.xq, u, self.q, d_in),
+            Self::rows(&self.yq, u, self.q, d_out),
+            Self::rows(&self.hq, u, self.q, d_out),
+        )
     }
 
     /// True when the single-situation support sets are present.

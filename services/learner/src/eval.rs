@@ -40,10 +40,25 @@ pub fn instruction_labels(m: &Mlp, params: &[f64], x: &[f64], h: &[f64], n: usiz
 /// Query losses of user `u` after each count in `after` (ascending) of SGD steps of size
 /// `alpha` from `params`.
 #[allow(clippy::too_many_arguments)]
-pub fn losses_after(m: &Mlp, params: &[f64], split: &Split, u: usize, d_in: usize, d_out: usize, support: Support, protocol: Protocol, alpha: f64, after: &[usize]) -> Vec<f64> {
+pub fn losses_after(
+    m: &Mlp,
+    params: &[f64],
+    split: &Split,
+    u: usize,
+    d_in: usize,
+    d_out: usize,
+    support: Support,
+    protocol: Protocol,
+    alpha: f64,
+    after: &[usize],
+) -> Vec<f64> {
     let (xs, ys, hs) = split.support(u, support, d_in, d_out);
     let (xq, _, hq) = split.query(u, d_in, d_out);
-    let query = Batch { x: xq, y: hq, n: split.q };
+    let query = Batch {
+        x: xq,
+        y: hq,
+        n: split.q,
+    };
     let mut p = params.to_vec();
     let mut out = Vec::with_capacity(after.len());
     let mut done = 0;
@@ -53,7 +68,14 @@ pub fn losses_after(m: &Mlp, params: &[f64], split: &Split, u: usize, d_in: usiz
                 Protocol::Labels => ys.to_vec(),
                 Protocol::Instr => instruction_labels(m, &p, xs, hs, split.k),
             };
-            let g = m.grad(&p, &Batch { x: xs, y: &labels, n: split.k });
+            let g = m.grad(
+                &p,
+                &Batch {
+                    x: xs,
+                    y: &labels,
+                    n: split.k,
+                },
+            );
             for (a, b) in p.iter_mut().zip(&g) {
                 *a -= alpha * b;
             }
@@ -66,21 +88,75 @@ pub fn losses_after(m: &Mlp, params: &[f64], split: &Split, u: usize, d_in: usiz
 
 /// Mean over the users of a split of the query loss after `steps` updates.
 #[allow(clippy::too_many_arguments)]
-pub fn mean_loss_after(m: &Mlp, params: &[f64], split: &Split, d_in: usize, d_out: usize, support: Support, protocol: Protocol, alpha: f64, steps: usize) -> f64 {
-    let total: f64 = (0..split.users).map(|u| losses_after(m, params, split, u, d_in, d_out, support, protocol, alpha, &[steps])[0]).sum();
+pub fn mean_loss_after(
+    m: &Mlp,
+    params: &[f64],
+    split: &Split,
+    d_in: usize,
+    d_out: usize,
+    support: Support,
+    protocol: Protocol,
+    alpha: f64,
+    steps: usize,
+) -> f64 {
+    let total: f64 = (0..split.users)
+        .map(|u| {
+            losses_after(
+                m,
+                params,
+                split,
+                u,
+                d_in,
+                d_out,
+                support,
+                protocol,
+                alpha,
+                &[steps],
+            )[0]
+        })
+        .sum();
     total / split.users.max(1) as f64
 }
 
 /// Mean and standard deviation over users of the losses after 0, 1, 2 and 5 updates.
 #[allow(clippy::too_many_arguments)]
-pub fn loss_table(m: &Mlp, params: &[f64], split: &Split, d_in: usize, d_out: usize, support: Support, protocol: Protocol, alpha: f64) -> ([f64; 4], [f64; 4]) {
-    let per_user: Vec<Vec<f64>> = (0..split.users).map(|u| losses_after(m, params, split, u, d_in, d_out, support, protocol, alpha, &[0, 1, 2, 5])).collect();
+pub fn loss_table(
+    m: &Mlp,
+    params: &[f64],
+    split: &Split,
+    d_in: usize,
+    d_out: usize,
+    support: Support,
+    protocol: Protocol,
+    alpha: f64,
+) -> ([f64; 4], [f64; 4]) {
+    let per_user: Vec<Vec<f64>> = (0..split.users)
+        .map(|u| {
+            losses_after(
+                m,
+                params,
+                split,
+                u,
+                d_in,
+                d_out,
+                support,
+                protocol,
+                alpha,
+                &[0, 1, 2, 5],
+            )
+        })
+        .collect();
     let n = per_user.len().max(1) as f64;
     let mut mean = [0.0; 4];
     let mut sd = [0.0; 4];
     for j in 0..4 {
         mean[j] = per_user.iter().map(|l| l[j]).sum::<f64>() / n;
-        sd[j] = (per_user.iter().map(|l| (l[j] - mean[j]).powi(2)).sum::<f64>() / n).sqrt();
+        sd[j] = (per_user
+            .iter()
+            .map(|l| (l[j] - mean[j]).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
     }
     (mean, sd)
 }

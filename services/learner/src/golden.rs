@@ -25,7 +25,11 @@ pub fn formula_params(m: &Mlp) -> Vec<f64> {
 
 /// The formula data set: (xs, ys, xq, yq), 10 samples each.
 pub fn formula_data(d_in: usize, d_out: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let grid = |cols: usize, f: &dyn Fn(f64, f64) -> f64| -> Vec<f64> { (0..10 * cols).map(|i| f((i / cols) as f64, (i % cols) as f64)).collect() };
+    let grid = |cols: usize, f: &dyn Fn(f64, f64) -> f64| -> Vec<f64> {
+        (0..10 * cols)
+            .map(|i| f((i / cols) as f64, (i % cols) as f64))
+            .collect()
+    };
     (
         grid(d_in, &|n, d| 0.5 + 0.5 * (0.3 + 0.7 * n + 1.3 * d).sin()),
         grid(d_out, &|n, o| 0.5 + 0.4 * (0.9 * n + 2.1 * o).sin()),
@@ -84,8 +88,16 @@ pub fn golden() -> Golden {
     let m = Mlp::paper();
     let p = formula_params(&m);
     let (xs, ys, xq, yq) = formula_data(m.d_in(), m.d_out());
-    let support = Batch { x: &xs, y: &ys, n: 10 };
-    let query = Batch { x: &xq, y: &yq, n: 10 };
+    let support = Batch {
+        x: &xs,
+        y: &ys,
+        n: 10,
+    };
+    let query = Batch {
+        x: &xq,
+        y: &yq,
+        n: 10,
+    };
     let task = Task { support, query };
     let alpha = 0.5;
     let g_in = m.grad(&p, &support);
@@ -97,7 +109,18 @@ pub fn golden() -> Golden {
     let ins = pred
         .chunks(m.d_out())
         .zip(ys.chunks(m.d_out()))
-        .map(|(h, y)| h.iter().zip(y).map(|(h, y)| if (y - h).abs() > 0.05 { (y - h).signum() as i32 } else { 0 }).collect())
+        .map(|(h, y)| {
+            h.iter()
+                .zip(y)
+                .map(|(h, y)| {
+                    if (y - h).abs() > 0.05 {
+                        (y - h).signum() as i32
+                    } else {
+                        0
+                    }
+                })
+                .collect()
+        })
         .collect();
     let tail = |v: &[f64], k: usize| v[v.len() - k..].to_vec();
     Golden {

@@ -20,8 +20,8 @@ pub mod online;
 pub mod train;
 pub mod weights;
 
-pub use maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
 pub use dataset::{Split, TaskSet};
+pub use maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
 pub use mlp::{Batch, Mlp};
 pub use train::{Algo, TrainConfig};
 pub use weights::{Model, WeightsError};

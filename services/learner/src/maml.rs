@@ -26,7 +26,13 @@ pub fn adapt(m: &Mlp, params: &[f64], batch: &Batch, alpha: f64, steps: usize) -
 /// Exact MAML: the gradient of L_q(θ') with θ' the result of `steps` SGD steps on the support
 /// set, i.e. Π_j (I − α H_s(θ_j)) ∇L_q(θ') with exact Hessian-vector products. Returns
 /// (L_q(θ'), meta-gradient).
-pub fn maml_gradient(m: &Mlp, params: &[f64], task: &Task, alpha: f64, steps: usize) -> (f64, Vec<f64>) {
+pub fn maml_gradient(
+    m: &Mlp,
+    params: &[f64],
+    task: &Task,
+    alpha: f64,
+    steps: usize,
+) -> (f64, Vec<f64>) {
     let iterates = adapt(m, params, &task.support, alpha, steps);
     let (loss, mut v) = m.loss_grad(iterates.last().expect("θ'"), &task.query);
     for theta_j in iterates[..steps].iter().rev() {
@@ -39,17 +45,33 @@ pub fn maml_gradient(m: &Mlp, params: &[f64], task: &Task, alpha: f64, steps: us
 }
 
 /// First-order MAML: ∇L_q evaluated at the adapted θ' (the Hessian term dropped).
-pub fn fomaml_gradient(m: &Mlp, params: &[f64], task: &Task, alpha: f64, steps: usize) -> (f64, Vec<f64>) {
+pub fn fomaml_gradient(
+    m: &Mlp,
+    params: &[f64],
+    task: &Task,
+    alpha: f64,
+    steps: usize,
+) -> (f64, Vec<f64>) {
     let iterates = adapt(m, params, &task.support, alpha, steps);
     m.loss_grad(iterates.last().expect("θ'"), &task.query)
 }
 
 /// Reptile: θ − φ after `k` SGD steps of size `lr` that alternate the support and query
 /// sets as minibatches. Returns (L_q(θ') after one support step of size `lr`, θ − φ).
-pub fn reptile_gradient(m: &Mlp, params: &[f64], task: &Task, lr: f64, k: usize) -> (f64, Vec<f64>) {
+pub fn reptile_gradient(
+    m: &Mlp,
+    params: &[f64],
+    task: &Task,
+    lr: f64,
+    k: usize,
+) -> (f64, Vec<f64>) {
     let mut phi = params.to_vec();
     for j in 0..k {
-        let batch = if j % 2 == 0 { &task.support } else { &task.query };
+        let batch = if j % 2 == 0 {
+            &task.support
+        } else {
+            &task.query
+        };
         let g = m.grad(&phi, batch);
         for (p, d) in phi.iter_mut().zip(&g) {
             *p -= lr * d;
@@ -66,9 +88,13 @@ mod tests {
 
     fn task_data() -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
         let xs = (0..4 * 5).map(|i| (0.3 + 0.7 * i as f64).sin()).collect();
-        let ys = (0..4 * 3).map(|i| 0.5 + 0.4 * (0.9 * i as f64).sin()).collect();
+        let ys = (0..4 * 3)
+            .map(|i| 0.5 + 0.4 * (0.9 * i as f64).sin())
+            .collect();
         let xq = (0..3 * 5).map(|i| (0.2 + 0.5 * i as f64).cos()).collect();
-        let yq = (0..3 * 3).map(|i| 0.5 + 0.4 * (0.4 * i as f64).cos()).collect();
+        let yq = (0..3 * 3)
+            .map(|i| 0.5 + 0.4 * (0.4 * i as f64).cos())
+            .collect();
         (xs, ys, xq, yq)
     }
 
@@ -77,11 +103,32 @@ mod tests {
     #[test]
     fn maml_gradient_matches_finite_differences_of_the_meta_loss() {
         let m = Mlp::new(&[5, 6, 3]);
-        let p: Vec<f64> = m.glorot(3).iter().enumerate().map(|(i, w)| w + 0.1 * (i as f64).sin()).collect();
+        let p: Vec<f64> = m
+            .glorot(3)
+            .iter()
+            .enumerate()
+            .map(|(i, w)| w + 0.1 * (i as f64).sin())
+            .collect();
         let (xs, ys, xq, yq) = task_data();
-        let task = Task { support: Batch { x: &xs, y: &ys, n: 4 }, query: Batch { x: &xq, y: &yq, n: 3 } };
+        let task = Task {
+            support: Batch {
+                x: &xs,
+                y: &ys,
+                n: 4,
+            },
+            query: Batch {
+                x: &xq,
+                y: &yq,
+                n: 3,
+            },
+        };
         for steps in [1, 2] {
-            let meta_loss = |q: &[f64]| m.loss(adapt(&m, q, &task.support, 0.5, steps).last().unwrap(), &task.query);
+            let meta_loss = |q: &[f64]| {
+                m.loss(
+                    adapt(&m, q, &task.support, 0.5, steps).last().unwrap(),
+                    &task.query,
+                )
+            };
             let (_, g) = maml_gradient(&m, &p, &task, 0.5, steps);
             let (_, g1) = fomaml_gradient(&m, &p, &task, 0.5, steps);
             let eps = 1e-6;
@@ -91,7 +138,11 @@ mod tests {
                 pp[i] += eps;
                 pm[i] -= eps;
                 let fd = (meta_loss(&pp) - meta_loss(&pm)) / (2.0 * eps);
-                assert!((fd - g[i]).abs() < 1e-8 * (1.0 + fd.abs()), "steps {steps} param {i}: fd {fd} vs {}", g[i]);
+                assert!(
+                    (fd - g[i]).abs() < 1e-8 * (1.0 + fd.abs()),
+                    "steps {steps} param {i}: fd {fd} vs {}",
+                    g[i]
+                );
                 differs |= (g1[i] - g[i]).abs() > 1e-6;
             }
             assert!(differs, "second order must differ from first order");
@@ -103,7 +154,18 @@ mod tests {
         let m = Mlp::new(&[5, 6, 3]);
         let p = m.glorot(4);
         let (xs, ys, xq, yq) = task_data();
-        let task = Task { support: Batch { x: &xs, y: &ys, n: 4 }, query: Batch { x: &xq, y: &yq, n: 3 } };
+        let task = Task {
+            support: Batch {
+                x: &xs,
+                y: &ys,
+                n: 4,
+            },
+            query: Batch {
+                x: &xq,
+                y: &yq,
+                n: 3,
+            },
+        };
         let (_, g) = reptile_gradient(&m, &p, &task, 0.5, 1);
         // k = 1: one step on the support set, θ − φ = α ∇L_s(θ).
         let gs = m.grad(&p, &task.support);

@@ -32,7 +32,15 @@ pub struct Mlp {
 }
 
 /// z = a W + b for `n` rows (`a`: n × din, `w`: din × dout).
-fn affine(a: &[f64], w: &[f64], b: Option<&[f64]>, n: usize, din: usize, dout: usize, z: &mut [f64]) {
+fn affine(
+    a: &[f64],
+    w: &[f64],
+    b: Option<&[f64]>,
+    n: usize,
+    din: usize,
+    dout: usize,
+    z: &mut [f64],
+) {
     for i in 0..n {
         let zi = &mut z[i * dout..(i + 1) * dout];
         match b {
@@ -51,7 +59,15 @@ fn affine(a: &[f64], w: &[f64], b: Option<&[f64]>, n: usize, din: usize, dout: u
 }
 
 /// gW += aᵀ d and gb += Σ_i d (`a`: n × din, `d`: n × dout).
-fn accumulate_grad(a: &[f64], d: &[f64], n: usize, din: usize, dout: usize, gw: &mut [f64], gb: &mut [f64]) {
+fn accumulate_grad(
+    a: &[f64],
+    d: &[f64],
+    n: usize,
+    din: usize,
+    dout: usize,
+    gw: &mut [f64],
+    gb: &mut [f64],
+) {
     for i in 0..n {
         let di = &d[i * dout..(i + 1) * dout];
         for k in 0..din {
@@ -71,7 +87,11 @@ fn back(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]
     for i in 0..n {
         let di = &d[i * dout..(i + 1) * dout];
         for k in 0..din {
-            out[i * din + k] = di.iter().zip(&w[k * dout..(k + 1) * dout]).map(|(x, y)| x * y).sum();
+            out[i * din + k] = di
+                .iter()
+                .zip(&w[k * dout..(k + 1) * dout])
+                .map(|(x, y)| x * y)
+                .sum();
         }
     }
 }
@@ -83,15 +103,26 @@ fn sigmoid(z: f64) -> f64 {
 impl Mlp {
     /// A network with these layer sizes, e.g. `[20, 64, 64, 4]`.
     pub fn new(sizes: &[usize]) -> Self {
-        assert!(sizes.len() >= 2 && sizes.iter().all(|s| *s > 0), "an MLP needs at least two non-zero layer sizes");
+        assert!(
+            sizes.len() >= 2 && sizes.iter().all(|s| *s > 0),
+            "an MLP needs at least two non-zero layer sizes"
+        );
         let mut layers = Vec::new();
         let mut off = 0;
         for win in sizes.windows(2) {
             let (din, dout) = (win[0], win[1]);
-            layers.push(Layer { w: off, b: off + din * dout, din, dout });
+            layers.push(Layer {
+                w: off,
+                b: off + din * dout,
+                din,
+                dout,
+            });
             off += din * dout + dout;
         }
-        Self { sizes: sizes.to_vec(), layers }
+        Self {
+            sizes: sizes.to_vec(),
+            layers,
+        }
     }
 
     /// The paper's network, 20 → 64 → 64 → 4.
@@ -138,7 +169,15 @@ impl Mlp {
         let last = self.layers.len() - 1;
         for (li, l) in self.layers.iter().enumerate() {
             let mut z = vec![0.0; n * l.dout];
-            affine(&acts[li], &params[l.w..l.b], Some(&params[l.b..l.b + l.dout]), n, l.din, l.dout, &mut z);
+            affine(
+                &acts[li],
+                &params[l.w..l.b],
+                Some(&params[l.b..l.b + l.dout]),
+                n,
+                l.din,
+                l.dout,
+                &mut z,
+            );
             for v in &mut z {
                 *v = if li == last { sigmoid(*v) } else { v.tanh() };
             }
@@ -155,7 +194,12 @@ impl Mlp {
     /// L = mean over samples of ½ Σ_j (Ĥ_j − y_j)².
     pub fn loss(&self, params: &[f64], batch: &Batch) -> f64 {
         let out = self.forward(params, batch.x, batch.n);
-        0.5 * out.iter().zip(batch.y).map(|(o, y)| (o - y) * (o - y)).sum::<f64>() / batch.n as f64
+        0.5 * out
+            .iter()
+            .zip(batch.y)
+            .map(|(o, y)| (o - y) * (o - y))
+            .sum::<f64>()
+            / batch.n as f64
     }
 
     /// The loss and its gradient ∇L(θ).
@@ -163,10 +207,20 @@ impl Mlp {
         let n = batch.n;
         let acts = self.trace(params, batch.x, n);
         let out = &acts[acts.len() - 1];
-        let loss = 0.5 * out.iter().zip(batch.y).map(|(o, y)| (o - y) * (o - y)).sum::<f64>() / n as f64;
+        let loss = 0.5
+            * out
+                .iter()
+                .zip(batch.y)
+                .map(|(o, y)| (o - y) * (o - y))
+                .sum::<f64>()
+            / n as f64;
         let mut grad = vec![0.0; self.n_params()];
         // δ_L = (a_L − y)/n ⊙ σ'(z_L), σ' = a(1 − a).
-        let mut delta: Vec<f64> = out.iter().zip(batch.y).map(|(a, y)| (a - y) / n as f64 * a * (1.0 - a)).collect();
+        let mut delta: Vec<f64> = out
+            .iter()
+            .zip(batch.y)
+            .map(|(a, y)| (a - y) / n as f64 * a * (1.0 - a))
+            .collect();
         for li in (0..self.layers.len()).rev() {
             let l = self.layers[li];
             let (gw, gb) = grad[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
@@ -199,11 +253,23 @@ impl Mlp {
         let mut r_acts: Vec<Vec<f64>> = vec![vec![0.0; n * self.d_in()]];
         for (li, l) in self.layers.iter().enumerate() {
             let mut rz = vec![0.0; n * l.dout];
-            affine(&r_acts[li], &params[l.w..l.b], Some(&v[l.b..l.b + l.dout]), n, l.din, l.dout, &mut rz);
+            affine(
+                &r_acts[li],
+                &params[l.w..l.b],
+                Some(&v[l.b..l.b + l.dout]),
+                n,
+                l.din,
+                l.dout,
+                &mut rz,
+            );
             let mut extra = vec![0.0; n * l.dout];
             affine(&acts[li], &v[l.w..l.b], None, n, l.din, l.dout, &mut extra);
             for ((r, e), a) in rz.iter_mut().zip(&extra).zip(&acts[li + 1]) {
-                let fprime = if li == nl - 1 { a * (1.0 - a) } else { 1.0 - a * a };
+                let fprime = if li == nl - 1 {
+                    a * (1.0 - a)
+                } else {
+                    1.0 - a * a
+                };
                 *r = (*r + e) * fprime;
             }
             r_acts.push(rz);
@@ -212,15 +278,31 @@ impl Mlp {
         let r_out = &r_acts[nl];
         let nf = n as f64;
         // δ_L = e σ', e = (a − y)/n: R{δ_L} = R{a}/n σ' + e (1 − 2a) R{a}.
-        let mut delta: Vec<f64> = out.iter().zip(batch.y).map(|(a, y)| (a - y) / nf * a * (1.0 - a)).collect();
-        let mut r_delta: Vec<f64> =
-            out.iter().zip(batch.y).zip(r_out).map(|((a, y), ra)| ra / nf * a * (1.0 - a) + (a - y) / nf * (1.0 - 2.0 * a) * ra).collect();
+        let mut delta: Vec<f64> = out
+            .iter()
+            .zip(batch.y)
+            .map(|(a, y)| (a - y) / nf * a * (1.0 - a))
+            .collect();
+        let mut r_delta: Vec<f64> = out
+            .iter()
+            .zip(batch.y)
+            .zip(r_out)
+            .map(|((a, y), ra)| ra / nf * a * (1.0 - a) + (a - y) / nf * (1.0 - 2.0 * a) * ra)
+            .collect();
         let mut hv = vec![0.0; self.n_params()];
         for li in (0..nl).rev() {
             let l = self.layers[li];
             let (hw, hb) = hv[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
             // R{g_W} = R{a_{l-1}}ᵀ δ + a_{l-1}ᵀ R{δ}; R{g_b} = Σ R{δ}.
-            accumulate_grad(&r_acts[li], &delta, n, l.din, l.dout, hw, &mut vec![0.0; l.dout]);
+            accumulate_grad(
+                &r_acts[li],
+                &delta,
+                n,
+                l.din,
+                l.dout,
+                hw,
+                &mut vec![0.0; l.dout],
+            );
             accumulate_grad(&acts[li], &r_delta, n, l.din, l.dout, hw, hb);
             if li > 0 {
                 let w = &params[l.w..l.b];
@@ -254,14 +336,21 @@ mod tests {
 
     fn data(n: usize, din: usize, dout: usize) -> (Vec<f64>, Vec<f64>) {
         let x = (0..n * din).map(|i| (0.37 * i as f64).sin()).collect();
-        let y = (0..n * dout).map(|i| 0.5 + 0.4 * (0.91 * i as f64).cos()).collect();
+        let y = (0..n * dout)
+            .map(|i| 0.5 + 0.4 * (0.91 * i as f64).cos())
+            .collect();
         (x, y)
     }
 
     #[test]
     fn gradient_matches_central_finite_differences() {
         let m = Mlp::new(&[5, 7, 6, 3]);
-        let p = m.glorot(1).iter().enumerate().map(|(i, w)| w + 0.05 * (i as f64).cos()).collect::<Vec<_>>();
+        let p = m
+            .glorot(1)
+            .iter()
+            .enumerate()
+            .map(|(i, w)| w + 0.05 * (i as f64).cos())
+            .collect::<Vec<_>>();
         let (x, y) = data(4, 5, 3);
         let b = Batch { x: &x, y: &y, n: 4 };
         let g = m.grad(&p, &b);
@@ -271,14 +360,23 @@ mod tests {
             pp[i] += eps;
             pm[i] -= eps;
             let fd = (m.loss(&pp, &b) - m.loss(&pm, &b)) / (2.0 * eps);
-            assert!((fd - g[i]).abs() < 1e-8 * (1.0 + fd.abs()), "param {i}: fd {fd} vs {}", g[i]);
+            assert!(
+                (fd - g[i]).abs() < 1e-8 * (1.0 + fd.abs()),
+                "param {i}: fd {fd} vs {}",
+                g[i]
+            );
         }
     }
 
     #[test]
     fn hvp_matches_finite_differences_of_gradients() {
         let m = Mlp::new(&[5, 7, 6, 3]);
-        let p = m.glorot(2).iter().enumerate().map(|(i, w)| w + 0.05 * (i as f64).sin()).collect::<Vec<_>>();
+        let p = m
+            .glorot(2)
+            .iter()
+            .enumerate()
+            .map(|(i, w)| w + 0.05 * (i as f64).sin())
+            .collect::<Vec<_>>();
         let (x, y) = data(6, 5, 3);
         let b = Batch { x: &x, y: &y, n: 6 };
         let v: Vec<f64> = (0..m.n_params()).map(|i| (1.3 * i as f64).cos()).collect();
@@ -289,7 +387,11 @@ mod tests {
         let (gp, gm) = (m.grad(&plus, &b), m.grad(&minus, &b));
         for i in 0..m.n_params() {
             let fd = (gp[i] - gm[i]) / (2.0 * eps);
-            assert!((fd - hv[i]).abs() < 1e-7 * (1.0 + fd.abs()), "entry {i}: fd {fd} vs {}", hv[i]);
+            assert!(
+                (fd - hv[i]).abs() < 1e-7 * (1.0 + fd.abs()),
+                "entry {i}: fd {fd} vs {}",
+                hv[i]
+            );
         }
     }
 

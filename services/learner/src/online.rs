@@ -21,8 +21,23 @@ pub struct OnlineAdapter {
 
 impl OnlineAdapter {
     /// An adapter starting from the meta-trained `params`; buffer of `capacity` states.
-    pub fn new(mlp: Mlp, params: Vec<f64>, alpha: f64, inner_steps: usize, capacity: usize) -> Self {
-        Self { mlp, meta: params.clone(), params, buffer: VecDeque::new(), capacity: capacity.max(1), alpha, inner_steps, updates: 0 }
+    pub fn new(
+        mlp: Mlp,
+        params: Vec<f64>,
+        alpha: f64,
+        inner_steps: usize,
+        capacity: usize,
+    ) -> Self {
+        Self {
+            mlp,
+            meta: params.clone(),
+            params,
+            buffer: VecDeque::new(),
+            capacity: capacity.max(1),
+            alpha,
+            inner_steps,
+            updates: 0,
+        }
     }
 
     /// Ĥ = M(θ')(I).
@@ -33,14 +48,27 @@ impl OnlineAdapter {
     /// Takes the instruction `ins` (+1/0/−1 per behaviour, 0 also for "not judged") given in
     /// state `x`: adds the label to the buffer, then adapts.
     pub fn instruct(&mut self, x: &[f64], ins: &[i32]) {
-        let label: Vec<f64> = self.predict(x).iter().zip(ins).map(|(h, i)| (h + 0.1 * f64::from(*i)).clamp(0.0, 1.0)).collect();
+        let label: Vec<f64> = self
+            .predict(x)
+            .iter()
+            .zip(ins)
+            .map(|(h, i)| (h + 0.1 * f64::from(*i)).clamp(0.0, 1.0))
+            .collect();
         if self.buffer.len() == self.capacity {
             self.buffer.pop_front();
         }
         self.buffer.push_back((x.to_vec(), label));
         let n = self.buffer.len();
-        let x: Vec<f64> = self.buffer.iter().flat_map(|(x, _)| x.iter().copied()).collect();
-        let y: Vec<f64> = self.buffer.iter().flat_map(|(_, y)| y.iter().copied()).collect();
+        let x: Vec<f64> = self
+            .buffer
+            .iter()
+            .flat_map(|(x, _)| x.iter().copied())
+            .collect();
+        let y: Vec<f64> = self
+            .buffer
+            .iter()
+            .flat_map(|(_, y)| y.iter().copied())
+            .collect();
         for _ in 0..self.inner_steps {
             let g = self.mlp.grad(&self.params, &Batch { x: &x, y: &y, n });
             for (p, d) in self.params.iter_mut().zip(&g) {
@@ -78,7 +106,10 @@ mod tests {
             a.instruct(&x, &[1, -1]);
         }
         let after = a.predict(&x);
-        assert!(after[0] > before[0] && after[1] < before[1], "{before:?} -> {after:?}");
+        assert!(
+            after[0] > before[0] && after[1] < before[1],
+            "{before:?} -> {after:?}"
+        );
         assert_eq!(a.updates(), 5);
         a.reset();
         assert_eq!(a.predict(&x), before);

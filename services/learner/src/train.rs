@@ -31,7 +31,13 @@ pub enum Algo {
 
 impl Algo {
     /// Every algorithm.
-    pub const ALL: [Algo; 5] = [Algo::Maml, Algo::Fomaml, Algo::Reptile, Algo::Pooled, Algo::Scratch];
+    pub const ALL: [Algo; 5] = [
+        Algo::Maml,
+        Algo::Fomaml,
+        Algo::Reptile,
+        Algo::Pooled,
+        Algo::Scratch,
+    ];
 
     /// Name as on the command line and in weight files.
     pub fn name(self) -> &'static str {
@@ -77,7 +83,18 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        Self { algo: Algo::Maml, alpha: 0.5, inner_steps: 1, reptile_k: 5, outer_lr: 1e-3, meta_batch: 10, pooled_batch: 100, steps: 20_000, seed: 0, eval_every: 1000 }
+        Self {
+            algo: Algo::Maml,
+            alpha: 0.5,
+            inner_steps: 1,
+            reptile_k: 5,
+            outer_lr: 1e-3,
+            meta_batch: 10,
+            pooled_batch: 100,
+            steps: 20_000,
+            seed: 0,
+            eval_every: 1000,
+        }
     }
 }
 
@@ -97,12 +114,28 @@ fn task<'a>(data: &'a TaskSet, u: usize) -> Task<'a> {
     let s = &data.train;
     let (xs, ys, _) = s.support(u, Support::Iid, d_in, d_out);
     let (xq, yq, _) = s.query(u, d_in, d_out);
-    Task { support: Batch { x: xs, y: ys, n: s.k }, query: Batch { x: xq, y: yq, n: s.q } }
+    Task {
+        support: Batch {
+            x: xs,
+            y: ys,
+            n: s.k,
+        },
+        query: Batch {
+            x: xq,
+            y: yq,
+            n: s.q,
+        },
+    }
 }
 
 /// Trains `m` on `data.train` and returns the parameters; `progress` is called after every
 /// step.
-pub fn train(m: &Mlp, data: &TaskSet, cfg: &TrainConfig, mut progress: impl FnMut(&Progress)) -> Vec<f64> {
+pub fn train(
+    m: &Mlp,
+    data: &TaskSet,
+    cfg: &TrainConfig,
+    mut progress: impl FnMut(&Progress),
+) -> Vec<f64> {
     let mut params = m.glorot(cfg.seed);
     if cfg.algo == Algo::Scratch || data.train.users == 0 {
         return params;
@@ -148,8 +181,22 @@ pub fn train(m: &Mlp, data: &TaskSet, cfg: &TrainConfig, mut progress: impl FnMu
             (loss, grad)
         };
         adam.step(&mut params, &grad);
-        let val_l2 = (cfg.eval_every > 0 && (step % cfg.eval_every == 0 || step == cfg.steps) && data.val.users > 0)
-            .then(|| mean_loss_after(m, &params, &data.val, d_in, d_out, Support::Iid, Protocol::Labels, cfg.alpha, 2));
+        let val_l2 = (cfg.eval_every > 0
+            && (step.is_multiple_of(cfg.eval_every) || step == cfg.steps)
+            && data.val.users > 0)
+            .then(|| {
+                mean_loss_after(
+                    m,
+                    &params,
+                    &data.val,
+                    d_in,
+                    d_out,
+                    Support::Iid,
+                    Protocol::Labels,
+                    cfg.alpha,
+                    2,
+                )
+            });
         progress(&Progress { step, loss, val_l2 });
     }
     params
@@ -157,7 +204,13 @@ pub fn train(m: &Mlp, data: &TaskSet, cfg: &TrainConfig, mut progress: impl FnMu
 
 /// One pooled step: a batch of samples drawn uniformly from every training user's support and
 /// query samples.
-fn pooled_step(m: &Mlp, params: &[f64], data: &TaskSet, n: usize, rng: &mut ChaCha8Rng) -> (f64, Vec<f64>) {
+fn pooled_step(
+    m: &Mlp,
+    params: &[f64],
+    data: &TaskSet,
+    n: usize,
+    rng: &mut ChaCha8Rng,
+) -> (f64, Vec<f64>) {
     let s = &data.train;
     let (d_in, d_out) = (data.d_in, data.d_out);
     let per_user = s.k + s.q;

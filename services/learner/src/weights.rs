@@ -68,14 +68,26 @@ impl Model {
 
     /// Writes the model atomically.
     pub fn save(&self, path: &Path) -> Result<(), WeightsError> {
-        let io = |source| WeightsError::Io { path: path.to_path_buf(), source };
+        let io = |source| WeightsError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let sizes = self.mlp.sizes();
         let mut bytes: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
         let mut off = 0;
         for (i, w) in sizes.windows(2).enumerate() {
             let (din, dout) = (w[0], w[1]);
-            let take = |from: usize, n: usize| self.params[from..from + n].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>();
-            bytes.push((format!("layers.{i}.weight"), take(off, din * dout), vec![din, dout]));
+            let take = |from: usize, n: usize| {
+                self.params[from..from + n]
+                    .iter()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect::<Vec<u8>>()
+            };
+            bytes.push((
+                format!("layers.{i}.weight"),
+                take(off, din * dout),
+                vec![din, dout],
+            ));
             off += din * dout;
             bytes.push((format!("layers.{i}.bias"), take(off, dout), vec![dout]));
             off += dout;
@@ -84,13 +96,22 @@ impl Model {
             .iter()
             .map(|(n, b, s)| TensorView::new(Dtype::F64, s.clone(), b).map(|v| (n.clone(), v)))
             .collect::<Result<_, _>>()
-            .map_err(|e| WeightsError::Format { path: path.to_path_buf(), reason: e.to_string() })?;
+            .map_err(|e| WeightsError::Format {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            })?;
         let mut meta = self.meta.clone();
         meta.insert("architecture".into(), arch_text(sizes));
         meta.insert("activation".into(), ACTIVATION.into());
         meta.insert("feature_spec".into(), FEATURE_SPEC.into());
-        meta.insert("layout".into(), "W[fan_in, fan_out] row-major, then b, layer by layer".into());
-        let data = safetensors::serialize(views, Some(meta)).map_err(|e| WeightsError::Format { path: path.to_path_buf(), reason: e.to_string() })?;
+        meta.insert(
+            "layout".into(),
+            "W[fan_in, fan_out] row-major, then b, layer by layer".into(),
+        );
+        let data = safetensors::serialize(views, Some(meta)).map_err(|e| WeightsError::Format {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
         let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
         std::fs::write(&tmp, data).map_err(io)?;
         std::fs::rename(&tmp, path).map_err(io)
@@ -98,11 +119,28 @@ impl Model {
 
     /// Reads a model and checks it against the architecture `expected`.
     pub fn load(path: &Path, expected: &Mlp) -> Result<Self, WeightsError> {
-        let bytes = std::fs::read(path).map_err(|source| WeightsError::Io { path: path.to_path_buf(), source })?;
-        let bad = |reason: String| WeightsError::Format { path: path.to_path_buf(), reason };
+        let bytes = std::fs::read(path).map_err(|source| WeightsError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let bad = |reason: String| WeightsError::Format {
+            path: path.to_path_buf(),
+            reason,
+        };
         let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
-        let meta: HashMap<String, String> = header.metadata().clone().unwrap_or_default().into_iter().collect();
-        let mismatch = |what: &'static str, found: String, expected: String| WeightsError::Mismatch { path: path.to_path_buf(), what, found, expected };
+        let meta: HashMap<String, String> = header
+            .metadata()
+            .clone()
+            .unwrap_or_default()
+            .into_iter()
+            .collect();
+        let mismatch =
+            |what: &'static str, found: String, expected: String| WeightsError::Mismatch {
+                path: path.to_path_buf(),
+                what,
+                found,
+                expected,
+            };
         let arch = meta.get("architecture").cloned().unwrap_or_default();
         if arch != arch_text(expected.sizes()) {
             return Err(mismatch("architecture", arch, arch_text(expected.sizes())));
@@ -110,29 +148,58 @@ impl Model {
         for (key, want) in [("feature_spec", FEATURE_SPEC), ("activation", ACTIVATION)] {
             let found = meta.get(key).cloned().unwrap_or_default();
             if found != want {
-                return Err(mismatch(if key == "feature_spec" { "the feature spec" } else { "the activation" }, found, want.into()));
+                return Err(mismatch(
+                    if key == "feature_spec" {
+                        "the feature spec"
+                    } else {
+                        "the activation"
+                    },
+                    found,
+                    want.into(),
+                ));
             }
         }
         let tensors = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
         let mut params = Vec::with_capacity(expected.n_params());
         for (i, w) in expected.sizes().windows(2).enumerate() {
-            for (name, shape) in [(format!("layers.{i}.weight"), vec![w[0], w[1]]), (format!("layers.{i}.bias"), vec![w[1]])] {
-                let t = tensors.tensor(&name).map_err(|e| bad(format!("{name}: {e}")))?;
+            for (name, shape) in [
+                (format!("layers.{i}.weight"), vec![w[0], w[1]]),
+                (format!("layers.{i}.bias"), vec![w[1]]),
+            ] {
+                let t = tensors
+                    .tensor(&name)
+                    .map_err(|e| bad(format!("{name}: {e}")))?;
                 if t.dtype() != Dtype::F64 || t.shape() != shape.as_slice() {
-                    return Err(bad(format!("{name} is {:?} {:?}, expected F64 {shape:?}", t.dtype(), t.shape())));
+                    return Err(bad(format!(
+                        "{name} is {:?} {:?}, expected F64 {shape:?}",
+                        t.dtype(),
+                        t.shape()
+                    )));
                 }
-                params.extend(t.data().chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))));
+                params.extend(
+                    t.data()
+                        .chunks_exact(8)
+                        .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))),
+                );
             }
         }
         if let Some(i) = params.iter().position(|p| !p.is_finite()) {
             return Err(bad(format!("parameter {i} is not finite")));
         }
-        Ok(Self { mlp: expected.clone(), params, meta })
+        Ok(Self {
+            mlp: expected.clone(),
+            params,
+            meta,
+        })
     }
 }
 
 fn arch_text(sizes: &[usize]) -> String {
-    sizes.iter().map(|s| s.to_string()).collect::<Vec<_>>().join("-")
+    sizes
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+        .join("-")
 }
 
 #[cfg(test)]
@@ -142,17 +209,33 @@ mod tests {
     #[test]
     fn round_trips_and_refuses_another_architecture() {
         let m = Mlp::new(&[20, 8, 4]);
-        let model = Model { mlp: m.clone(), params: m.glorot(3), meta: HashMap::from([("algorithm".into(), "maml".into()), ("alpha".into(), "0.5".into())]) };
-        let path = std::env::temp_dir().join(format!("mpl-weights-{}.safetensors", std::process::id()));
+        let model = Model {
+            mlp: m.clone(),
+            params: m.glorot(3),
+            meta: HashMap::from([
+                ("algorithm".into(), "maml".into()),
+                ("alpha".into(), "0.5".into()),
+            ]),
+        };
+        let path =
+            std::env::temp_dir().join(format!("mpl-weights-{}.safetensors", std::process::id()));
         model.save(&path).unwrap();
         let back = Model::load(&path, &m).unwrap();
         assert_eq!(back.params, model.params);
         assert_eq!(back.alpha(), Some(0.5));
         assert_eq!(back.meta["algorithm"], "maml");
-        let err = Model::load(&path, &Mlp::new(&[20, 16, 4])).unwrap_err().to_string();
-        assert!(err.contains("architecture is \"20-8-4\"") && err.contains("\"20-16-4\""), "{err}");
+        let err = Model::load(&path, &Mlp::new(&[20, 16, 4]))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("architecture is \"20-8-4\"") && err.contains("\"20-16-4\""),
+            "{err}"
+        );
         std::fs::write(&path, b"not a model").unwrap();
-        assert!(matches!(Model::load(&path, &m), Err(WeightsError::Format { .. })));
+        assert!(matches!(
+            Model::load(&path, &m),
+            Err(WeightsError::Format { .. })
+        ));
         std::fs::remove_file(&path).ok();
     }
 }

@@ -34,8 +34,16 @@ pub fn sample_state(rng: &mut impl Rng, s: Situation) -> [f64; 20] {
     let g: [f64; 6] = std::array::from_fn(|_| rng.sample(StandardNormal));
     let near_o = s == Situation::Obstacle;
     let near_t = s == Situation::Target;
-    let d_obs = if near_o { D_MIN + (R_NEAR - D_MIN) * u[7] } else { R_NEAR + (1.0 - R_NEAR) * u[7] };
-    let d_tgt = if near_t { D_MIN + (R_NEAR - D_MIN) * u[8] } else { R_NEAR + (1.0 - R_NEAR) * u[8] };
+    let d_obs = if near_o {
+        D_MIN + (R_NEAR - D_MIN) * u[7]
+    } else {
+        R_NEAR + (1.0 - R_NEAR) * u[7]
+    };
+    let d_tgt = if near_t {
+        D_MIN + (R_NEAR - D_MIN) * u[8]
+    } else {
+        R_NEAR + (1.0 - R_NEAR) * u[8]
+    };
     let n_o = unit([g[0], g[1], 0.5 * g[2]]);
     let n_t = unit([g[3], g[4], -(0.5 * g[5]).abs()]);
     let phi = 2.0 * std::f64::consts::PI * u[5];

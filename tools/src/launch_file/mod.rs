@@ -3,6 +3,7 @@
 //! allowed values.
 
 mod diagnostic;
+mod learner;
 mod oracle;
 mod order;
 mod overrides;
@@ -15,6 +16,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 pub use diagnostic::ConfigError;
+pub use learner::LearnerSection;
 pub use oracle::OracleSection;
 pub use order::start_order;
 
@@ -23,7 +25,7 @@ pub const KNOWN_SERVICES: [&str; 6] = [
     "physics", "planner", "flocking", "learner", "oracle", "logger",
 ];
 /// Services this build can start.
-pub const AVAILABLE_SERVICES: [&str; 3] = ["physics", "flocking", "oracle"];
+pub const AVAILABLE_SERVICES: [&str; 4] = ["physics", "flocking", "learner", "oracle"];
 
 /// The whole launch file.
 #[derive(Debug, Clone, Deserialize)]
@@ -50,6 +52,9 @@ pub struct LaunchFile {
     /// The simulated supervisor.
     #[serde(default)]
     pub oracle: OracleSection,
+    /// The preference model.
+    #[serde(default)]
+    pub learner: LearnerSection,
     /// The services to start, by name.
     pub services: BTreeMap<Spanned<String>, ServiceSection>,
 }
@@ -341,6 +346,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     let file: LaunchFile =
         toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
     validate(path, text, &file)?;
+    file.learner.validate(path, text)?;
     let order = start_order(path, text, &file)?;
     let user = oracle::resolve_user(path, text, &file.oracle, base)?;
     Ok(Loaded {

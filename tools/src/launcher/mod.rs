@@ -70,6 +70,12 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
             return Ok(2);
         }
     };
+    if loaded.has("learner") {
+        if let Err(e) = crate::learn::ensure_model(&loaded) {
+            eprintln!("error: [learner] model: {e:#}");
+            return Ok(2);
+        }
+    }
     shutdown::install();
     let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S").to_string();
     let name = loaded.file.name.get_ref().clone();

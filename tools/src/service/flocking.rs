@@ -2,9 +2,9 @@
 
 use std::path::Path;
 
-use mpl_flocking::{Params, Route};
+use mpl_flocking::{HumanPreference, Params, Route};
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Command, SourceId, State, Topic};
+use mpl_schema::{Command, Preference, SourceId, State, Topic};
 use serde_json::json;
 
 use crate::launch_file::{Loaded, Mode};
@@ -13,7 +13,7 @@ use crate::pipeline::flocking_step;
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
-    let pref = crate::pipeline::fixed_preference(loaded)?;
+    let mut pref = crate::pipeline::fixed_preference(loaded)?;
     let mut route = Route::new(f.scenario.waypoints.clone());
     // A restarted flocking process resumes the route where its predecessor was.
     route.skip_to(checkpoint::load(run_dir));
@@ -21,6 +21,12 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut rt = Runtime::new(spec, SourceId::Flocking, "flocking")?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
     let mut commands = rt.publisher::<Command>(Topic::Command)?;
+    // With a learner the preference is its Ĥ; without one, the launch file's fixed H.
+    let mut learned = if loaded.has("learner") {
+        Some(rt.subscriber::<Preference>(Topic::Preference)?)
+    } else {
+        None
+    };
     rt.ready()?;
     let mut last_tick: Option<u64> = None;
     let outcome = loop {
@@ -32,6 +38,14 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         if f.run.mode == Mode::Realtime {
             while let Some(newer) = states.try_recv()? {
                 st = newer;
+            }
+        }
+        if let Some(sub) = &mut learned {
+            match super::preference_for(&mut rt, sub, st.header.tick, f.run.mode) {
+                Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),
+                Ok(None) => {}
+                Err(WaitError::Shutdown) => break Ok(()),
+                Err(e) => break Err(e.into()),
             }
         }
         let robots = st.active();

@@ -1,6 +1,7 @@
 //! `mpl service NAME`: one pipeline service as its own process (started by `mpl launch`).
 
 mod flocking;
+pub mod learner;
 mod oracle;
 mod physics;
 
@@ -38,9 +39,24 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
         "physics" => physics::run(&loaded, &spec, &args.run_dir),
         "flocking" => flocking::run(&loaded, &spec, &args.run_dir),
         "oracle" => oracle::run(&loaded, &spec, &args.run_dir),
+        "learner" => learner::run(&loaded, &spec, &args.run_dir),
         other => bail!(
             "unknown service '{other}'; available: {}",
             launch_file::AVAILABLE_SERVICES.join(", ")
         ),
+    }
+}
+
+/// The learner's Ĥ (normalised) for the state of `tick`: in lockstep exactly that tick's
+/// (waiting for it), in real time the newest one (None until one arrived).
+pub(crate) fn preference_for(
+    rt: &mut mpl_runtime::Runtime,
+    sub: &mut mpl_runtime::Subscriber<mpl_schema::Preference>,
+    tick: u64,
+    mode: launch_file::Mode,
+) -> Result<Option<[f64; 4]>, mpl_runtime::WaitError> {
+    match mode {
+        launch_file::Mode::Lockstep => Ok(Some(rt.wait_tick(sub, tick, None)?.h)),
+        launch_file::Mode::Realtime => Ok(sub.latest()?.map(|p| p.h)),
     }
 }

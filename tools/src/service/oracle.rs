@@ -109,6 +109,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         started: None,
     };
     let mut h_hat = fixed;
+    let learner = loaded.has("learner");
     let mut last_tick: Option<u64> = None;
     let outcome = (|| -> anyhow::Result<()> {
         match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {
@@ -132,8 +133,19 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             while let Some(e) = episodes.try_recv()? {
                 ep.apply(loaded, &e);
             }
-            if let Some(p) = prefs.latest()? {
-                h_hat = p.h;
+            if learner {
+                // Lockstep: the learner's Ĥ of this very tick (deterministic patience).
+                match super::preference_for(
+                    &mut rt,
+                    &mut prefs,
+                    st.header.tick,
+                    loaded.file.run.mode,
+                ) {
+                    Ok(Some(h)) => h_hat = h,
+                    Ok(None) => {}
+                    Err(WaitError::Shutdown) => return Ok(()),
+                    Err(e) => return Err(e.into()),
+                }
             }
             let tick = st.header.tick;
             let origin = st.header.publish_ns;

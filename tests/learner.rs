@@ -1,0 +1,165 @@
+//! The learner: `mpl train` and `mpl golden`, and the learner service in the pipeline, where
+//! it must cut the supervisor's instructions against the fixed-preference baseline.
+
+mod common;
+
+use common::*;
+
+fn train(
+    dir: &std::path::Path,
+    algo: &str,
+    seed: u64,
+    steps: &str,
+) -> (std::path::PathBuf, serde_json::Value) {
+    let out = dir.join(format!("{algo}-{seed}.safetensors"));
+    let o = mpl()
+        .args([
+            "train",
+            "--algo",
+            algo,
+            "--users",
+            "300",
+            "--steps",
+            steps,
+            "--seed",
+            &seed.to_string(),
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    (out, serde_json::from_slice(&o.stdout).unwrap())
+}
+
+#[test]
+fn training_reduces_the_validation_loss_and_is_deterministic() {
+    let dir = temp_dir("train");
+    let (a, ra) = train(&dir, "maml", 3, "400");
+    let (b, _) = train(&dir, "maml", 3, "400");
+    assert_eq!(
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&b).unwrap(),
+        "same seed, same weights"
+    );
+    let (_, untrained) = train(&dir, "scratch", 3, "400");
+    let t = &ra["test_loss_after_steps"];
+    let (l0, l2) = (t["0"].as_f64().unwrap(), t["2"].as_f64().unwrap());
+    assert!(l2 < l0, "adaptation helps: {t}");
+    let val = ra["val_l2"].as_f64().unwrap();
+    let val_scratch = untrained["val_l2"].as_f64().unwrap();
+    assert!(
+        val < 0.5 * val_scratch,
+        "meta-training lowers the validation loss after 2 steps: {val} vs untrained {val_scratch}"
+    );
+    let (c, _) = train(&dir, "maml", 4, "400");
+    assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&c).unwrap());
+}
+
+#[test]
+fn golden_command_prints_the_peer_fields() {
+    let o = mpl().arg("golden").output().unwrap();
+    assert!(o.status.success());
+    let g: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let peer: serde_json::Value = serde_json::from_str(include_str!(
+        "../services/learner/tests/fixtures/jax_golden.json"
+    ))
+    .unwrap();
+    for key in [
+        "support_loss",
+        "meta_grad_2nd_norm",
+        "hvp_ones_over_10_norm",
+        "reptile_k5_grad_norm",
+    ] {
+        let (a, b) = (g[key].as_f64().unwrap(), peer[key].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "{key}: {a} vs {b}");
+    }
+    assert_eq!(
+        g["instructions_with_ys_as_H"],
+        peer["instructions_with_ys_as_H"]
+    );
+}
+
+#[test]
+fn the_learner_cuts_instructions_and_the_pipeline_equals_the_in_process_run() {
+    let dir = temp_dir("learner-run");
+    let model = dir.join("models").join("maml.safetensors");
+    let file = write_launch(
+        &dir,
+        "launch.toml",
+        &std::fs::read_to_string(repo_launch()).unwrap(),
+    );
+    let sets = [
+        "--set",
+        "learner.train_steps=1500",
+        "--set",
+        "learner.train_users=1500",
+    ];
+    // First use trains the missing model.
+    let out = launch(
+        &file,
+        &dir.join("run"),
+        &[&sets[..], &["--ticks", "1200"]].concat(),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(err.contains("training maml") && model.exists(), "{err}");
+    let with = json(&dir.join("run").join("summary.json"));
+    assert!(
+        with["services"]["learner"]["report"]["instructions_used"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+
+    // The same user with the fixed preference and no learner.
+    let baseline = launch(&default_launch(), &dir.join("base"), &["--ticks", "1200"]);
+    assert_eq!(baseline.status.code(), Some(0));
+    let without = json(&dir.join("base").join("summary.json"));
+    assert_eq!(
+        with["interventions"]["user"],
+        without["interventions"]["user"]
+    );
+    let (w, wo) = (
+        with["interventions"]["instruction_steps"].as_u64().unwrap(),
+        without["interventions"]["instruction_steps"]
+            .as_u64()
+            .unwrap(),
+    );
+    assert!(
+        w * 3 < wo,
+        "instruction steps with the learner {w}, with the fixed preference {wo}"
+    );
+
+    let sim = mpl()
+        .arg("simulate")
+        .arg(&file)
+        .args(sets)
+        .args(["--set", "run.ticks=1200"])
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    assert_eq!(
+        sim["oracle"]["intervention_log"],
+        with["interventions"]["log"]
+    );
+    assert_eq!(
+        sim["final_state"],
+        json(&dir.join("run").join("services").join("physics.json"))["final_state"]
+    );
+
+    // A model file of another architecture is refused before anything starts.
+    std::fs::write(&model, b"garbage").unwrap();
+    let out = launch(&file, &dir.join("bad"), &sets);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("maml.safetensors") && err.contains("not a valid model file"),
+        "{err}"
+    );
+}

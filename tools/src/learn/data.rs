@@ -1,0 +1,162 @@
+//! Task sets for the learner: read from the peer's `.npz` files, or sampled here from the
+//! oracle's user model over states of the `mpl-synth-1` sampler.
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use mpl_learner::{Split as Tasks, TaskSet};
+use mpl_oracle::states::{sample_situation, sample_state};
+use mpl_oracle::{h_star, sample_users, Family, Situation, Split};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// Label noise of `mpl-synth-1`.
+const NOISE_SD: f64 = 0.02;
+
+/// Reads every split of a peer `.npz` (float32 arrays, as `mpl_data.py` writes them).
+pub fn load_npz(path: &Path) -> anyhow::Result<TaskSet> {
+    let mut npz =
+        npyz::npz::NpzArchive::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let mut read = |name: &str| -> anyhow::Result<(Vec<u64>, Vec<f64>)> {
+        let npy = npz
+            .by_name(name)
+            .with_context(|| format!("{}: reading {name}", path.display()))?
+            .with_context(|| format!("{}: no array {name}", path.display()))?;
+        let shape = npy.shape().to_vec();
+        let data = npy
+            .into_vec::<f32>()
+            .with_context(|| format!("{}: {name} is not float32", path.display()))?;
+        Ok((shape, data.into_iter().map(f64::from).collect()))
+    };
+    let mut split = |tag: &str, single: bool| -> anyhow::Result<Tasks> {
+        let (sx, xs) = read(&format!("{tag}_xs"))?;
+        let (_, ys) = read(&format!("{tag}_ys"))?;
+        let (_, hs) = read(&format!("{tag}_hs"))?;
+        let (sq, xq) = read(&format!("{tag}_xq"))?;
+        let (_, yq) = read(&format!("{tag}_yq"))?;
+        let (_, hq) = read(&format!("{tag}_hq"))?;
+        if sx.len() != 3 || sx[2] != 20 || sq.len() != 3 {
+            bail!(
+                "{}: {tag}_xs has shape {sx:?}, expected [users, k, 20]",
+                path.display()
+            );
+        }
+        let (xs1, ys1, hs1) = if single {
+            (
+                read(&format!("{tag}_xs1"))?.1,
+                read(&format!("{tag}_ys1"))?.1,
+                read(&format!("{tag}_hs1"))?.1,
+            )
+        } else {
+            Default::default()
+        };
+        Ok(Tasks {
+            users: sx[0] as usize,
+            k: sx[1] as usize,
+            q: sq[1] as usize,
+            xs,
+            ys,
+            hs,
+            xq,
+            yq,
+            hq,
+            xs1,
+            ys1,
+            hs1,
+        })
+    };
+    Ok(TaskSet {
+        d_in: 20,
+        d_out: 4,
+        train: split("train", false)?,
+        val: split("val", true)?,
+        test: split("test", true)?,
+        source: format!("npz:{}", path.display()),
+    })
+}
+
+/// `n` states of `user` with noisy labels and h*, as flat (x, y, h); `situation` fixed or
+/// drawn per state.
+fn draw(
+    rng: &mut ChaCha8Rng,
+    family: Family,
+    user: &mpl_oracle::User,
+    n: usize,
+    situation: Option<Situation>,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let noise = Normal::new(0.0, NOISE_SD).expect("valid sd");
+    let (mut x, mut y, mut h) = (
+        Vec::with_capacity(n * 20),
+        Vec::with_capacity(n * 4),
+        Vec::with_capacity(n * 4),
+    );
+    for _ in 0..n {
+        let s = situation.unwrap_or_else(|| sample_situation(rng));
+        let state = sample_state(rng, s);
+        let hs = h_star(family, user, &state);
+        x.extend_from_slice(&state);
+        h.extend_from_slice(&hs);
+        y.extend(hs.iter().map(|v| (v + noise.sample(rng)).clamp(0.0, 1.0)));
+    }
+    (x, y, h)
+}
+
+fn sampled_split(
+    seed: u64,
+    split: Split,
+    family: Family,
+    users: usize,
+    k: usize,
+    q: usize,
+    single: bool,
+) -> Tasks {
+    let people = sample_users(seed, split, family, users);
+    let mut rng =
+        ChaCha8Rng::seed_from_u64(seed.wrapping_mul(31).wrapping_add(split as u64 + 1) ^ 0xda7a);
+    let mut t = Tasks {
+        users,
+        k,
+        q,
+        ..Default::default()
+    };
+    for u in &people {
+        let (x, y, h) = draw(&mut rng, family, u, k, None);
+        t.xs.extend(x);
+        t.ys.extend(y);
+        t.hs.extend(h);
+        let (x, y, h) = draw(&mut rng, family, u, q, None);
+        t.xq.extend(x);
+        t.yq.extend(y);
+        t.hq.extend(h);
+        if single {
+            let s = sample_situation(&mut rng);
+            let (x, y, h) = draw(&mut rng, family, u, k, Some(s));
+            t.xs1.extend(x);
+            t.ys1.extend(y);
+            t.hs1.extend(h);
+        }
+    }
+    t
+}
+
+/// A task set sampled from the oracle's users over synthetic states: `train_users` users with
+/// 10 + 10 samples, 200 validation and 30 test users with 10 + 200 samples.
+pub fn sample(
+    seed: u64,
+    family: Family,
+    train_users: usize,
+    val_users: usize,
+    test_users: usize,
+) -> TaskSet {
+    TaskSet {
+        d_in: 20,
+        d_out: 4,
+        train: sampled_split(seed, Split::Train, family, train_users, 10, 10, false),
+        val: sampled_split(seed, Split::Val, family, val_users, 10, 200, true),
+        test: sampled_split(seed, Split::Test, family, test_users, 10, 200, true),
+        source: format!(
+            "sampled: mpl-synth-1 {family:?} seed {seed}, {train_users} training users"
+        ),
+    }
+}

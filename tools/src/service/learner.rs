@@ -1,0 +1,119 @@
+//! The learner process: adapts the preference model to the supervisor's instructions and
+//! publishes Ĥ for every state. Never reads `truth`.
+
+use std::collections::VecDeque;
+use std::path::Path;
+
+use mpl_learner::online::OnlineAdapter;
+use mpl_runtime::{RunSpec, Runtime, WaitError};
+use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic, ID_LEN};
+use serde_json::json;
+
+use crate::launch_file::{Loaded, Mode};
+
+/// States whose features are kept for instructions that refer to them.
+const RECENT: usize = 256;
+
+/// The adapter a launch file describes, from its model file.
+pub fn adapter(loaded: &Loaded) -> anyhow::Result<OnlineAdapter> {
+    let l = &loaded.file.learner;
+    let path = l.model_path(&loaded.base_dir);
+    let model = mpl_learner::Model::load(&path, &mpl_learner::Mlp::paper())?;
+    let alpha = l
+        .alpha
+        .as_ref()
+        .map(|a| *a.get_ref())
+        .or(model.alpha())
+        .unwrap_or(0.5);
+    Ok(OnlineAdapter::new(
+        model.mlp,
+        model.params,
+        alpha,
+        *l.inner_steps.get_ref() as usize,
+        *l.buffer.get_ref() as usize,
+    ))
+}
+
+/// The normalised and physical Ĥ of a prediction.
+pub fn preference_of(h: &[f64]) -> ([f64; 4], [f64; 4]) {
+    let n = [h[0], h[1], h[2], h[3]].map(|v| v.clamp(0.0, 1.0));
+    let p = mpl_flocking::HumanPreference::from_normalised(n).unwrap_or_default();
+    (n, [p.inner, p.height, p.speed, p.safety])
+}
+
+/// Runs until stopped.
+pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
+    let mut learner = adapter(loaded)?;
+    let mut rt = Runtime::new(spec, SourceId::Learner, "learner")?;
+    let mut states = rt.subscriber::<State>(Topic::State)?;
+    let mut instructions = rt.subscriber_with_buffer::<Instruction>(Topic::Instruction, 16)?;
+    let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
+    let mut prefs = rt.publisher::<Preference>(Topic::Preference)?;
+    rt.ready()?;
+    let mut recent: VecDeque<(u64, [f64; 20])> = VecDeque::with_capacity(RECENT);
+    let mut started: Option<([u8; ID_LEN], u64, u64, u32)> = None;
+    let mut used = 0u64;
+    let mut last_tick = None;
+    let outcome = (|| -> anyhow::Result<()> {
+        loop {
+            let mut st = match rt.wait_for(&mut states, None, |s| Some(s.header.tick) != last_tick)
+            {
+                Ok(s) => s,
+                Err(WaitError::Shutdown) => return Ok(()),
+                Err(e) => return Err(e.into()),
+            };
+            if loaded.file.run.mode == Mode::Realtime {
+                while let Some(newer) = states.try_recv()? {
+                    st = newer;
+                }
+            }
+            // A new user (or a reset) goes back to the meta-trained weights.
+            while let Some(e) = episodes.try_recv()? {
+                let key = (e.user_id, e.user_index, e.seed, e.method);
+                if e.kind == EpisodeKind::Reset as u32
+                    || (e.kind == EpisodeKind::Start as u32 && started != Some(key))
+                {
+                    learner.reset();
+                    started = Some(key);
+                }
+            }
+            // Instructions of earlier ticks are in (lockstep: published before this state).
+            while let Some(ins) = instructions.try_recv()? {
+                if ins.intervening == 1 {
+                    if let Some((_, x)) = recent.iter().find(|(t, _)| *t == ins.state_tick) {
+                        learner.instruct(x, &ins.ins);
+                        used += 1;
+                    }
+                }
+            }
+            let tick = st.header.tick;
+            let origin = st.header.publish_ns;
+            if recent.len() == RECENT {
+                recent.pop_front();
+            }
+            recent.push_back((tick, st.features));
+            let (h, h_physical) = preference_of(&learner.predict(&st.features));
+            drop(st);
+            prefs.publish(tick, origin, |p| {
+                p.h = h;
+                p.h_physical = h_physical;
+                p.updates = learner.updates();
+                p.reserved = 0;
+            })?;
+            last_tick = Some(tick);
+            rt.tick_done()?;
+        }
+    })();
+    crate::run_dir::write_json(
+        &crate::run_dir::service_report(run_dir, "learner"),
+        &json!({
+            "service": "learner",
+            "ticks": rt.ticks(),
+            "model": loaded.file.learner.model_path(&loaded.base_dir),
+            "instructions_used": used,
+            "updates_current_user": learner.updates(),
+            "instruction_invalid_dropped": instructions.stats().invalid,
+        }),
+    )?;
+    outcome
+}
