@@ -32,7 +32,8 @@ pub struct Mlp {
 }
 
 /// z = a W + b for `n` rows (`a`: n × din, `w`: din × dout).
-fn affine(
+#[inline(always)]
+fn affine_kernel(
     a: &[f64],
     w: &[f64],
     b: Option<&[f64]>,
@@ -59,7 +60,8 @@ fn affine(
 }
 
 /// gW += aᵀ d and gb += Σ_i d (`a`: n × din, `d`: n × dout).
-fn accumulate_grad(
+#[inline(always)]
+fn accumulate_grad_kernel(
     a: &[f64],
     d: &[f64],
     n: usize,
@@ -83,7 +85,8 @@ fn accumulate_grad(
 }
 
 /// out = d Wᵀ (`d`: n × dout, `w`: din × dout, `out`: n × din).
-fn back(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]) {
+#[inline(always)]
+fn back_kernel(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]) {
     for i in 0..n {
         let di = &d[i * dout..(i + 1) * dout];
         for k in 0..din {
@@ -95,6 +98,32 @@ fn back(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]
         }
     }
 }
+
+/// Runs `$kernel` compiled for AVX2+FMA when the CPU has them (detected once at run time),
+/// else for the baseline target: same arithmetic order, so results do not depend on the CPU
+/// beyond FMA contraction, which Rust never applies implicitly.
+macro_rules! dispatch {
+    ($vis:vis fn $name:ident => $kernel:ident ( $($arg:ident : $ty:ty),* )) => {
+        $vis fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2,fma")]
+                unsafe fn wide($($arg: $ty),*) {
+                    $kernel($($arg),*)
+                }
+                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                    // SAFETY: the CPU supports the features `wide` was compiled for.
+                    return unsafe { wide($($arg),*) };
+                }
+            }
+            $kernel($($arg),*)
+        }
+    };
+}
+
+dispatch!(fn affine => affine_kernel(a: &[f64], w: &[f64], b: Option<&[f64]>, n: usize, din: usize, dout: usize, z: &mut [f64]));
+dispatch!(fn accumulate_grad => accumulate_grad_kernel(a: &[f64], d: &[f64], n: usize, din: usize, dout: usize, gw: &mut [f64], gb: &mut [f64]));
+dispatch!(fn back => back_kernel(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]));
 
 fn sigmoid(z: f64) -> f64 {
     1.0 / (1.0 + (-z).exp())

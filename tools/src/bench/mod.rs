@@ -2,6 +2,7 @@
 
 use clap::Subcommand;
 
+mod learner;
 mod transport;
 
 /// Benchmarks.
@@ -12,6 +13,21 @@ pub enum BenchCmd {
         /// Round trips per case.
         #[arg(long, default_value_t = 20000)]
         iterations: u64,
+    },
+    /// The learner beside the JAX peer: online adaptation step latency, meta-training throughput.
+    Learner {
+        /// A peer `.npz` (peers/meta/mpl_data.py --family v1).
+        #[arg(long)]
+        data: std::path::PathBuf,
+        /// Repetitions of the adaptation step.
+        #[arg(long, default_value_t = 10000)]
+        reps: usize,
+        /// Outer steps per training method.
+        #[arg(long, default_value_t = 2000)]
+        steps: usize,
+        /// A Python with the peer's JAX (omit to skip the peer).
+        #[arg(long)]
+        peer_python: Option<std::path::PathBuf>,
     },
     /// The echo side of the transport benchmark (started by `mpl bench transport`).
     #[command(hide = true)]
@@ -29,6 +45,12 @@ pub enum BenchCmd {
 pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
     match cmd {
         BenchCmd::Transport { iterations } => transport::run(iterations),
+        BenchCmd::Learner {
+            data,
+            reps,
+            steps,
+            peer_python,
+        } => learner::run(&data, reps, steps, peer_python),
         BenchCmd::EchoPeer { case, size, run_id } => transport::echo_peer(&case, size, &run_id),
     }
 }
