@@ -7,7 +7,7 @@ use mpl_runtime::{Runtime, WaitError};
 use mpl_schema::{Command, Preference, SourceId, State, Topic};
 use serde_json::json;
 
-use crate::launch_file::{Loaded, Mode};
+use crate::launch_file::Loaded;
 use crate::pipeline::flocking_step;
 
 /// Runs until stopped.
@@ -30,16 +30,11 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     rt.ready()?;
     let mut last_tick: Option<u64> = None;
     let outcome = loop {
-        let mut st = match rt.wait_for(&mut states, None, |s| Some(s.header.tick) != last_tick) {
-            Ok(s) => s,
-            Err(WaitError::Shutdown) => break Ok(()),
-            Err(e) => break Err(anyhow::Error::from(e)),
+        let st = match super::next_state(&mut rt, &mut states, last_tick, f.run.mode) {
+            Ok(Some(s)) => s,
+            Ok(None) => break Ok(()),
+            Err(e) => break Err(e),
         };
-        if f.run.mode == Mode::Realtime {
-            while let Some(newer) = states.try_recv()? {
-                st = newer;
-            }
-        }
         if let Some(sub) = &mut learned {
             match super::preference_for(&mut rt, sub, st.header.tick, f.run.mode) {
                 Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),

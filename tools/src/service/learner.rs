@@ -5,11 +5,11 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use mpl_learner::online::OnlineAdapter;
-use mpl_runtime::{RunSpec, Runtime, WaitError};
+use mpl_runtime::{RunSpec, Runtime};
 use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic, ID_LEN};
 use serde_json::json;
 
-use crate::launch_file::{Loaded, Mode};
+use crate::launch_file::Loaded;
 
 /// States whose features are kept for instructions that refer to them.
 const RECENT: usize = 256;
@@ -56,17 +56,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut last_tick = None;
     let outcome = (|| -> anyhow::Result<()> {
         loop {
-            let mut st = match rt.wait_for(&mut states, None, |s| Some(s.header.tick) != last_tick)
-            {
-                Ok(s) => s,
-                Err(WaitError::Shutdown) => return Ok(()),
-                Err(e) => return Err(e.into()),
+            let Some(st) =
+                super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
+            else {
+                return Ok(());
             };
-            if loaded.file.run.mode == Mode::Realtime {
-                while let Some(newer) = states.try_recv()? {
-                    st = newer;
-                }
-            }
             // A new user (or a reset) goes back to the meta-trained weights.
             while let Some(e) = episodes.try_recv()? {
                 let key = (e.user_id, e.user_index, e.seed, e.method);

@@ -60,3 +60,24 @@ pub(crate) fn preference_for(
         launch_file::Mode::Realtime => Ok(sub.latest()?.map(|p| p.h)),
     }
 }
+
+/// The next state a downstream service processes: in lockstep the first one of a tick other
+/// than `last_tick`, in real time the newest queued. `None`: a stop was requested.
+pub(crate) fn next_state(
+    rt: &mut mpl_runtime::Runtime,
+    states: &mut mpl_runtime::Subscriber<mpl_schema::State>,
+    last_tick: Option<u64>,
+    mode: launch_file::Mode,
+) -> anyhow::Result<Option<mpl_runtime::Received<mpl_schema::State>>> {
+    let mut st = match rt.wait_for(states, None, |s| Some(s.header.tick) != last_tick) {
+        Ok(s) => s,
+        Err(mpl_runtime::WaitError::Shutdown) => return Ok(None),
+        Err(e) => return Err(e.into()),
+    };
+    if mode == launch_file::Mode::Realtime {
+        while let Some(newer) = states.try_recv()? {
+            st = newer;
+        }
+    }
+    Ok(Some(st))
+}

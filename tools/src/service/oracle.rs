@@ -10,7 +10,7 @@ use mpl_schema::{
 };
 use serde_json::json;
 
-use crate::launch_file::{Loaded, Mode};
+use crate::launch_file::Loaded;
 
 /// The user an `episode` start names: the id from the user file, else the sampled index.
 fn user_for(loaded: &Loaded, e: &Episode) -> mpl_oracle::User {
@@ -118,17 +118,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Err(e) => return Err(e.into()),
         }
         loop {
-            let mut st = match rt.wait_for(&mut states, None, |s| Some(s.header.tick) != last_tick)
-            {
-                Ok(s) => s,
-                Err(WaitError::Shutdown) => return Ok(()),
-                Err(e) => return Err(e.into()),
+            let Some(st) =
+                super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
+            else {
+                return Ok(());
             };
-            if loaded.file.run.mode == Mode::Realtime {
-                while let Some(newer) = states.try_recv()? {
-                    st = newer;
-                }
-            }
             // One running pipeline can serve many users one after another.
             while let Some(e) = episodes.try_recv()? {
                 ep.apply(loaded, &e);
