@@ -50,10 +50,8 @@ fn affine_kernel(
         }
         for k in 0..din {
             let aik = a[i * din + k];
-            if aik != 0.0 {
-                for (zij, wkj) in zi.iter_mut().zip(&w[k * dout..(k + 1) * dout]) {
-                    *zij += aik * wkj;
-                }
+            for (zij, wkj) in zi.iter_mut().zip(&w[k * dout..(k + 1) * dout]) {
+                *zij += aik * wkj;
             }
         }
     }
@@ -87,14 +85,22 @@ fn accumulate_grad_kernel(
 /// out = d Wᵀ (`d`: n × dout, `w`: din × dout, `out`: n × din).
 #[inline(always)]
 fn back_kernel(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]) {
+    // Wᵀ first, so the inner loop runs over contiguous memory and vectorises; the sum over j
+    // still runs in order, as a dot product would.
+    let mut wt = vec![0.0; din * dout];
+    for k in 0..din {
+        for j in 0..dout {
+            wt[j * din + k] = w[k * dout + j];
+        }
+    }
     for i in 0..n {
-        let di = &d[i * dout..(i + 1) * dout];
-        for k in 0..din {
-            out[i * din + k] = di
-                .iter()
-                .zip(&w[k * dout..(k + 1) * dout])
-                .map(|(x, y)| x * y)
-                .sum();
+        let oi = &mut out[i * din..(i + 1) * din];
+        oi.fill(0.0);
+        for j in 0..dout {
+            let dij = d[i * dout + j];
+            for (o, v) in oi.iter_mut().zip(&wt[j * din..(j + 1) * din]) {
+                *o += dij * v;
+            }
         }
     }
 }
