@@ -37,126 +37,93 @@ pub fn instruction_labels(m: &Mlp, params: &[f64], x: &[f64], h: &[f64], n: usiz
         .collect()
 }
 
-/// Query losses of user `u` after each count in `after` (ascending) of SGD steps of size
-/// `alpha` from `params`.
-#[allow(clippy::too_many_arguments)]
-pub fn losses_after(
-    m: &Mlp,
-    params: &[f64],
-    split: &Split,
-    u: usize,
-    d_in: usize,
-    d_out: usize,
-    support: Support,
-    protocol: Protocol,
-    alpha: f64,
-    after: &[usize],
-) -> Vec<f64> {
-    let (xs, ys, hs) = split.support(u, support, d_in, d_out);
-    let (xq, _, hq) = split.query(u, d_in, d_out);
-    let query = Batch {
-        x: xq,
-        y: hq,
-        n: split.q,
-    };
-    let mut p = params.to_vec();
-    let mut out = Vec::with_capacity(after.len());
-    let mut done = 0;
-    for &k in after {
-        while done < k {
-            let labels = match protocol {
-                Protocol::Labels => ys.to_vec(),
-                Protocol::Instr => instruction_labels(m, &p, xs, hs, split.k),
-            };
-            let g = m.grad(
-                &p,
-                &Batch {
-                    x: xs,
-                    y: &labels,
-                    n: split.k,
-                },
-            );
-            for (a, b) in p.iter_mut().zip(&g) {
-                *a -= alpha * b;
+/// What an evaluation runs on: a model, its parameters, the users of a split, the step α.
+#[derive(Debug, Clone, Copy)]
+pub struct Evaluator<'a> {
+    /// The architecture.
+    pub mlp: &'a Mlp,
+    /// The (meta-)trained parameters every user starts from.
+    pub params: &'a [f64],
+    /// The users.
+    pub split: &'a Split,
+    /// Input width.
+    pub d_in: usize,
+    /// Output width.
+    pub d_out: usize,
+    /// Test-time SGD step α.
+    pub alpha: f64,
+}
+
+impl Evaluator<'_> {
+    /// Query losses of user `u` (against h*) after each count in `after` (ascending) of SGD
+    /// steps on the user's support set.
+    pub fn losses_after(
+        &self,
+        u: usize,
+        support: Support,
+        protocol: Protocol,
+        after: &[usize],
+    ) -> Vec<f64> {
+        let (m, split) = (self.mlp, self.split);
+        let (xs, ys, hs) = split.support(u, support, self.d_in, self.d_out);
+        let (xq, _, hq) = split.query(u, self.d_in, self.d_out);
+        let query = Batch {
+            x: xq,
+            y: hq,
+            n: split.q,
+        };
+        let mut p = self.params.to_vec();
+        let mut out = Vec::with_capacity(after.len());
+        let mut done = 0;
+        for &k in after {
+            while done < k {
+                let labels = match protocol {
+                    Protocol::Labels => ys.to_vec(),
+                    Protocol::Instr => instruction_labels(m, &p, xs, hs, split.k),
+                };
+                let g = m.grad(
+                    &p,
+                    &Batch {
+                        x: xs,
+                        y: &labels,
+                        n: split.k,
+                    },
+                );
+                for (a, b) in p.iter_mut().zip(&g) {
+                    *a -= self.alpha * b;
+                }
+                done += 1;
             }
-            done += 1;
+            out.push(m.loss(&p, &query));
         }
-        out.push(m.loss(&p, &query));
+        out
     }
-    out
-}
 
-/// Mean over the users of a split of the query loss after `steps` updates.
-#[allow(clippy::too_many_arguments)]
-pub fn mean_loss_after(
-    m: &Mlp,
-    params: &[f64],
-    split: &Split,
-    d_in: usize,
-    d_out: usize,
-    support: Support,
-    protocol: Protocol,
-    alpha: f64,
-    steps: usize,
-) -> f64 {
-    let total: f64 = (0..split.users)
-        .map(|u| {
-            losses_after(
-                m,
-                params,
-                split,
-                u,
-                d_in,
-                d_out,
-                support,
-                protocol,
-                alpha,
-                &[steps],
-            )[0]
-        })
-        .sum();
-    total / split.users.max(1) as f64
-}
-
-/// Mean and standard deviation over users of the losses after 0, 1, 2 and 5 updates.
-#[allow(clippy::too_many_arguments)]
-pub fn loss_table(
-    m: &Mlp,
-    params: &[f64],
-    split: &Split,
-    d_in: usize,
-    d_out: usize,
-    support: Support,
-    protocol: Protocol,
-    alpha: f64,
-) -> ([f64; 4], [f64; 4]) {
-    let per_user: Vec<Vec<f64>> = (0..split.users)
-        .map(|u| {
-            losses_after(
-                m,
-                params,
-                split,
-                u,
-                d_in,
-                d_out,
-                support,
-                protocol,
-                alpha,
-                &[0, 1, 2, 5],
-            )
-        })
-        .collect();
-    let n = per_user.len().max(1) as f64;
-    let mut mean = [0.0; 4];
-    let mut sd = [0.0; 4];
-    for j in 0..4 {
-        mean[j] = per_user.iter().map(|l| l[j]).sum::<f64>() / n;
-        sd[j] = (per_user
-            .iter()
-            .map(|l| (l[j] - mean[j]).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt();
+    /// Mean over the users of the query loss after `steps` updates.
+    pub fn mean_loss_after(&self, support: Support, protocol: Protocol, steps: usize) -> f64 {
+        let total: f64 = (0..self.split.users)
+            .map(|u| self.losses_after(u, support, protocol, &[steps])[0])
+            .sum();
+        total / self.split.users.max(1) as f64
     }
-    (mean, sd)
+
+    /// Mean and standard deviation over users of the losses after 0, 1, 2 and 5 updates.
+    pub fn table(&self, support: Support, protocol: Protocol) -> ([f64; 4], [f64; 4]) {
+        let per_user: Vec<Vec<f64>> = (0..self.split.users)
+            .map(|u| self.losses_after(u, support, protocol, &[0, 1, 2, 5]))
+            .collect();
+        let n = per_user.len().max(1) as f64;
+        let mut mean = [0.0; 4];
+        let mut sd = [0.0; 4];
+        for j in 0..4 {
+            mean[j] = per_user.iter().map(|l| l[j]).sum::<f64>() / n;
+            sd[j] = (per_user
+                .iter()
+                .map(|l| (l[j] - mean[j]).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt();
+        }
+        (mean, sd)
+    }
 }

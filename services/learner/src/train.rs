@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::adam::Adam;
 use crate::dataset::{Support, TaskSet};
-use crate::eval::{mean_loss_after, Protocol};
+use crate::eval::{Evaluator, Protocol};
 use crate::maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
 use crate::mlp::{Batch, Mlp};
 
@@ -185,17 +185,15 @@ pub fn train(
             && (step.is_multiple_of(cfg.eval_every) || step == cfg.steps)
             && data.val.users > 0)
             .then(|| {
-                mean_loss_after(
-                    m,
-                    &params,
-                    &data.val,
+                Evaluator {
+                    mlp: m,
+                    params: &params,
+                    split: &data.val,
                     d_in,
                     d_out,
-                    Support::Iid,
-                    Protocol::Labels,
-                    cfg.alpha,
-                    2,
-                )
+                    alpha: cfg.alpha,
+                }
+                .mean_loss_after(Support::Iid, Protocol::Labels, 2)
             });
         progress(&Progress { step, loss, val_l2 });
     }

@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 use mpl_learner::dataset::Support;
-use mpl_learner::eval::{loss_table, Protocol};
+use mpl_learner::eval::{Evaluator, Protocol};
 use mpl_learner::train::{train, Progress};
 use mpl_learner::{Algo, Mlp, Model, TaskSet, TrainConfig};
 use mpl_oracle::Family;
@@ -145,26 +145,24 @@ pub fn train_cmd(a: &TrainArgs) -> anyhow::Result<i32> {
     let set = task_set(&a.data)?;
     let (model, secs) = train_model(&set, &cfg, &a.out)?;
     let (d_in, d_out) = (set.d_in, set.d_out);
-    let (test, _) = loss_table(
-        &model.mlp,
-        &model.params,
-        &set.test,
+    let (test, _) = Evaluator {
+        mlp: &model.mlp,
+        params: &model.params,
+        split: &set.test,
         d_in,
         d_out,
-        Support::Iid,
-        Protocol::Labels,
-        cfg.alpha,
-    );
-    let (val, _) = loss_table(
-        &model.mlp,
-        &model.params,
-        &set.val,
+        alpha: cfg.alpha,
+    }
+    .table(Support::Iid, Protocol::Labels);
+    let (val, _) = Evaluator {
+        mlp: &model.mlp,
+        params: &model.params,
+        split: &set.val,
         d_in,
         d_out,
-        Support::Iid,
-        Protocol::Labels,
-        cfg.alpha,
-    );
+        alpha: cfg.alpha,
+    }
+    .table(Support::Iid, Protocol::Labels);
     println!(
         "{}",
         json!({
@@ -266,16 +264,15 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
                 continue;
             }
             for protocol in [Protocol::Labels, Protocol::Instr] {
-                let (mean, sd) = loss_table(
-                    &model.mlp,
-                    &model.params,
-                    &set.test,
-                    set.d_in,
-                    set.d_out,
-                    support,
-                    protocol,
-                    a.alpha,
-                );
+                let (mean, sd) = Evaluator {
+                    mlp: &model.mlp,
+                    params: &model.params,
+                    split: &set.test,
+                    d_in: set.d_in,
+                    d_out: set.d_out,
+                    alpha: a.alpha,
+                }
+                .table(support, protocol);
                 let support_name = if support == Support::Iid {
                     "iid"
                 } else {
