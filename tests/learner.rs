@@ -163,3 +163,58 @@ fn the_learner_cuts_instructions_and_the_pipeline_equals_the_in_process_run() {
         "{err}"
     );
 }
+
+#[test]
+fn offline_evaluation_accepts_a_user_file() {
+    let dir = temp_dir("eval-users");
+    let users = dir.join("users.toml");
+    let o = mpl()
+        .args(["users", "sample", "--seed", "9", "--count", "4", "--out"])
+        .arg(&users)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let models = dir.join("models");
+    let run = |file: &std::path::Path| {
+        mpl()
+            .args([
+                "eval",
+                "offline",
+                "--methods",
+                "maml,pooled",
+                "--users",
+                "200",
+                "--steps",
+                "300",
+                "--models",
+            ])
+            .arg(&models)
+            .arg("--user-file")
+            .arg(file)
+            .output()
+            .unwrap()
+    };
+    let o = run(&users);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    // 2 methods x (iid, single) x (labels, instr), each with the peer's fields.
+    assert_eq!(rows.len(), 8);
+    assert!(rows.iter().all(|r| r["event"] == "eval"
+        && r["loss_after_steps"]["2"].is_number()
+        && r["sd_over_users"]["2"].is_number()));
+    assert!(
+        models.join("maml.safetensors").exists() && models.join("pooled.safetensors").exists(),
+        "missing models are trained and kept"
+    );
+    std::fs::write(
+        &users,
+        "[[user]]\nid = \"x\"\ntype = \"grumpy\"\na = 0.0\nc = 0.0\nb = [0.0, 0.0, 0.0, 0.0]\n",
+    )
+    .unwrap();
+    let o = run(&users);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown variant `grumpy`"));
+}

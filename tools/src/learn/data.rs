@@ -102,16 +102,17 @@ fn draw(
     (x, y, h)
 }
 
-fn sampled_split(
+/// Tasks of `people`: K support and Q query states each (and K single-situation ones).
+fn tasks_of(
+    people: &[mpl_oracle::User],
     seed: u64,
     split: Split,
     family: Family,
-    users: usize,
     k: usize,
     q: usize,
     single: bool,
 ) -> Tasks {
-    let people = sample_users(seed, split, family, users);
+    let users = people.len();
     let mut rng =
         ChaCha8Rng::seed_from_u64(seed.wrapping_mul(31).wrapping_add(split as u64 + 1) ^ 0xda7a);
     let mut t = Tasks {
@@ -120,7 +121,7 @@ fn sampled_split(
         q,
         ..Default::default()
     };
-    for u in &people {
+    for u in people {
         let (x, y, h) = draw(&mut rng, family, u, k, None);
         t.xs.extend(x);
         t.ys.extend(y);
@@ -152,11 +153,52 @@ pub fn sample(
     TaskSet {
         d_in: 20,
         d_out: 4,
-        train: sampled_split(seed, Split::Train, family, train_users, 10, 10, false),
-        val: sampled_split(seed, Split::Val, family, val_users, 10, 200, true),
-        test: sampled_split(seed, Split::Test, family, test_users, 10, 200, true),
+        train: tasks_of(
+            &sample_users(seed, Split::Train, family, train_users),
+            seed,
+            Split::Train,
+            family,
+            10,
+            10,
+            false,
+        ),
+        val: tasks_of(
+            &sample_users(seed, Split::Val, family, val_users),
+            seed,
+            Split::Val,
+            family,
+            10,
+            200,
+            true,
+        ),
+        test: tasks_of(
+            &sample_users(seed, Split::Test, family, test_users),
+            seed,
+            Split::Test,
+            family,
+            10,
+            200,
+            true,
+        ),
         source: format!(
             "sampled: mpl-synth-1 {family:?} seed {seed}, {train_users} training users"
         ),
     }
+}
+
+/// Replaces the test users of `set` by `people` (a lab's user file), each with freshly
+/// sampled states (10 support, 200 query, 10 single-situation).
+pub fn with_test_users(
+    mut set: TaskSet,
+    people: &[mpl_oracle::User],
+    seed: u64,
+    family: Family,
+) -> TaskSet {
+    set.test = tasks_of(people, seed, Split::Test, family, 10, 200, true);
+    set.source = format!(
+        "{}; test users from a user file ({})",
+        set.source,
+        people.len()
+    );
+    set
 }

@@ -34,6 +34,10 @@ pub struct DataArgs {
     /// Seed of the sampled data.
     #[arg(long, default_value_t = 0)]
     pub data_seed: u64,
+    /// Evaluate on the users of this user file (spec/mpl.md section 3) instead of sampled test
+    /// users; their states are sampled.
+    #[arg(long)]
+    pub user_file: Option<PathBuf>,
 }
 
 /// Options of `mpl train`.
@@ -61,17 +65,31 @@ pub struct TrainArgs {
 
 /// Loads or samples the task set.
 pub fn task_set(d: &DataArgs) -> anyhow::Result<TaskSet> {
-    if let Some(path) = &d.data {
-        return data::load_npz(path);
-    }
-    if d.states != "synth" {
-        bail!("--states {:?} is not available: allowed synth (a bank of recorded flights needs the world issue)", d.states);
-    }
     let family = match d.family.as_str() {
         "v1" => Family::V1,
         "v0" => Family::V0,
         other => bail!("--family {other:?} is not allowed; allowed: v0, v1"),
     };
+    // A lab's user file is checked first: a typo must not wait for the data to be built.
+    let users = d
+        .user_file
+        .as_ref()
+        .map(|f| mpl_oracle::load_users(f))
+        .transpose()?;
+    let set = match &d.data {
+        Some(path) => data::load_npz(path)?,
+        None => sampled(d, family)?,
+    };
+    Ok(match users {
+        Some(users) => data::with_test_users(set, &users, d.data_seed, family),
+        None => set,
+    })
+}
+
+fn sampled(d: &DataArgs, family: Family) -> anyhow::Result<TaskSet> {
+    if d.states != "synth" {
+        bail!("--states {:?} is not available: allowed synth (a bank of recorded flights needs the world issue)", d.states);
+    }
     Ok(data::sample(
         d.data_seed,
         family,
@@ -226,7 +244,14 @@ pub struct EvalArgs {
 /// `mpl eval offline`: loss after 0, 1, 2 and 5 updates on the test users, as the peer's
 /// `eval` events, then a markdown table.
 pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
-    let set = task_set(&a.data)?;
+    let set = match task_set(&a.data) {
+        Ok(s) => s,
+        Err(e) if e.is::<mpl_oracle::UserFileError>() => {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
+        Err(e) => return Err(e),
+    };
     let mlp = Mlp::paper();
     let mut rows = Vec::new();
     for name in a
