@@ -17,6 +17,7 @@ pub mod golden;
 pub mod maml;
 pub mod mlp;
 pub mod online;
+pub mod real;
 pub mod train;
 pub mod weights;
 

@@ -4,13 +4,15 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::real::Real;
+
 /// A batch of `n` samples: inputs `x` (`n × d_in`, row-major) and labels `y` (`n × d_out`).
 #[derive(Debug, Clone, Copy)]
-pub struct Batch<'a> {
+pub struct Batch<'a, R = f64> {
     /// Inputs, row-major.
-    pub x: &'a [f64],
+    pub x: &'a [R],
     /// Labels, row-major.
-    pub y: &'a [f64],
+    pub y: &'a [R],
     /// Number of samples.
     pub n: usize,
 }
@@ -33,25 +35,25 @@ pub struct Mlp {
 
 /// z = a W + b for `n` rows (`a`: n × din, `w`: din × dout).
 #[inline(always)]
-fn affine_kernel(
-    a: &[f64],
-    w: &[f64],
-    b: Option<&[f64]>,
+fn affine_kernel<R: Real>(
+    a: &[R],
+    w: &[R],
+    b: Option<&[R]>,
     n: usize,
     din: usize,
     dout: usize,
-    z: &mut [f64],
+    z: &mut [R],
 ) {
     for i in 0..n {
         let zi = &mut z[i * dout..(i + 1) * dout];
         match b {
             Some(b) => zi.copy_from_slice(b),
-            None => zi.fill(0.0),
+            None => zi.fill(R::default()),
         }
         for k in 0..din {
             let aik = a[i * din + k];
             for (zij, wkj) in zi.iter_mut().zip(&w[k * dout..(k + 1) * dout]) {
-                *zij += aik * wkj;
+                *zij += aik * *wkj;
             }
         }
     }
@@ -59,35 +61,35 @@ fn affine_kernel(
 
 /// gW += aᵀ d and gb += Σ_i d (`a`: n × din, `d`: n × dout).
 #[inline(always)]
-fn accumulate_grad_kernel(
-    a: &[f64],
-    d: &[f64],
+fn accumulate_grad_kernel<R: Real>(
+    a: &[R],
+    d: &[R],
     n: usize,
     din: usize,
     dout: usize,
-    gw: &mut [f64],
-    gb: &mut [f64],
+    gw: &mut [R],
+    gb: &mut [R],
 ) {
     for i in 0..n {
         let di = &d[i * dout..(i + 1) * dout];
         for k in 0..din {
             let aik = a[i * din + k];
             for (g, dij) in gw[k * dout..(k + 1) * dout].iter_mut().zip(di) {
-                *g += aik * dij;
+                *g += aik * *dij;
             }
         }
         for (g, dij) in gb.iter_mut().zip(di) {
-            *g += dij;
+            *g += *dij;
         }
     }
 }
 
 /// out = d Wᵀ (`d`: n × dout, `w`: din × dout, `out`: n × din).
 #[inline(always)]
-fn back_kernel(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]) {
+fn back_kernel<R: Real>(d: &[R], w: &[R], n: usize, din: usize, dout: usize, out: &mut [R]) {
     // Wᵀ first, so the inner loop runs over contiguous memory and vectorises; the sum over j
     // still runs in order, as a dot product would.
-    let mut wt = vec![0.0; din * dout];
+    let mut wt = vec![R::default(); din * dout];
     for k in 0..din {
         for j in 0..dout {
             wt[j * din + k] = w[k * dout + j];
@@ -95,11 +97,11 @@ fn back_kernel(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mu
     }
     for i in 0..n {
         let oi = &mut out[i * din..(i + 1) * din];
-        oi.fill(0.0);
+        oi.fill(R::default());
         for j in 0..dout {
             let dij = d[i * dout + j];
             for (o, v) in oi.iter_mut().zip(&wt[j * din..(j + 1) * din]) {
-                *o += dij * v;
+                *o += dij * *v;
             }
         }
     }
@@ -110,29 +112,30 @@ fn back_kernel(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mu
 /// beyond FMA contraction, which Rust never applies implicitly.
 macro_rules! dispatch {
     ($vis:vis fn $name:ident => $kernel:ident ( $($arg:ident : $ty:ty),* )) => {
-        $vis fn $name($($arg: $ty),*) {
+        $vis fn $name<R: Real>($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx2,fma")]
-                unsafe fn wide($($arg: $ty),*) {
-                    $kernel($($arg),*)
+                unsafe fn wide<R: Real>($($arg: $ty),*) {
+                    $kernel::<R>($($arg),*)
                 }
                 if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                     // SAFETY: the CPU supports the features `wide` was compiled for.
-                    return unsafe { wide($($arg),*) };
+                    return unsafe { wide::<R>($($arg),*) };
                 }
             }
-            $kernel($($arg),*)
+            $kernel::<R>($($arg),*)
         }
     };
 }
 
-dispatch!(fn affine => affine_kernel(a: &[f64], w: &[f64], b: Option<&[f64]>, n: usize, din: usize, dout: usize, z: &mut [f64]));
-dispatch!(fn accumulate_grad => accumulate_grad_kernel(a: &[f64], d: &[f64], n: usize, din: usize, dout: usize, gw: &mut [f64], gb: &mut [f64]));
-dispatch!(fn back => back_kernel(d: &[f64], w: &[f64], n: usize, din: usize, dout: usize, out: &mut [f64]));
+dispatch!(fn affine => affine_kernel(a: &[R], w: &[R], b: Option<&[R]>, n: usize, din: usize, dout: usize, z: &mut [R]));
+dispatch!(fn accumulate_grad => accumulate_grad_kernel(a: &[R], d: &[R], n: usize, din: usize, dout: usize, gw: &mut [R], gb: &mut [R]));
+dispatch!(fn back => back_kernel(d: &[R], w: &[R], n: usize, din: usize, dout: usize, out: &mut [R]));
 
-fn sigmoid(z: f64) -> f64 {
-    1.0 / (1.0 + (-z).exp())
+fn sigmoid<R: Real>(z: R) -> R {
+    let one = R::from_f64(1.0);
+    one / (one + (-z).exp())
 }
 
 impl Mlp {
@@ -199,11 +202,11 @@ impl Mlp {
     }
 
     /// Activations of every layer for `n` inputs: `[x, a_1, ..., a_L]`.
-    fn trace(&self, params: &[f64], x: &[f64], n: usize) -> Vec<Vec<f64>> {
+    fn trace<R: Real>(&self, params: &[R], x: &[R], n: usize) -> Vec<Vec<R>> {
         let mut acts = vec![x.to_vec()];
         let last = self.layers.len() - 1;
         for (li, l) in self.layers.iter().enumerate() {
-            let mut z = vec![0.0; n * l.dout];
+            let mut z = vec![R::default(); n * l.dout];
             affine(
                 &acts[li],
                 &params[l.w..l.b],
@@ -222,23 +225,23 @@ impl Mlp {
     }
 
     /// Ĥ = M(θ)(x) for `n` inputs (`n × d_out`, row-major).
-    pub fn forward(&self, params: &[f64], x: &[f64], n: usize) -> Vec<f64> {
+    pub fn forward<R: Real>(&self, params: &[R], x: &[R], n: usize) -> Vec<R> {
         self.trace(params, x, n).pop().unwrap_or_default()
     }
 
     /// L = mean over samples of ½ Σ_j (Ĥ_j − y_j)².
-    pub fn loss(&self, params: &[f64], batch: &Batch) -> f64 {
+    pub fn loss<R: Real>(&self, params: &[R], batch: &Batch<R>) -> f64 {
         let out = self.forward(params, batch.x, batch.n);
         0.5 * out
             .iter()
             .zip(batch.y)
-            .map(|(o, y)| (o - y) * (o - y))
+            .map(|(o, y)| (o.to_f64() - y.to_f64()).powi(2))
             .sum::<f64>()
             / batch.n as f64
     }
 
     /// The loss and its gradient ∇L(θ).
-    pub fn loss_grad(&self, params: &[f64], batch: &Batch) -> (f64, Vec<f64>) {
+    pub fn loss_grad<R: Real>(&self, params: &[R], batch: &Batch<R>) -> (f64, Vec<R>) {
         let n = batch.n;
         let acts = self.trace(params, batch.x, n);
         let out = &acts[acts.len() - 1];
@@ -246,26 +249,27 @@ impl Mlp {
             * out
                 .iter()
                 .zip(batch.y)
-                .map(|(o, y)| (o - y) * (o - y))
+                .map(|(o, y)| (o.to_f64() - y.to_f64()).powi(2))
                 .sum::<f64>()
             / n as f64;
-        let mut grad = vec![0.0; self.n_params()];
+        let mut grad = vec![R::default(); self.n_params()];
         // δ_L = (a_L − y)/n ⊙ σ'(z_L), σ' = a(1 − a).
-        let mut delta: Vec<f64> = out
+        let (inv_n, one) = (R::from_f64(1.0 / n as f64), R::from_f64(1.0));
+        let mut delta: Vec<R> = out
             .iter()
             .zip(batch.y)
-            .map(|(a, y)| (a - y) / n as f64 * a * (1.0 - a))
+            .map(|(a, y)| (*a - *y) * inv_n * *a * (one - *a))
             .collect();
         for li in (0..self.layers.len()).rev() {
             let l = self.layers[li];
             let (gw, gb) = grad[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
             accumulate_grad(&acts[li], &delta, n, l.din, l.dout, gw, gb);
             if li > 0 {
-                let mut prev = vec![0.0; n * l.din];
+                let mut prev = vec![R::default(); n * l.din];
                 back(&delta, &params[l.w..l.b], n, l.din, l.dout, &mut prev);
                 // tanh' = 1 − a².
                 for (p, a) in prev.iter_mut().zip(&acts[li]) {
-                    *p *= 1.0 - a * a;
+                    *p *= one - *a * *a;
                 }
                 delta = prev;
             }
@@ -274,7 +278,7 @@ impl Mlp {
     }
 
     /// The gradient ∇L(θ) alone.
-    pub fn grad(&self, params: &[f64], batch: &Batch) -> Vec<f64> {
+    pub fn grad<R: Real>(&self, params: &[R], batch: &Batch<R>) -> Vec<R> {
         self.loss_grad(params, batch).1
     }
 
@@ -428,6 +432,42 @@ mod tests {
                 hv[i]
             );
         }
+    }
+
+    #[test]
+    fn f32_gradient_agrees_with_f64() {
+        let m = Mlp::paper();
+        let p = m.glorot(5);
+        let (x, y) = data(10, 20, 4);
+        let g64 = m.grad(
+            &p,
+            &Batch {
+                x: &x,
+                y: &y,
+                n: 10,
+            },
+        );
+        let (p32, x32, y32): (Vec<f32>, Vec<f32>, Vec<f32>) = (
+            p.iter().map(|v| *v as f32).collect(),
+            x.iter().map(|v| *v as f32).collect(),
+            y.iter().map(|v| *v as f32).collect(),
+        );
+        let g32 = m.grad(
+            &p32,
+            &Batch {
+                x: &x32,
+                y: &y32,
+                n: 10,
+            },
+        );
+        let norm = g64.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let err = g64
+            .iter()
+            .zip(&g32)
+            .map(|(a, b)| (a - f64::from(*b)).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(err / norm < 1e-5, "relative error {}", err / norm);
     }
 
     #[test]

@@ -75,6 +75,32 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
         "{}",
         json!({"event": "latency", "what": "online_adapt_step", "impl": "rust-f64", "median_us": med, "p10_us": p10, "p90_us": p90, "reps": reps, "checksum": sink})
     );
+    // The same step in f32.
+    let f32s = |v: &[f64]| v.iter().map(|x| *x as f32).collect::<Vec<f32>>();
+    let (p32, xs32, ys32, one32) = (f32s(&p), f32s(xs), f32s(ys), f32s(one));
+    let mut sink32 = 0.0f32;
+    let mut times = Vec::with_capacity(reps);
+    for i in 0..reps + 200 {
+        let t0 = Instant::now();
+        let g = m.grad(
+            &p32,
+            &Batch {
+                x: &xs32,
+                y: &ys32,
+                n: set.test.k,
+            },
+        );
+        let adapted: Vec<f32> = p32.iter().zip(&g).map(|(a, b)| a - 0.5 * b).collect();
+        sink32 += m.forward(&adapted, &one32, 1)[0];
+        if i >= 200 {
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    let (med32, p10_32, p90_32) = percentiles(times);
+    println!(
+        "{}",
+        json!({"event": "latency", "what": "online_adapt_step", "impl": "rust-f32", "median_us": med32, "p10_us": p10_32, "p90_us": p90_32, "reps": reps, "checksum": sink32})
+    );
     let mut ours = Vec::new();
     for algo in [Algo::Maml, Algo::Fomaml, Algo::Reptile, Algo::Pooled] {
         let cfg = TrainConfig {
@@ -127,8 +153,12 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
     println!("\n| measure | Rust (f64) | JAX peer | ratio Rust/JAX |\n|---|---|---|---|");
     if let Some(j) = jax_lat {
         println!(
-            "| online adaptation step, median µs | {med:.1} | {j:.1} | {:.2} |",
+            "| online adaptation step, median µs, f64 | {med:.1} | {j:.1} | {:.2} |",
             med / j
+        );
+        println!(
+            "| online adaptation step, median µs, f32 | {med32:.1} | {j:.1} | {:.2} |",
+            med32 / j
         );
     }
     for (name, sps) in ours {

@@ -15,7 +15,7 @@ use crate::launch_file::Loaded;
 const RECENT: usize = 256;
 
 /// The adapter a launch file describes, from its model file.
-pub fn adapter(loaded: &Loaded) -> anyhow::Result<OnlineAdapter> {
+pub fn adapter(loaded: &Loaded) -> anyhow::Result<OnlineAdapter<f32>> {
     let l = &loaded.file.learner;
     let path = l.model_path(&loaded.base_dir);
     let model = mpl_learner::Model::load(&path, &mpl_learner::Mlp::paper())?;
@@ -27,7 +27,7 @@ pub fn adapter(loaded: &Loaded) -> anyhow::Result<OnlineAdapter> {
         .unwrap_or(0.5);
     Ok(OnlineAdapter::new(
         model.mlp,
-        model.params,
+        &model.params,
         alpha,
         *l.inner_steps.get_ref() as usize,
         *l.buffer.get_ref() as usize,
