@@ -3,6 +3,7 @@
 //! exactly the same results; the tests compare the two bit for bit.
 
 use mpl_flocking::{desired_velocities, HumanPreference, Neighbour, Params, Route};
+use mpl_learner::online::OnlineAdapter;
 use mpl_oracle::Supervisor;
 use mpl_physics::{FlawPreset, World, WorldConfig};
 use nalgebra::Vector3;
@@ -53,6 +54,33 @@ pub fn fixed_preference(loaded: &Loaded) -> anyhow::Result<HumanPreference> {
         .ok_or_else(|| anyhow::anyhow!("preference.fixed is not finite"))
 }
 
+/// The adapter a launch file describes, from its model file.
+pub fn adapter(loaded: &Loaded) -> anyhow::Result<OnlineAdapter<f32>> {
+    let l = &loaded.file.learner;
+    let path = l.model_path(&loaded.base_dir);
+    let model = mpl_learner::Model::load(&path, &mpl_learner::Mlp::paper())?;
+    let alpha = l
+        .alpha
+        .as_ref()
+        .map(|a| *a.get_ref())
+        .or(model.alpha())
+        .unwrap_or(0.5);
+    Ok(OnlineAdapter::new(
+        model.mlp,
+        &model.params,
+        alpha,
+        *l.inner_steps.get_ref() as usize,
+        *l.buffer.get_ref() as usize,
+    ))
+}
+
+/// The normalised and physical Ĥ of a prediction.
+pub fn preference_of(h: &[f64]) -> ([f64; 4], [f64; 4]) {
+    let n = [h[0], h[1], h[2], h[3]].map(|v| v.clamp(0.0, 1.0));
+    let p = mpl_flocking::HumanPreference::from_normalised(n).unwrap_or_default();
+    (n, [p.inner, p.height, p.speed, p.safety])
+}
+
 /// The outcome of an in-process episode.
 pub struct Simulated {
     /// The final world.
@@ -74,7 +102,7 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
         .has("oracle")
         .then(|| Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()));
     let mut learner = if loaded.has("learner") {
-        Some(crate::service::learner::adapter(loaded)?)
+        Some(adapter(loaded)?)
     } else {
         None
     };
@@ -89,7 +117,7 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
                 if let Some((_, ins, x)) = pending.take() {
                     l.instruct(&x, &ins);
                 }
-                let (h, _) = crate::service::learner::preference_of(&l.predict(&features));
+                let (h, _) = preference_of(&l.predict(&features));
                 (HumanPreference::from_normalised(h).unwrap_or(fixed), h)
             }
             None => (fixed, fixed.normalised()),

@@ -4,7 +4,6 @@
 use std::collections::VecDeque;
 use std::path::Path;
 
-use mpl_learner::online::OnlineAdapter;
 use mpl_runtime::{RunSpec, Runtime};
 use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic, ID_LEN};
 use serde_json::json;
@@ -14,36 +13,9 @@ use crate::launch_file::Loaded;
 /// States whose features are kept for instructions that refer to them.
 const RECENT: usize = 256;
 
-/// The adapter a launch file describes, from its model file.
-pub fn adapter(loaded: &Loaded) -> anyhow::Result<OnlineAdapter<f32>> {
-    let l = &loaded.file.learner;
-    let path = l.model_path(&loaded.base_dir);
-    let model = mpl_learner::Model::load(&path, &mpl_learner::Mlp::paper())?;
-    let alpha = l
-        .alpha
-        .as_ref()
-        .map(|a| *a.get_ref())
-        .or(model.alpha())
-        .unwrap_or(0.5);
-    Ok(OnlineAdapter::new(
-        model.mlp,
-        &model.params,
-        alpha,
-        *l.inner_steps.get_ref() as usize,
-        *l.buffer.get_ref() as usize,
-    ))
-}
-
-/// The normalised and physical Ĥ of a prediction.
-pub fn preference_of(h: &[f64]) -> ([f64; 4], [f64; 4]) {
-    let n = [h[0], h[1], h[2], h[3]].map(|v| v.clamp(0.0, 1.0));
-    let p = mpl_flocking::HumanPreference::from_normalised(n).unwrap_or_default();
-    (n, [p.inner, p.height, p.speed, p.safety])
-}
-
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
-    let mut learner = adapter(loaded)?;
+    let mut learner = crate::pipeline::adapter(loaded)?;
     let mut rt = Runtime::new(spec, SourceId::Learner, "learner")?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
     let mut instructions = rt.subscriber_with_buffer::<Instruction>(Topic::Instruction, 16)?;
@@ -86,7 +58,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 recent.pop_front();
             }
             recent.push_back((tick, st.features));
-            let (h, h_physical) = preference_of(&learner.predict(&st.features));
+            let (h, h_physical) = crate::pipeline::preference_of(&learner.predict(&st.features));
             drop(st);
             prefs.publish(tick, origin, |p| {
                 p.h = h;

@@ -1,7 +1,7 @@
 //! `mpl service NAME`: one pipeline service as its own process (started by `mpl launch`).
 
 mod flocking;
-pub mod learner;
+mod learner;
 mod oracle;
 mod physics;
 
