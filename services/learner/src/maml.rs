@@ -1,24 +1,32 @@
 //! Meta-gradients of one task (a user): exact second-order MAML, first-order MAML and Reptile.
 
 use crate::mlp::{Batch, Mlp};
+use crate::real::Real;
 
 /// One user's task: a support set to adapt on and a query set to evaluate the adaptation.
 #[derive(Debug, Clone, Copy)]
-pub struct Task<'a> {
+pub struct Task<'a, R = f64> {
     /// Support set (10 labelled states).
-    pub support: Batch<'a>,
+    pub support: Batch<'a, R>,
     /// Query set.
-    pub query: Batch<'a>,
+    pub query: Batch<'a, R>,
 }
 
 /// `steps` SGD steps of size `alpha` on `batch` from `params`; returns every iterate
 /// θ_0 = params, θ_1, ..., θ_steps.
-pub fn adapt(m: &Mlp, params: &[f64], batch: &Batch, alpha: f64, steps: usize) -> Vec<Vec<f64>> {
+pub fn adapt<R: Real>(
+    m: &Mlp,
+    params: &[R],
+    batch: &Batch<R>,
+    alpha: f64,
+    steps: usize,
+) -> Vec<Vec<R>> {
+    let alpha = R::from_f64(alpha);
     let mut iterates = vec![params.to_vec()];
     for _ in 0..steps {
         let cur = iterates.last().expect("at least θ_0");
         let g = m.grad(cur, batch);
-        iterates.push(cur.iter().zip(&g).map(|(p, d)| p - alpha * d).collect());
+        iterates.push(cur.iter().zip(&g).map(|(p, d)| *p - alpha * *d).collect());
     }
     iterates
 }
@@ -26,45 +34,47 @@ pub fn adapt(m: &Mlp, params: &[f64], batch: &Batch, alpha: f64, steps: usize) -
 /// Exact MAML: the gradient of L_q(θ') with θ' the result of `steps` SGD steps on the support
 /// set, i.e. Π_j (I − α H_s(θ_j)) ∇L_q(θ') with exact Hessian-vector products. Returns
 /// (L_q(θ'), meta-gradient).
-pub fn maml_gradient(
+pub fn maml_gradient<R: Real>(
     m: &Mlp,
-    params: &[f64],
-    task: &Task,
+    params: &[R],
+    task: &Task<R>,
     alpha: f64,
     steps: usize,
-) -> (f64, Vec<f64>) {
+) -> (f64, Vec<R>) {
     let iterates = adapt(m, params, &task.support, alpha, steps);
     let (loss, mut v) = m.loss_grad(iterates.last().expect("θ'"), &task.query);
     for theta_j in iterates[..steps].iter().rev() {
         let hv = m.hvp(theta_j, &task.support, &v);
+        let a = R::from_f64(alpha);
         for (vi, h) in v.iter_mut().zip(&hv) {
-            *vi -= alpha * h;
+            *vi -= a * *h;
         }
     }
     (loss, v)
 }
 
 /// First-order MAML: ∇L_q evaluated at the adapted θ' (the Hessian term dropped).
-pub fn fomaml_gradient(
+pub fn fomaml_gradient<R: Real>(
     m: &Mlp,
-    params: &[f64],
-    task: &Task,
+    params: &[R],
+    task: &Task<R>,
     alpha: f64,
     steps: usize,
-) -> (f64, Vec<f64>) {
+) -> (f64, Vec<R>) {
     let iterates = adapt(m, params, &task.support, alpha, steps);
     m.loss_grad(iterates.last().expect("θ'"), &task.query)
 }
 
 /// Reptile: θ − φ after `k` SGD steps of size `lr` that alternate the support and query
 /// sets as minibatches. Returns (L_q(θ') after one support step of size `lr`, θ − φ).
-pub fn reptile_gradient(
+pub fn reptile_gradient<R: Real>(
     m: &Mlp,
-    params: &[f64],
-    task: &Task,
+    params: &[R],
+    task: &Task<R>,
     lr: f64,
     k: usize,
-) -> (f64, Vec<f64>) {
+) -> (f64, Vec<R>) {
+    let step = R::from_f64(lr);
     let mut phi = params.to_vec();
     for j in 0..k {
         let batch = if j % 2 == 0 {
@@ -74,12 +84,15 @@ pub fn reptile_gradient(
         };
         let g = m.grad(&phi, batch);
         for (p, d) in phi.iter_mut().zip(&g) {
-            *p -= lr * d;
+            *p -= step * *d;
         }
     }
     let after = adapt(m, params, &task.support, lr, 1);
     let loss = m.loss(&after[1], &task.query);
-    (loss, params.iter().zip(&phi).map(|(t, p)| t - p).collect())
+    (
+        loss,
+        params.iter().zip(&phi).map(|(t, p)| *t - *p).collect(),
+    )
 }
 
 #[cfg(test)]

@@ -284,14 +284,15 @@ impl Mlp {
 
     /// The exact Hessian-vector product H(θ) v of the loss: the R-operator (directional
     /// derivative along v) applied to the forward and the backward pass.
-    pub fn hvp(&self, params: &[f64], batch: &Batch, v: &[f64]) -> Vec<f64> {
+    pub fn hvp<R: Real>(&self, params: &[R], batch: &Batch<R>, v: &[R]) -> Vec<R> {
+        let (zero, one, two) = (R::default(), R::from_f64(1.0), R::from_f64(2.0));
         let n = batch.n;
         let nl = self.layers.len();
         let acts = self.trace(params, batch.x, n);
         // Forward: R{z_l} = R{a_{l-1}} W_l + a_{l-1} V_W + V_b; R{a_l} = f'(z_l) R{z_l}.
-        let mut r_acts: Vec<Vec<f64>> = vec![vec![0.0; n * self.d_in()]];
+        let mut r_acts: Vec<Vec<R>> = vec![vec![zero; n * self.d_in()]];
         for (li, l) in self.layers.iter().enumerate() {
-            let mut rz = vec![0.0; n * l.dout];
+            let mut rz = vec![zero; n * l.dout];
             affine(
                 &r_acts[li],
                 &params[l.w..l.b],
@@ -301,34 +302,36 @@ impl Mlp {
                 l.dout,
                 &mut rz,
             );
-            let mut extra = vec![0.0; n * l.dout];
+            let mut extra = vec![zero; n * l.dout];
             affine(&acts[li], &v[l.w..l.b], None, n, l.din, l.dout, &mut extra);
             for ((r, e), a) in rz.iter_mut().zip(&extra).zip(&acts[li + 1]) {
                 let fprime = if li == nl - 1 {
-                    a * (1.0 - a)
+                    *a * (one - *a)
                 } else {
-                    1.0 - a * a
+                    one - *a * *a
                 };
-                *r = (*r + e) * fprime;
+                *r = (*r + *e) * fprime;
             }
             r_acts.push(rz);
         }
         let out = &acts[nl];
         let r_out = &r_acts[nl];
-        let nf = n as f64;
+        let inv_n = R::from_f64(1.0 / n as f64);
         // δ_L = e σ', e = (a − y)/n: R{δ_L} = R{a}/n σ' + e (1 − 2a) R{a}.
-        let mut delta: Vec<f64> = out
+        let mut delta: Vec<R> = out
             .iter()
             .zip(batch.y)
-            .map(|(a, y)| (a - y) / nf * a * (1.0 - a))
+            .map(|(a, y)| (*a - *y) * inv_n * *a * (one - *a))
             .collect();
-        let mut r_delta: Vec<f64> = out
+        let mut r_delta: Vec<R> = out
             .iter()
             .zip(batch.y)
             .zip(r_out)
-            .map(|((a, y), ra)| ra / nf * a * (1.0 - a) + (a - y) / nf * (1.0 - 2.0 * a) * ra)
+            .map(|((a, y), ra)| {
+                *ra * inv_n * *a * (one - *a) + (*a - *y) * inv_n * (one - two * *a) * *ra
+            })
             .collect();
-        let mut hv = vec![0.0; self.n_params()];
+        let mut hv = vec![zero; self.n_params()];
         for li in (0..nl).rev() {
             let l = self.layers[li];
             let (hw, hb) = hv[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
@@ -340,26 +343,26 @@ impl Mlp {
                 l.din,
                 l.dout,
                 hw,
-                &mut vec![0.0; l.dout],
+                &mut vec![zero; l.dout],
             );
             accumulate_grad(&acts[li], &r_delta, n, l.din, l.dout, hw, hb);
             if li > 0 {
                 let w = &params[l.w..l.b];
-                let mut back_d = vec![0.0; n * l.din];
+                let mut back_d = vec![zero; n * l.din];
                 back(&delta, w, n, l.din, l.dout, &mut back_d);
-                let mut back_rd = vec![0.0; n * l.din];
+                let mut back_rd = vec![zero; n * l.din];
                 back(&r_delta, w, n, l.din, l.dout, &mut back_rd);
-                let mut back_dv = vec![0.0; n * l.din];
+                let mut back_dv = vec![zero; n * l.din];
                 back(&delta, &v[l.w..l.b], n, l.din, l.dout, &mut back_dv);
                 let a = &acts[li];
                 let ra = &r_acts[li];
                 // δ_{l-1} = (δ Wᵀ) t', t' = 1 − a²; R{t'} = −2 a R{a}.
-                let mut next = vec![0.0; n * l.din];
-                let mut r_next = vec![0.0; n * l.din];
+                let mut next = vec![zero; n * l.din];
+                let mut r_next = vec![zero; n * l.din];
                 for k in 0..n * l.din {
-                    let t = 1.0 - a[k] * a[k];
+                    let t = one - a[k] * a[k];
                     next[k] = back_d[k] * t;
-                    r_next[k] = (back_rd[k] + back_dv[k]) * t + back_d[k] * (-2.0 * a[k] * ra[k]);
+                    r_next[k] = (back_rd[k] + back_dv[k]) * t + back_d[k] * (-(two * a[k] * ra[k]));
                 }
                 delta = next;
                 r_delta = r_next;

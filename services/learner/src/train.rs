@@ -13,6 +13,7 @@ use crate::dataset::{Support, TaskSet};
 use crate::eval::{Evaluator, Protocol};
 use crate::maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
 use crate::mlp::{Batch, Mlp};
+use crate::real::Real;
 
 /// A training algorithm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -56,6 +57,16 @@ impl Algo {
     }
 }
 
+/// The floating-point type gradients are computed in (Adam and the saved weights stay f64).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// Double precision (the golden vectors, the published loss tables).
+    #[default]
+    F64,
+    /// Single precision (faster; the master weights stay f64).
+    F32,
+}
+
 /// Hyper-parameters of a training run (defaults: spec/mpl.md section 5 and the peer's).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainConfig {
@@ -79,6 +90,8 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Validation every this many steps (0: never).
     pub eval_every: usize,
+    /// Precision of the gradient computations.
+    pub precision: Precision,
 }
 
 impl Default for TrainConfig {
@@ -94,6 +107,7 @@ impl Default for TrainConfig {
             steps: 20_000,
             seed: 0,
             eval_every: 1000,
+            precision: Precision::F64,
         }
     }
 }
@@ -109,22 +123,69 @@ pub struct Progress {
     pub val_l2: Option<f64>,
 }
 
-fn task<'a>(data: &'a TaskSet, u: usize) -> Task<'a> {
-    let (d_in, d_out) = (data.d_in, data.d_out);
-    let s = &data.train;
-    let (xs, ys, _) = s.support(u, Support::Iid, d_in, d_out);
-    let (xq, yq, _) = s.query(u, d_in, d_out);
-    Task {
-        support: Batch {
-            x: xs,
-            y: ys,
-            n: s.k,
-        },
-        query: Batch {
-            x: xq,
-            y: yq,
-            n: s.q,
-        },
+/// The training split's arrays in the precision gradients are computed in.
+struct Arrays<R> {
+    xs: Vec<R>,
+    ys: Vec<R>,
+    xq: Vec<R>,
+    yq: Vec<R>,
+    k: usize,
+    q: usize,
+    users: usize,
+    d_in: usize,
+    d_out: usize,
+}
+
+impl<R: Real> Arrays<R> {
+    fn of(data: &TaskSet) -> Self {
+        let conv = |v: &[f64]| v.iter().map(|x| R::from_f64(*x)).collect::<Vec<R>>();
+        let s = &data.train;
+        Self {
+            xs: conv(&s.xs),
+            ys: conv(&s.ys),
+            xq: conv(&s.xq),
+            yq: conv(&s.yq),
+            k: s.k,
+            q: s.q,
+            users: s.users,
+            d_in: data.d_in,
+            d_out: data.d_out,
+        }
+    }
+
+    /// User `u`'s support and query sets.
+    fn task(&self, u: usize) -> Task<'_, R> {
+        let (di, dout) = (self.d_in, self.d_out);
+        Task {
+            support: Batch {
+                x: &self.xs[u * self.k * di..(u + 1) * self.k * di],
+                y: &self.ys[u * self.k * dout..(u + 1) * self.k * dout],
+                n: self.k,
+            },
+            query: Batch {
+                x: &self.xq[u * self.q * di..(u + 1) * self.q * di],
+                y: &self.yq[u * self.q * dout..(u + 1) * self.q * dout],
+                n: self.q,
+            },
+        }
+    }
+
+    /// Sample `j` (support first, then query) of user `u`: (x, y).
+    fn sample(&self, u: usize, j: usize) -> (&[R], &[R]) {
+        let (di, dout) = (self.d_in, self.d_out);
+        if j < self.k {
+            let r = u * self.k + j;
+            (
+                &self.xs[r * di..(r + 1) * di],
+                &self.ys[r * dout..(r + 1) * dout],
+            )
+        } else {
+            let r = u * self.q + (j - self.k);
+            (
+                &self.xq[r * di..(r + 1) * di],
+                &self.yq[r * dout..(r + 1) * dout],
+            )
+        }
     }
 }
 
@@ -134,20 +195,35 @@ pub fn train(
     m: &Mlp,
     data: &TaskSet,
     cfg: &TrainConfig,
+    progress: impl FnMut(&Progress),
+) -> Vec<f64> {
+    if cfg.algo == Algo::Scratch || data.train.users == 0 {
+        return m.glorot(cfg.seed);
+    }
+    match cfg.precision {
+        Precision::F64 => train_in(m, data, &Arrays::<f64>::of(data), cfg, progress),
+        Precision::F32 => train_in(m, data, &Arrays::<f32>::of(data), cfg, progress),
+    }
+}
+
+fn train_in<R: Real>(
+    m: &Mlp,
+    data: &TaskSet,
+    arrays: &Arrays<R>,
+    cfg: &TrainConfig,
     mut progress: impl FnMut(&Progress),
 ) -> Vec<f64> {
     let mut params = m.glorot(cfg.seed);
-    if cfg.algo == Algo::Scratch || data.train.users == 0 {
-        return params;
-    }
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed_7a5c);
     let mut adam = Adam::new(cfg.outer_lr, m.n_params());
-    let mut order: Vec<usize> = (0..data.train.users).collect();
+    let mut order: Vec<usize> = (0..arrays.users).collect();
     let mut cursor = order.len();
     let (d_in, d_out) = (data.d_in, data.d_out);
     for step in 1..=cfg.steps {
+        let p_r: Vec<R> = params.iter().map(|p| R::from_f64(*p)).collect();
         let (loss, grad) = if cfg.algo == Algo::Pooled {
-            pooled_step(m, &params, data, cfg.pooled_batch, &mut rng)
+            let (l, g) = pooled_step(m, &p_r, arrays, cfg.pooled_batch, &mut rng);
+            (l, g.into_iter().map(R::to_f64).collect())
         } else {
             let mut batch = Vec::with_capacity(cfg.meta_batch);
             for _ in 0..cfg.meta_batch.min(order.len()) {
@@ -158,14 +234,14 @@ pub fn train(
                 batch.push(order[cursor]);
                 cursor += 1;
             }
-            let per_task: Vec<(f64, Vec<f64>)> = batch
+            let per_task: Vec<(f64, Vec<R>)> = batch
                 .par_iter()
                 .map(|u| {
-                    let t = task(data, *u);
+                    let t = arrays.task(*u);
                     match cfg.algo {
-                        Algo::Maml => maml_gradient(m, &params, &t, cfg.alpha, cfg.inner_steps),
-                        Algo::Fomaml => fomaml_gradient(m, &params, &t, cfg.alpha, cfg.inner_steps),
-                        _ => reptile_gradient(m, &params, &t, cfg.alpha, cfg.reptile_k),
+                        Algo::Maml => maml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps),
+                        Algo::Fomaml => fomaml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps),
+                        _ => reptile_gradient(m, &p_r, &t, cfg.alpha, cfg.reptile_k),
                     }
                 })
                 .collect();
@@ -175,7 +251,7 @@ pub fn train(
             for (l, g) in &per_task {
                 loss += l * scale;
                 for (a, b) in grad.iter_mut().zip(g) {
-                    *a += b * scale;
+                    *a += b.to_f64() * scale;
                 }
             }
             (loss, grad)
@@ -202,29 +278,20 @@ pub fn train(
 
 /// One pooled step: a batch of samples drawn uniformly from every training user's support and
 /// query samples.
-fn pooled_step(
+fn pooled_step<R: Real>(
     m: &Mlp,
-    params: &[f64],
-    data: &TaskSet,
+    params: &[R],
+    arrays: &Arrays<R>,
     n: usize,
     rng: &mut ChaCha8Rng,
-) -> (f64, Vec<f64>) {
-    let s = &data.train;
-    let (d_in, d_out) = (data.d_in, data.d_out);
-    let per_user = s.k + s.q;
-    let mut x = Vec::with_capacity(n * d_in);
-    let mut y = Vec::with_capacity(n * d_out);
+) -> (f64, Vec<R>) {
+    let per_user = arrays.k + arrays.q;
+    let mut x = Vec::with_capacity(n * arrays.d_in);
+    let mut y = Vec::with_capacity(n * arrays.d_out);
     for _ in 0..n {
-        let u = rng.random_range(0..s.users);
+        let u = rng.random_range(0..arrays.users);
         let j = rng.random_range(0..per_user);
-        let (xs, ys) = if j < s.k {
-            let (a, b, _) = s.support(u, Support::Iid, d_in, d_out);
-            (&a[j * d_in..(j + 1) * d_in], &b[j * d_out..(j + 1) * d_out])
-        } else {
-            let (a, b, _) = s.query(u, d_in, d_out);
-            let j = j - s.k;
-            (&a[j * d_in..(j + 1) * d_in], &b[j * d_out..(j + 1) * d_out])
-        };
+        let (xs, ys) = arrays.sample(u, j);
         x.extend_from_slice(xs);
         y.extend_from_slice(ys);
     }

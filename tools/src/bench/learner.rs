@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use mpl_learner::dataset::Support;
-use mpl_learner::train::train;
+use mpl_learner::train::{train, Precision};
 use mpl_learner::{Algo, Batch, Mlp, TrainConfig};
 use serde_json::{json, Value};
 
@@ -102,6 +102,21 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
         json!({"event": "latency", "what": "online_adapt_step", "impl": "rust-f32", "median_us": med32, "p10_us": p10_32, "p90_us": p90_32, "reps": reps, "checksum": sink32})
     );
     let mut ours = Vec::new();
+    // MAML with f32 gradients (Adam and the weights in f64).
+    let cfg = TrainConfig {
+        algo: Algo::Maml,
+        steps,
+        eval_every: 0,
+        precision: Precision::F32,
+        ..TrainConfig::default()
+    };
+    let t0 = Instant::now();
+    let _ = train(&m, &set, &cfg, |_| {});
+    let maml32 = steps as f64 / t0.elapsed().as_secs_f64();
+    println!(
+        "{}",
+        json!({"event": "throughput", "what": "sustained", "impl": "rust-f32", "method": "maml", "steps": steps, "steps_per_s": maml32, "threads": rayon::current_num_threads()})
+    );
     for algo in [Algo::Maml, Algo::Fomaml, Algo::Reptile, Algo::Pooled] {
         let cfg = TrainConfig {
             algo,
@@ -160,6 +175,17 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
             "| online adaptation step, median µs, f32 | {med32:.1} | {j:.1} | {:.2} |",
             med32 / j
         );
+    }
+    if let Some(j) = thr
+        .iter()
+        .find(|v| {
+            v["event"] == "throughput"
+                && v["what"] == "meta_step_dispatched"
+                && v["method"] == "maml"
+        })
+        .and_then(|v| v["steps_per_s"].as_f64())
+    {
+        println!("| maml outer steps/s, f32 gradients (Rust sustained, JAX median single jitted step) | {maml32:.0} | {j:.0} | {:.2} |", maml32 / j);
     }
     for (name, sps) in ours {
         let j = thr

@@ -58,6 +58,9 @@ pub struct TrainArgs {
     /// The weights file to write.
     #[arg(long, default_value = "models/maml.safetensors")]
     pub out: PathBuf,
+    /// Precision of the gradient computations: f64 or f32 (weights are saved in f64).
+    #[arg(long, default_value = "f64")]
+    pub precision: String,
     /// The data.
     #[command(flatten)]
     pub data: DataArgs,
@@ -154,6 +157,11 @@ pub fn train_model(set: &TaskSet, cfg: &TrainConfig, out: &Path) -> anyhow::Resu
 /// `mpl train`.
 pub fn train_cmd(a: &TrainArgs) -> anyhow::Result<i32> {
     let cfg = TrainConfig {
+        precision: match a.precision.as_str() {
+            "f64" => mpl_learner::train::Precision::F64,
+            "f32" => mpl_learner::train::Precision::F32,
+            other => bail!("--precision {other:?} is not allowed; allowed: f64, f32"),
+        },
         algo: algo(&a.algo)?,
         steps: a.steps,
         alpha: a.alpha,
