@@ -218,3 +218,50 @@ fn offline_evaluation_accepts_a_user_file() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown variant `grumpy`"));
 }
+
+#[test]
+fn f32_training_follows_f64_training() {
+    let dir = temp_dir("train-f32");
+    let run = |precision: &str| -> serde_json::Value {
+        let o = mpl()
+            .args([
+                "train",
+                "--algo",
+                "maml",
+                "--users",
+                "300",
+                "--steps",
+                "300",
+                "--precision",
+                precision,
+                "--out",
+            ])
+            .arg(dir.join(format!("{precision}.safetensors")))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b) = (run("f64"), run("f32"));
+    let (va, vb) = (a["val_l2"].as_f64().unwrap(), b["val_l2"].as_f64().unwrap());
+    assert!(
+        (va - vb).abs() < 1e-3 * va,
+        "validation loss f64 {va} vs f32 {vb}"
+    );
+    let bad = mpl()
+        .args([
+            "train",
+            "--precision",
+            "f16",
+            "--users",
+            "10",
+            "--steps",
+            "1",
+            "--out",
+        ])
+        .arg(dir.join("x"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("allowed: f64, f32"));
+}
