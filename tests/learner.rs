@@ -181,7 +181,7 @@ fn offline_evaluation_accepts_a_user_file() {
                 "eval",
                 "offline",
                 "--methods",
-                "maml,pooled",
+                "maml,pooled-tuned",
                 "--users",
                 "200",
                 "--steps",
@@ -208,6 +208,17 @@ fn offline_evaluation_accepts_a_user_file() {
     assert!(
         models.join("maml.safetensors").exists() && models.join("pooled.safetensors").exists(),
         "missing models are trained and kept"
+    );
+    // pooled-tuned: the pooled model at the α the validation users preferred.
+    let tuned: Vec<&serde_json::Value> = rows
+        .iter()
+        .filter(|r| r["method"] == "pooled-tuned")
+        .collect();
+    assert_eq!(tuned.len(), 4);
+    let alpha = tuned[0]["alpha"].as_f64().unwrap();
+    assert!(
+        [0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0].contains(&alpha),
+        "{alpha}"
     );
     std::fs::write(
         &users,

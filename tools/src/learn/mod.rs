@@ -233,7 +233,10 @@ pub fn golden_cmd() -> anyhow::Result<i32> {
 #[derive(Args, Debug, Clone)]
 pub struct EvalArgs {
     /// Methods, comma separated.
-    #[arg(long, default_value = "maml,fomaml,reptile,pooled,scratch")]
+    #[arg(
+        long,
+        default_value = "maml,fomaml,reptile,pooled,pooled-tuned,scratch"
+    )]
     pub methods: String,
     /// Folder of `<method>.safetensors`; missing models are trained and saved there.
     #[arg(long, default_value = "models")]
@@ -268,8 +271,13 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
         .map(str::trim)
         .filter(|s| !s.is_empty())
     {
-        let algo = algo(name)?;
-        let path = a.models.join(format!("{name}.safetensors"));
+        // `pooled-tuned`: the pooled model with α chosen on the validation users.
+        let (file_name, tuned) = match name.strip_suffix("-tuned") {
+            Some(base) => (base, true),
+            None => (name, false),
+        };
+        let algo = algo(file_name)?;
+        let path = a.models.join(format!("{file_name}.safetensors"));
         let model = match Model::load(&path, &mlp) {
             Ok(m) => m,
             Err(mpl_learner::WeightsError::Io { .. }) => {
@@ -292,6 +300,11 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
             }
             Err(e) => return Err(e.into()),
         };
+        let alpha = if tuned {
+            tune_alpha(&model, &set)
+        } else {
+            a.alpha
+        };
         for support in [Support::Iid, Support::Single] {
             if support == Support::Single && !set.test.has_single() {
                 continue;
@@ -303,7 +316,7 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
                     split: &set.test,
                     d_in: set.d_in,
                     d_out: set.d_out,
-                    alpha: a.alpha,
+                    alpha,
                 }
                 .table(support, protocol);
                 let support_name = if support == Support::Iid {
@@ -313,7 +326,7 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
                 };
                 println!(
                     "{}",
-                    json!({"event": "eval", "method": name, "alpha": a.alpha, "support": support_name, "protocol": protocol.name(),
+                    json!({"event": "eval", "method": name, "alpha": alpha, "support": support_name, "protocol": protocol.name(),
                            "loss_after_steps": {"0": mean[0], "1": mean[1], "2": mean[2], "5": mean[3]},
                            "sd_over_users": {"0": sd[0], "1": sd[1], "2": sd[2], "5": sd[3]}})
                 );
@@ -329,6 +342,32 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
         );
     }
     Ok(0)
+}
+
+/// The test-time step α ∈ {0.1, 0.25, ..., 16} with the lowest validation loss after 2 updates
+/// (support iid, labels), as the peer tunes its pooled baseline.
+fn tune_alpha(model: &Model, set: &TaskSet) -> f64 {
+    const GRID: [f64; 8] = [0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0];
+    let loss = |alpha: f64| {
+        Evaluator {
+            mlp: &model.mlp,
+            params: &model.params,
+            split: &set.val,
+            d_in: set.d_in,
+            d_out: set.d_out,
+            alpha,
+        }
+        .mean_loss_after(Support::Iid, Protocol::Labels, 2)
+    };
+    let mut best = (f64::INFINITY, GRID[0]);
+    for alpha in GRID {
+        let l = loss(alpha);
+        eprintln!("[mpl] alpha {alpha}: validation loss after 2 steps {l:.5}");
+        if l < best.0 {
+            best = (l, alpha);
+        }
+    }
+    best.1
 }
 
 /// Trains the launch file's model when its file is missing (first use), with the progress bar.
