@@ -131,19 +131,10 @@ fn the_learner_cuts_instructions_and_the_pipeline_equals_the_in_process_run() {
         "instruction steps with the learner {w}, with the fixed preference {wo}"
     );
 
-    let sim = mpl()
-        .arg("simulate")
-        .arg(&file)
-        .args(sets)
-        .args(["--set", "run.ticks=1200"])
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
+    let sim = simulate(
+        &file,
+        &[&sets[..], &["--set", "run.ticks=1200"][..]].concat(),
     );
-    let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
     assert_eq!(
         sim["oracle"]["intervention_log"],
         with["interventions"]["log"]

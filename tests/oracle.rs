@@ -52,18 +52,7 @@ fn the_oracle_judges_every_period_and_matches_the_in_process_run() {
     assert_eq!(total, report["instruction_steps"].as_u64().unwrap());
     assert_eq!(log.len() as u64, report["interventions"].as_u64().unwrap());
 
-    let sim = mpl()
-        .arg("simulate")
-        .arg(&file)
-        .args(["--set", "run.ticks=1000"])
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
-    let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    let sim = simulate(&file, &["--set", "run.ticks=1000"]);
     assert_eq!(
         sim["oracle"]["intervention_log"],
         report["intervention_log"]
@@ -120,43 +109,22 @@ fn an_aggressive_user_keeps_correcting_a_fixed_reserved_preference() {
 fn a_bad_or_missing_user_is_refused_before_anything_starts() {
     let dir = temp_dir("oracle-bad");
     let file = launch_with_users(&dir, "users = \"volunteers.toml\"\nuser = \"volunteer-99\"");
-    let out = mpl()
-        .arg("launch")
-        .arg(&file)
-        .arg("--run-dir")
-        .arg(dir.join("run"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = refused(&file, &dir);
     assert!(
         err.contains("oracle.user")
             && err.contains("no user \"volunteer-99\"")
             && err.contains("volunteer-07"),
         "{err}"
     );
-    assert!(!dir.join("run").exists());
 
-    std::fs::write(
-        dir.join("volunteers.toml"),
-        USERS.replace("a = 0.0", "a = 7.0"),
-    )
-    .unwrap();
+    // launch_with_users writes the good file; then the user file breaks.
     let file = launch_with_users(&dir, "users = \"volunteers.toml\"\nuser = \"volunteer-07\"");
     std::fs::write(
         dir.join("volunteers.toml"),
         USERS.replace("a = 0.0", "a = 7.0"),
     )
     .unwrap();
-    let out = mpl()
-        .arg("launch")
-        .arg(&file)
-        .arg("--run-dir")
-        .arg(dir.join("run"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
+    let err = refused(&file, &dir);
     assert!(
         err.contains("volunteers.toml:12:")
             && err.contains("\"volunteer-08\" (entry 2)")
@@ -165,9 +133,25 @@ fn a_bad_or_missing_user_is_refused_before_anything_starts() {
     );
 
     let file = launch_with_users(&dir, "user = \"volunteer-07\"\nsample = { seed = 1 }");
-    let out = mpl().arg("launch").arg(&file).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not both"));
+    assert!(refused(&file, &dir).contains("not both"));
+}
+
+/// Launches `file` expecting exit code 2 and no run directory; returns the message.
+fn refused(file: &std::path::Path, dir: &std::path::Path) -> String {
+    let out = mpl()
+        .arg("launch")
+        .arg(file)
+        .arg("--run-dir")
+        .arg(dir.join("run"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        !dir.join("run").exists(),
+        "a refused launch must not leave a run directory"
+    );
+    err
 }
 
 #[test]

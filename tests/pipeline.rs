@@ -47,18 +47,7 @@ fn lockstep_2000_ticks_is_bit_identical_across_runs_and_matches_in_process() {
     let x = fa[0]["pos"][0].as_f64().unwrap();
     assert!(x > 100.0, "robot 0 ended at x = {x}");
 
-    let sim = mpl()
-        .arg("simulate")
-        .arg(default_launch())
-        .args(["--set", "run.ticks=2000"])
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
-    let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    let sim = simulate(&default_launch(), &["--set", "run.ticks=2000"]);
     assert_eq!(
         sim["final_state"], fa,
         "multi-process must equal in-process bit for bit"
@@ -116,18 +105,11 @@ fn two_runs_started_together_do_not_interfere() {
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let sim = mpl()
-            .arg("simulate")
-            .arg(default_launch())
-            .args([
-                "--set",
-                "run.ticks=1500",
-                "--set",
-                &format!("seed={}", 100 + i),
-            ])
-            .output()
-            .unwrap();
-        let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+        let seed = format!("seed={}", 100 + i);
+        let sim = simulate(
+            &default_launch(),
+            &["--set", "run.ticks=1500", "--set", &seed],
+        );
         assert_eq!(
             final_state(&run_dir),
             sim["final_state"],

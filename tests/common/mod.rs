@@ -218,3 +218,14 @@ pub fn write_launch(dir: &Path, name: &str, text: &str) -> PathBuf {
     std::fs::write(&p, text).unwrap();
     p
 }
+
+/// Runs `mpl simulate` on `file` with extra arguments; returns its JSON (final state, oracle).
+pub fn simulate(file: &Path, args: &[&str]) -> serde_json::Value {
+    let out = mpl().arg("simulate").arg(file).args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}

@@ -110,7 +110,7 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
     let mut v_d = vec![[0.0; 3]; world.len()];
     while world.tick() < *loaded.file.run.ticks.get_ref() {
         let tick = world.tick();
-        let features = world.features();
+        let (behaviour, features) = world.sensed();
         // Learner: the instruction of an earlier tick, then Ĥ of this state.
         let (pref, h_hat) = match &mut learner {
             Some(l) => {
@@ -123,7 +123,7 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
             None => (fixed, fixed.normalised()),
         };
         if let Some(s) = &mut supervisor {
-            let (_, report) = s.observe(tick, &world.behaviour(), &features, Some(&h_hat));
+            let (_, report) = s.observe(tick, &behaviour, &features, Some(&h_hat));
             if let Some(r) = report.filter(|r| r.judgement.intervening()) {
                 pending = Some((tick, r.judgement.ins, features));
             }

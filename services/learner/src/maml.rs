@@ -111,6 +111,22 @@ mod tests {
         (xs, ys, xq, yq)
     }
 
+    /// 4 support and 3 query samples of 5 inputs and 3 outputs.
+    fn task_of(d: &(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)) -> Task<'_> {
+        Task {
+            support: Batch {
+                x: &d.0,
+                y: &d.1,
+                n: 4,
+            },
+            query: Batch {
+                x: &d.2,
+                y: &d.3,
+                n: 3,
+            },
+        }
+    }
+
     /// The meta-gradient against central differences of L_q(θ − α ∇L_s(θ)), for one and
     /// for two inner steps.
     #[test]
@@ -122,19 +138,8 @@ mod tests {
             .enumerate()
             .map(|(i, w)| w + 0.1 * (i as f64).sin())
             .collect();
-        let (xs, ys, xq, yq) = task_data();
-        let task = Task {
-            support: Batch {
-                x: &xs,
-                y: &ys,
-                n: 4,
-            },
-            query: Batch {
-                x: &xq,
-                y: &yq,
-                n: 3,
-            },
-        };
+        let data = task_data();
+        let task = task_of(&data);
         for steps in [1, 2] {
             let meta_loss = |q: &[f64]| {
                 m.loss(
@@ -166,19 +171,8 @@ mod tests {
     fn reptile_is_theta_minus_phi() {
         let m = Mlp::new(&[5, 6, 3]);
         let p = m.glorot(4);
-        let (xs, ys, xq, yq) = task_data();
-        let task = Task {
-            support: Batch {
-                x: &xs,
-                y: &ys,
-                n: 4,
-            },
-            query: Batch {
-                x: &xq,
-                y: &yq,
-                n: 3,
-            },
-        };
+        let data = task_data();
+        let task = task_of(&data);
         let (_, g) = reptile_gradient(&m, &p, &task, 0.5, 1);
         // k = 1: one step on the support set, θ − φ = α ∇L_s(θ).
         let gs = m.grad(&p, &task.support);

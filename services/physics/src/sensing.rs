@@ -32,14 +32,24 @@ pub fn mean_nearest_neighbour(robots: &[PointMass]) -> f64 {
     sum / robots.len() as f64
 }
 
-/// Measured behaviour R, normalised. `clearance` is the smallest distance of any robot to an
-/// obstacle surface (infinite in open terrain).
-pub fn behaviour(robots: &[PointMass], clearance: f64) -> [f64; 4] {
+/// Measured behaviour R and feature vector I of one tick, sharing the O(N²) nearest-neighbour
+/// pass. `clearance` is the smallest distance of any robot to an obstacle surface (infinite
+/// in open terrain).
+pub fn sense(robots: &[PointMass], clearance: f64) -> ([f64; 4], [f64; 20]) {
+    let spacing = mean_nearest_neighbour(robots);
+    (
+        behaviour(robots, spacing, clearance),
+        features(robots, spacing),
+    )
+}
+
+/// Measured behaviour R, normalised, given the mean nearest-neighbour distance `spacing`.
+fn behaviour(robots: &[PointMass], spacing: f64, clearance: f64) -> [f64; 4] {
     let n = robots.len().max(1) as f64;
     let height = robots.iter().map(|r| r.pos.z).sum::<f64>() / n;
     let speed = robots.iter().map(|r| r.vel.xy().norm()).sum::<f64>() / n;
     [
-        normalise(0, mean_nearest_neighbour(robots)),
+        normalise(0, spacing),
         normalise(1, height),
         normalise(2, speed),
         normalise(3, clearance),
@@ -48,7 +58,7 @@ pub fn behaviour(robots: &[PointMass], clearance: f64) -> [f64; 4] {
 
 /// The 20-value feature vector I, each entry clipped to [-1, 1]. The scene-dependent entries
 /// (density, obstacle and target geometry) read "nothing near" until the site lands.
-pub fn features(robots: &[PointMass]) -> [f64; 20] {
+fn features(robots: &[PointMass], spacing: f64) -> [f64; 20] {
     let n = robots.len().max(1) as f64;
     let mut f = [0.0; 20];
     let mean_vel: Vector3<f64> = robots.iter().map(|r| r.vel).sum::<Vector3<f64>>() / n;
@@ -59,7 +69,7 @@ pub fn features(robots: &[PointMass]) -> [f64; 20] {
     f[1] = mean_speed / 8.0;
     f[2] = var.sqrt() / 8.0;
     f[3] = robots.iter().map(|r| r.acc.norm()).sum::<f64>() / n / 6.0;
-    f[4] = (mean_nearest_neighbour(robots) - 2.0) / 3.0;
+    f[4] = (spacing - 2.0) / 3.0;
     let heading = mean_vel.xy();
     if heading.norm() > 1e-9 {
         f[5] = heading.x / heading.norm();

@@ -291,14 +291,10 @@ impl World {
         })
     }
 
-    /// Behaviour R, normalised (open terrain: clearance reads as far).
-    pub fn behaviour(&self) -> [f64; 4] {
-        sensing::behaviour(&self.robots, f64::INFINITY)
-    }
-
-    /// Feature vector I.
-    pub fn features(&self) -> [f64; 20] {
-        sensing::features(&self.robots)
+    /// Behaviour R (normalised) and feature vector I of the current tick (open terrain: the
+    /// clearance reads as far).
+    pub fn sensed(&self) -> ([f64; 4], [f64; 20]) {
+        sensing::sense(&self.robots, f64::INFINITY)
     }
 }
 

@@ -33,8 +33,7 @@ fn publish_state(publisher: &mut Publisher<State>, world: &World) -> anyhow::Res
                 reserved: 0,
             };
         }
-        s.behaviour = world.behaviour();
-        s.features = world.features();
+        (s.behaviour, s.features) = world.sensed();
     })?;
     Ok(ns)
 }
