@@ -5,7 +5,7 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use mpl_runtime::{RunSpec, Runtime};
-use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic, ID_LEN};
+use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic};
 use serde_json::json;
 
 use crate::launch_file::Loaded;
@@ -23,7 +23,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut prefs = rt.publisher::<Preference>(Topic::Preference)?;
     rt.ready()?;
     let mut recent: VecDeque<(u64, [f64; 20])> = VecDeque::with_capacity(RECENT);
-    let mut started: Option<([u8; ID_LEN], u64, u64, u32)> = None;
+    let mut tracker = super::EpisodeTracker::default();
     let mut used = 0u64;
     let mut last_tick = None;
     let outcome = (|| -> anyhow::Result<()> {
@@ -35,12 +35,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             };
             // A new user (or a reset) goes back to the meta-trained weights.
             while let Some(e) = episodes.try_recv()? {
-                let key = (e.user_id, e.user_index, e.seed, e.method);
-                if e.kind == EpisodeKind::Reset as u32
-                    || (e.kind == EpisodeKind::Start as u32 && started != Some(key))
-                {
+                if e.kind == EpisodeKind::Reset as u32 || tracker.is_new_start(&e) {
                     learner.reset();
-                    started = Some(key);
                 }
             }
             // Instructions of earlier ticks are in (lockstep: published before this state).

@@ -81,3 +81,29 @@ pub(crate) fn next_state(
     }
     Ok(Some(st))
 }
+
+/// Tells a new episode's start from the launcher announcing the running one again (it does
+/// so whenever a service comes back after a restart).
+#[derive(Debug, Default)]
+pub(crate) struct EpisodeTracker {
+    /// (user id, user index, seed, method) of the running episode's start.
+    running: Option<([u8; mpl_schema::ID_LEN], u64, u64, u32)>,
+}
+
+impl EpisodeTracker {
+    /// True when `e` is a start of an episode other than the running one (which it becomes).
+    pub fn is_new_start(&mut self, e: &mpl_schema::Episode) -> bool {
+        if e.kind != mpl_schema::EpisodeKind::Start as u32 {
+            return false;
+        }
+        let key = Some((e.user_id, e.user_index, e.seed, e.method));
+        let new = self.running != key;
+        self.running = key;
+        new
+    }
+
+    /// No episode runs any more (after a stop).
+    pub fn stopped(&mut self) {
+        self.running = None;
+    }
+}

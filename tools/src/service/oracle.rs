@@ -41,8 +41,8 @@ struct Episodes {
     current: Supervisor,
     judging: bool,
     finished: Vec<serde_json::Value>,
-    /// (user id, user index, seed, method) of the running episode's start.
-    started: Option<([u8; mpl_schema::ID_LEN], u64, u64, u32)>,
+    /// Which episode runs (re-announcements are ignored).
+    tracker: super::EpisodeTracker,
 }
 
 impl Episodes {
@@ -58,12 +58,9 @@ impl Episodes {
         };
         match e.kind {
             k if k == EpisodeKind::Start as u32 => {
-                let key = (e.user_id, e.user_index, e.seed, e.method);
-                if self.judging && self.started == Some(key) {
-                    // The launcher announces the running episode again after a restart.
+                if !self.tracker.is_new_start(e) {
                     return;
                 }
-                self.started = Some(key);
                 archive(self);
                 self.current = Supervisor::new(cfg, user_for(loaded, e));
                 self.judging = true;
@@ -76,6 +73,7 @@ impl Episodes {
             _ => {
                 archive(self);
                 self.judging = false;
+                self.tracker.stopped();
             }
         }
     }
@@ -106,7 +104,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         current: Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()),
         judging: false,
         finished: Vec::new(),
-        started: None,
+        tracker: super::EpisodeTracker::default(),
     };
     let mut h_hat = fixed;
     let learner = loaded.has("learner");
