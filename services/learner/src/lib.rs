@@ -10,10 +10,13 @@
 //! Parameters are one flat vector laid out as the peer lays them out: layer by layer, the
 //! weight matrix W (`[fan_in, fan_out]`, row-major) then the bias b.
 
+pub mod activation;
 pub mod adam;
 pub mod dataset;
 pub mod eval;
 pub mod golden;
+mod hvp;
+pub mod kernel;
 pub mod maml;
 pub mod mlp;
 pub mod online;
@@ -23,6 +26,6 @@ pub mod weights;
 
 pub use dataset::{Split, TaskSet};
 pub use maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
-pub use mlp::{Batch, Mlp};
+pub use mlp::{Batch, Mlp, Tape};
 pub use train::{Algo, TrainConfig};
 pub use weights::{Model, WeightsError};

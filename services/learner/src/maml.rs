@@ -32,8 +32,9 @@ pub fn adapt<R: Real>(
 }
 
 /// Exact MAML: the gradient of L_q(θ') with θ' the result of `steps` SGD steps on the support
-/// set, i.e. Π_j (I − α H_s(θ_j)) ∇L_q(θ') with exact Hessian-vector products. Returns
-/// (L_q(θ'), meta-gradient).
+/// set, i.e. Π_j (I − α H_s(θ_j)) ∇L_q(θ') with exact Hessian-vector products (each on the
+/// tape of the support gradient at θ_j, so no pass is run twice). Returns (L_q(θ'),
+/// meta-gradient).
 pub fn maml_gradient<R: Real>(
     m: &Mlp,
     params: &[R],
@@ -41,11 +42,18 @@ pub fn maml_gradient<R: Real>(
     alpha: f64,
     steps: usize,
 ) -> (f64, Vec<R>) {
-    let iterates = adapt(m, params, &task.support, alpha, steps);
+    let a = R::from_f64(alpha);
+    let mut iterates = vec![params.to_vec()];
+    let mut tapes = Vec::with_capacity(steps);
+    for _ in 0..steps {
+        let cur = iterates.last().expect("at least θ_0");
+        let (_, g, tape) = m.loss_grad_tape(cur, &task.support);
+        iterates.push(cur.iter().zip(&g).map(|(p, d)| *p - a * *d).collect());
+        tapes.push(tape);
+    }
     let (loss, mut v) = m.loss_grad(iterates.last().expect("θ'"), &task.query);
-    for theta_j in iterates[..steps].iter().rev() {
-        let hv = m.hvp(theta_j, &task.support, &v);
-        let a = R::from_f64(alpha);
+    for (theta_j, tape) in iterates[..steps].iter().zip(&tapes).rev() {
+        let hv = m.hvp_on_tape(theta_j, &task.support, tape, &v);
         for (vi, h) in v.iter_mut().zip(&hv) {
             *vi -= a * *h;
         }

@@ -4,6 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::kernel::{accumulate_grad, affine, back_transposed, transpose};
 use crate::real::Real;
 
 /// A batch of `n` samples: inputs `x` (`n × d_in`, row-major) and labels `y` (`n × d_out`).
@@ -19,119 +20,33 @@ pub struct Batch<'a, R = f64> {
 
 /// Where one layer's weights and bias sit in the flat parameter vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Layer {
-    w: usize,
-    b: usize,
-    din: usize,
-    dout: usize,
+pub(crate) struct Layer {
+    pub(crate) w: usize,
+    pub(crate) b: usize,
+    pub(crate) din: usize,
+    pub(crate) dout: usize,
+}
+
+/// What the forward and backward passes of [`Mlp::loss_grad_tape`] leave behind, so that a
+/// Hessian-vector product at the same θ and batch need not redo them.
+#[derive(Debug, Clone)]
+pub struct Tape<R> {
+    /// Activations `[x, a_1, ..., a_L]`.
+    pub(crate) acts: Vec<Vec<R>>,
+    /// δ_l, the loss gradient with respect to each layer's pre-activation.
+    pub(crate) deltas: Vec<Vec<R>>,
+    /// δ_l W_lᵀ (layers after the first), before the tanh derivative.
+    pub(crate) back: Vec<Vec<R>>,
+    /// W_lᵀ (layers after the first).
+    pub(crate) wt: Vec<Vec<R>>,
 }
 
 /// The architecture (layer sizes); parameters are a separate flat vector.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Mlp {
     sizes: Vec<usize>,
-    layers: Vec<Layer>,
+    pub(crate) layers: Vec<Layer>,
 }
-
-/// z = a W + b for `n` rows (`a`: n × din, `w`: din × dout).
-#[inline(always)]
-fn affine_kernel<R: Real>(
-    a: &[R],
-    w: &[R],
-    b: Option<&[R]>,
-    n: usize,
-    din: usize,
-    dout: usize,
-    z: &mut [R],
-) {
-    for i in 0..n {
-        let zi = &mut z[i * dout..(i + 1) * dout];
-        match b {
-            Some(b) => zi.copy_from_slice(b),
-            None => zi.fill(R::default()),
-        }
-        for k in 0..din {
-            let aik = a[i * din + k];
-            for (zij, wkj) in zi.iter_mut().zip(&w[k * dout..(k + 1) * dout]) {
-                *zij += aik * *wkj;
-            }
-        }
-    }
-}
-
-/// gW += aᵀ d and gb += Σ_i d (`a`: n × din, `d`: n × dout).
-#[inline(always)]
-fn accumulate_grad_kernel<R: Real>(
-    a: &[R],
-    d: &[R],
-    n: usize,
-    din: usize,
-    dout: usize,
-    gw: &mut [R],
-    gb: &mut [R],
-) {
-    for i in 0..n {
-        let di = &d[i * dout..(i + 1) * dout];
-        for k in 0..din {
-            let aik = a[i * din + k];
-            for (g, dij) in gw[k * dout..(k + 1) * dout].iter_mut().zip(di) {
-                *g += aik * *dij;
-            }
-        }
-        for (g, dij) in gb.iter_mut().zip(di) {
-            *g += *dij;
-        }
-    }
-}
-
-/// out = d Wᵀ (`d`: n × dout, `w`: din × dout, `out`: n × din).
-#[inline(always)]
-fn back_kernel<R: Real>(d: &[R], w: &[R], n: usize, din: usize, dout: usize, out: &mut [R]) {
-    // Wᵀ first, so the inner loop runs over contiguous memory and vectorises; the sum over j
-    // still runs in order, as a dot product would.
-    let mut wt = vec![R::default(); din * dout];
-    for k in 0..din {
-        for j in 0..dout {
-            wt[j * din + k] = w[k * dout + j];
-        }
-    }
-    for i in 0..n {
-        let oi = &mut out[i * din..(i + 1) * din];
-        oi.fill(R::default());
-        for j in 0..dout {
-            let dij = d[i * dout + j];
-            for (o, v) in oi.iter_mut().zip(&wt[j * din..(j + 1) * din]) {
-                *o += dij * *v;
-            }
-        }
-    }
-}
-
-/// Runs `$kernel` compiled for AVX2+FMA when the CPU has them (detected once at run time),
-/// else for the baseline target: same arithmetic order, so results do not depend on the CPU
-/// beyond FMA contraction, which Rust never applies implicitly.
-macro_rules! dispatch {
-    ($vis:vis fn $name:ident => $kernel:ident ( $($arg:ident : $ty:ty),* )) => {
-        $vis fn $name<R: Real>($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx2,fma")]
-                unsafe fn wide<R: Real>($($arg: $ty),*) {
-                    $kernel::<R>($($arg),*)
-                }
-                if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                    // SAFETY: the CPU supports the features `wide` was compiled for.
-                    return unsafe { wide::<R>($($arg),*) };
-                }
-            }
-            $kernel::<R>($($arg),*)
-        }
-    };
-}
-
-dispatch!(fn affine => affine_kernel(a: &[R], w: &[R], b: Option<&[R]>, n: usize, din: usize, dout: usize, z: &mut [R]));
-dispatch!(fn accumulate_grad => accumulate_grad_kernel(a: &[R], d: &[R], n: usize, din: usize, dout: usize, gw: &mut [R], gb: &mut [R]));
-dispatch!(fn back => back_kernel(d: &[R], w: &[R], n: usize, din: usize, dout: usize, out: &mut [R]));
 
 fn sigmoid<R: Real>(z: R) -> R {
     let one = R::from_f64(1.0);
@@ -202,7 +117,7 @@ impl Mlp {
     }
 
     /// Activations of every layer for `n` inputs: `[x, a_1, ..., a_L]`.
-    fn trace<R: Real>(&self, params: &[R], x: &[R], n: usize) -> Vec<Vec<R>> {
+    pub(crate) fn trace<R: Real>(&self, params: &[R], x: &[R], n: usize) -> Vec<Vec<R>> {
         let mut acts = vec![x.to_vec()];
         let last = self.layers.len() - 1;
         for (li, l) in self.layers.iter().enumerate() {
@@ -216,8 +131,10 @@ impl Mlp {
                 l.dout,
                 &mut z,
             );
-            for v in &mut z {
-                *v = if li == last { sigmoid(*v) } else { v.tanh() };
+            if li == last {
+                z.iter_mut().for_each(|v| *v = sigmoid(*v));
+            } else {
+                R::tanh_in_place(&mut z);
             }
             acts.push(z);
         }
@@ -242,9 +159,21 @@ impl Mlp {
 
     /// The loss and its gradient ∇L(θ).
     pub fn loss_grad<R: Real>(&self, params: &[R], batch: &Batch<R>) -> (f64, Vec<R>) {
+        let (loss, grad, _) = self.loss_grad_tape(params, batch);
+        (loss, grad)
+    }
+
+    /// The loss, its gradient, and the [`Tape`] of both passes for a Hessian-vector product
+    /// at the same θ and batch ([`Mlp::hvp_on_tape`]).
+    pub fn loss_grad_tape<R: Real>(
+        &self,
+        params: &[R],
+        batch: &Batch<R>,
+    ) -> (f64, Vec<R>, Tape<R>) {
         let n = batch.n;
+        let nl = self.layers.len();
         let acts = self.trace(params, batch.x, n);
-        let out = &acts[acts.len() - 1];
+        let out = &acts[nl];
         let loss = 0.5
             * out
                 .iter()
@@ -260,115 +189,40 @@ impl Mlp {
             .zip(batch.y)
             .map(|(a, y)| (*a - *y) * inv_n * *a * (one - *a))
             .collect();
-        for li in (0..self.layers.len()).rev() {
+        let mut tape = Tape {
+            deltas: vec![Vec::new(); nl],
+            back: vec![Vec::new(); nl],
+            wt: vec![Vec::new(); nl],
+            acts: Vec::new(),
+        };
+        for li in (0..nl).rev() {
             let l = self.layers[li];
             let (gw, gb) = grad[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
             accumulate_grad(&acts[li], &delta, n, l.din, l.dout, gw, gb);
             if li > 0 {
-                let mut prev = vec![R::default(); n * l.din];
-                back(&delta, &params[l.w..l.b], n, l.din, l.dout, &mut prev);
+                let wt = transpose(&params[l.w..l.b], l.din, l.dout);
+                let mut back = vec![R::default(); n * l.din];
+                back_transposed(&delta, &wt, n, l.din, l.dout, &mut back);
                 // tanh' = 1 − a².
-                for (p, a) in prev.iter_mut().zip(&acts[li]) {
-                    *p *= one - *a * *a;
-                }
-                delta = prev;
+                let prev: Vec<R> = back
+                    .iter()
+                    .zip(&acts[li])
+                    .map(|(p, a)| *p * (one - *a * *a))
+                    .collect();
+                tape.wt[li] = wt;
+                tape.back[li] = back;
+                tape.deltas[li] = std::mem::replace(&mut delta, prev);
+            } else {
+                tape.deltas[li] = std::mem::take(&mut delta);
             }
         }
-        (loss, grad)
+        tape.acts = acts;
+        (loss, grad, tape)
     }
 
     /// The gradient ∇L(θ) alone.
     pub fn grad<R: Real>(&self, params: &[R], batch: &Batch<R>) -> Vec<R> {
         self.loss_grad(params, batch).1
-    }
-
-    /// The exact Hessian-vector product H(θ) v of the loss: the R-operator (directional
-    /// derivative along v) applied to the forward and the backward pass.
-    pub fn hvp<R: Real>(&self, params: &[R], batch: &Batch<R>, v: &[R]) -> Vec<R> {
-        let (zero, one, two) = (R::default(), R::from_f64(1.0), R::from_f64(2.0));
-        let n = batch.n;
-        let nl = self.layers.len();
-        let acts = self.trace(params, batch.x, n);
-        // Forward: R{z_l} = R{a_{l-1}} W_l + a_{l-1} V_W + V_b; R{a_l} = f'(z_l) R{z_l}.
-        let mut r_acts: Vec<Vec<R>> = vec![vec![zero; n * self.d_in()]];
-        for (li, l) in self.layers.iter().enumerate() {
-            let mut rz = vec![zero; n * l.dout];
-            affine(
-                &r_acts[li],
-                &params[l.w..l.b],
-                Some(&v[l.b..l.b + l.dout]),
-                n,
-                l.din,
-                l.dout,
-                &mut rz,
-            );
-            let mut extra = vec![zero; n * l.dout];
-            affine(&acts[li], &v[l.w..l.b], None, n, l.din, l.dout, &mut extra);
-            for ((r, e), a) in rz.iter_mut().zip(&extra).zip(&acts[li + 1]) {
-                let fprime = if li == nl - 1 {
-                    *a * (one - *a)
-                } else {
-                    one - *a * *a
-                };
-                *r = (*r + *e) * fprime;
-            }
-            r_acts.push(rz);
-        }
-        let out = &acts[nl];
-        let r_out = &r_acts[nl];
-        let inv_n = R::from_f64(1.0 / n as f64);
-        // δ_L = e σ', e = (a − y)/n: R{δ_L} = R{a}/n σ' + e (1 − 2a) R{a}.
-        let mut delta: Vec<R> = out
-            .iter()
-            .zip(batch.y)
-            .map(|(a, y)| (*a - *y) * inv_n * *a * (one - *a))
-            .collect();
-        let mut r_delta: Vec<R> = out
-            .iter()
-            .zip(batch.y)
-            .zip(r_out)
-            .map(|((a, y), ra)| {
-                *ra * inv_n * *a * (one - *a) + (*a - *y) * inv_n * (one - two * *a) * *ra
-            })
-            .collect();
-        let mut hv = vec![zero; self.n_params()];
-        for li in (0..nl).rev() {
-            let l = self.layers[li];
-            let (hw, hb) = hv[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
-            // R{g_W} = R{a_{l-1}}ᵀ δ + a_{l-1}ᵀ R{δ}; R{g_b} = Σ R{δ}.
-            accumulate_grad(
-                &r_acts[li],
-                &delta,
-                n,
-                l.din,
-                l.dout,
-                hw,
-                &mut vec![zero; l.dout],
-            );
-            accumulate_grad(&acts[li], &r_delta, n, l.din, l.dout, hw, hb);
-            if li > 0 {
-                let w = &params[l.w..l.b];
-                let mut back_d = vec![zero; n * l.din];
-                back(&delta, w, n, l.din, l.dout, &mut back_d);
-                let mut back_rd = vec![zero; n * l.din];
-                back(&r_delta, w, n, l.din, l.dout, &mut back_rd);
-                let mut back_dv = vec![zero; n * l.din];
-                back(&delta, &v[l.w..l.b], n, l.din, l.dout, &mut back_dv);
-                let a = &acts[li];
-                let ra = &r_acts[li];
-                // δ_{l-1} = (δ Wᵀ) t', t' = 1 − a²; R{t'} = −2 a R{a}.
-                let mut next = vec![zero; n * l.din];
-                let mut r_next = vec![zero; n * l.din];
-                for k in 0..n * l.din {
-                    let t = one - a[k] * a[k];
-                    next[k] = back_d[k] * t;
-                    r_next[k] = (back_rd[k] + back_dv[k]) * t + back_d[k] * (-(two * a[k] * ra[k]));
-                }
-                delta = next;
-                r_delta = r_next;
-            }
-        }
-        hv
     }
 }
 
@@ -406,33 +260,6 @@ mod tests {
                 (fd - g[i]).abs() < 1e-8 * (1.0 + fd.abs()),
                 "param {i}: fd {fd} vs {}",
                 g[i]
-            );
-        }
-    }
-
-    #[test]
-    fn hvp_matches_finite_differences_of_gradients() {
-        let m = Mlp::new(&[5, 7, 6, 3]);
-        let p = m
-            .glorot(2)
-            .iter()
-            .enumerate()
-            .map(|(i, w)| w + 0.05 * (i as f64).sin())
-            .collect::<Vec<_>>();
-        let (x, y) = data(6, 5, 3);
-        let b = Batch { x: &x, y: &y, n: 6 };
-        let v: Vec<f64> = (0..m.n_params()).map(|i| (1.3 * i as f64).cos()).collect();
-        let hv = m.hvp(&p, &b, &v);
-        let eps = 1e-5;
-        let plus: Vec<f64> = p.iter().zip(&v).map(|(a, d)| a + eps * d).collect();
-        let minus: Vec<f64> = p.iter().zip(&v).map(|(a, d)| a - eps * d).collect();
-        let (gp, gm) = (m.grad(&plus, &b), m.grad(&minus, &b));
-        for i in 0..m.n_params() {
-            let fd = (gp[i] - gm[i]) / (2.0 * eps);
-            assert!(
-                (fd - hv[i]).abs() < 1e-7 * (1.0 + fd.abs()),
-                "entry {i}: fd {fd} vs {}",
-                hv[i]
             );
         }
     }

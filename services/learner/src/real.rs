@@ -33,25 +33,43 @@ pub trait Real:
     fn tanh(self) -> Self;
     /// e^self.
     fn exp(self) -> Self;
+    /// self · a + b with one rounding.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+    /// tanh of a whole layer in place (f32: the vectorised [`crate::activation`] tanh).
+    fn tanh_in_place(xs: &mut [Self]);
 }
 
 macro_rules! real {
-    ($t:ty) => {
+    ($t:ty, $tanh_in_place:expr) => {
         impl Real for $t {
+            #[inline(always)]
             fn from_f64(v: f64) -> Self {
                 v as $t
             }
+            #[inline(always)]
             fn to_f64(self) -> f64 {
                 f64::from(self)
             }
+            #[inline(always)]
             fn tanh(self) -> Self {
                 <$t>::tanh(self)
             }
+            #[inline(always)]
             fn exp(self) -> Self {
                 <$t>::exp(self)
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_add(self, a, b)
+            }
+            #[inline(always)]
+            fn tanh_in_place(xs: &mut [Self]) {
+                $tanh_in_place(xs)
             }
         }
     };
 }
-real!(f32);
-real!(f64);
+real!(f32, crate::activation::tanh_in_place_f32);
+real!(f64, |xs: &mut [f64]| xs
+    .iter_mut()
+    .for_each(|x| *x = x.tanh()));

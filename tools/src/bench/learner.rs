@@ -111,11 +111,25 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
         ..TrainConfig::default()
     };
     let t0 = Instant::now();
-    let _ = train(&m, &set, &cfg, |_| {});
+    // The progress callback runs after every outer step: the gaps between calls are the
+    // single steps, whose median is the peer's "median of single jitted steps" measure.
+    let mut last = Instant::now();
+    let mut step_us = Vec::with_capacity(steps);
+    let _ = train(&m, &set, &cfg, |_| {
+        let now = Instant::now();
+        step_us.push((now - last).as_secs_f64() * 1e6);
+        last = now;
+    });
     let maml32 = steps as f64 / t0.elapsed().as_secs_f64();
+    let (step_med, _, _) = percentiles(step_us.split_off(step_us.len().min(10)));
+    let maml32_single = 1e6 / step_med;
     println!(
         "{}",
         json!({"event": "throughput", "what": "sustained", "impl": "rust-f32", "method": "maml", "steps": steps, "steps_per_s": maml32, "threads": rayon::current_num_threads()})
+    );
+    println!(
+        "{}",
+        json!({"event": "throughput", "what": "median_single_step", "impl": "rust-f32", "method": "maml", "steps": steps, "steps_per_s": maml32_single, "median_us": step_med, "threads": rayon::current_num_threads()})
     );
     for algo in [Algo::Maml, Algo::Fomaml, Algo::Reptile, Algo::Pooled] {
         let cfg = TrainConfig {
@@ -186,6 +200,7 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
         .and_then(|v| v["steps_per_s"].as_f64())
     {
         println!("| maml outer steps/s, f32 gradients (Rust sustained, JAX median single jitted step) | {maml32:.0} | {j:.0} | {:.2} |", maml32 / j);
+        println!("| maml outer steps/s, f32 gradients (both: median single step) | {maml32_single:.0} | {j:.0} | {:.2} |", maml32_single / j);
     }
     for (name, sps) in ours {
         let j = thr
