@@ -3,6 +3,8 @@
 //! allowed values.
 
 mod diagnostic;
+#[cfg(test)]
+mod fuzz;
 mod learner;
 mod oracle;
 mod order;
