@@ -2,6 +2,7 @@
 //! service as its own process, and inspects live runs.
 
 mod bench;
+mod doctor;
 mod introspect;
 mod launch_file;
 mod launcher;
@@ -57,6 +58,16 @@ enum Cmd {
         /// Folder of the original launch file (default: the run directory).
         #[arg(long)]
         base_dir: Option<PathBuf>,
+    },
+    /// Check this machine for what runs need (shared memory, permissions, stale files,
+    /// Python for the logger, the default model) and say what to fix.
+    Doctor {
+        /// Remove stale files left by launchers that did not exit cleanly.
+        #[arg(long)]
+        fix: bool,
+        /// The launch file to check.
+        #[arg(long, default_value = "launch.toml")]
+        launch: PathBuf,
     },
     /// List the topics of a live run: publishers, subscribers, message type.
     Topics {
@@ -181,6 +192,7 @@ fn main() -> ExitCode {
             )
             .map(|()| 0)
         }
+        Cmd::Doctor { fix, launch } => doctor::run(fix, &launch),
         Cmd::Topics { run } => introspect::topics(run.as_deref()),
         Cmd::Echo { topic, count, run } => introspect::echo(&topic, count, run.as_deref()),
         Cmd::Hz {

@@ -12,6 +12,7 @@ pub mod run;
 pub mod service;
 pub mod settings;
 pub mod shutdown;
+pub mod sweep;
 
 pub use clock::monotonic_ns;
 pub use error::RuntimeError;

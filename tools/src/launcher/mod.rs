@@ -77,6 +77,14 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
         }
     }
     shutdown::install();
+    let swept = mpl_runtime::sweep::sweep();
+    if !swept.runs.is_empty() || !swept.files.is_empty() {
+        say(&format!(
+            "swept {} stale run(s) and {} file(s) left by a launcher that did not exit cleanly",
+            swept.runs.len(),
+            swept.files.len()
+        ));
+    }
     let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S").to_string();
     let name = loaded.file.name.get_ref().clone();
     let run_id = format!("{stamp}-{name}-{:04x}", std::process::id() & 0xffff);

@@ -1,0 +1,101 @@
+//! Stale runs: the iceoryx2 files a crashed launcher (SIGKILL, power loss) could not remove,
+//! found and swept by the next `mpl launch` and reported by `mpl doctor`.
+//!
+//! A run is stale when no iceoryx2 node of it is alive and its root directory has not been
+//! touched for [`MIN_AGE`] (so a run that is just starting, whose node files are being
+//! written, is never mistaken for a dead one). Shared-memory files with the `mpl<hash>_`
+//! prefix of no known run are orphans and are swept under the same age rule.
+
+use std::path::PathBuf;
+use std::time::{Duration, SystemTime};
+
+use crate::run::{known_runs, live_runs, RunSpec, Wakeup, RUNS_ROOT, SHM_DIR};
+
+/// How long a run's files must have been left alone before they count as stale.
+pub const MIN_AGE: Duration = Duration::from_secs(10);
+
+/// What a sweep found (and, for [`sweep`], removed).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Stale {
+    /// Run ids with files left and no live node.
+    pub runs: Vec<String>,
+    /// Their files, and orphaned shared-memory files.
+    pub files: Vec<PathBuf>,
+}
+
+fn age(path: &std::path::Path) -> Duration {
+    std::fs::metadata(path)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|t| SystemTime::now().duration_since(t).ok())
+        .unwrap_or_default()
+}
+
+/// True for a name of the form `mpl` + 8 hex digits + `_` + anything: an MPL run's file.
+fn is_mpl_shm(name: &str) -> bool {
+    let b = name.as_bytes();
+    b.len() > 12
+        && name.starts_with("mpl")
+        && b[3..11].iter().all(u8::is_ascii_hexdigit)
+        && b[11] == b'_'
+}
+
+/// Finds the stale runs and orphaned files, removing nothing.
+pub fn find() -> Stale {
+    let live = live_runs();
+    let known = known_runs();
+    let mut stale = Stale::default();
+    let mut prefixes = Vec::new();
+    for id in &known {
+        let Ok(spec) = RunSpec::new(id, Wakeup::Event) else {
+            continue;
+        };
+        prefixes.push(spec.prefix());
+        if live.contains(id) || age(&spec.root_dir()) < MIN_AGE {
+            continue;
+        }
+        stale.files.extend(spec.resources());
+        stale.runs.push(id.clone());
+    }
+    for e in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if is_mpl_shm(&name)
+            && !prefixes.iter().any(|p| name.starts_with(p.as_str()))
+            && age(&e.path()) >= MIN_AGE
+        {
+            stale.files.push(e.path());
+        }
+    }
+    stale
+}
+
+/// Finds and removes the stale runs and orphaned files; returns what was removed.
+pub fn sweep() -> Stale {
+    let found = find();
+    let mut removed = Stale {
+        runs: found.runs.clone(),
+        files: Vec::new(),
+    };
+    for f in found.files {
+        if std::fs::remove_file(&f).is_ok() {
+            removed.files.push(f);
+        }
+    }
+    for id in &found.runs {
+        let _ = std::fs::remove_dir_all(std::path::Path::new(RUNS_ROOT).join(id));
+    }
+    removed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recognises_mpl_shared_memory_names() {
+        assert!(is_mpl_shm("mpl0a1b2c3d_iox2_abc.dynamic"));
+        assert!(!is_mpl_shm("mpl0a1b2c3_x"));
+        assert!(!is_mpl_shm("iox2_0a1b2c3d_x"));
+        assert!(!is_mpl_shm("mplzzzzzzzz_x"));
+    }
+}
