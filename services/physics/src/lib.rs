@@ -9,8 +9,10 @@ pub mod delay;
 pub mod gps;
 pub mod point_mass;
 pub mod preset;
+pub mod quadrotor;
 pub mod sensing;
 pub mod world;
 
 pub use preset::{FlawPreset, PresetName};
+pub use quadrotor::{QuadrotorFleet, QuadrotorParams};
 pub use world::{RobotSnapshot, World, WorldConfig, WorldError};

@@ -1,0 +1,33 @@
+//! Optional rigid-body quadrotor model ("real-gravity" physics, spec/flocking.md section 5):
+//! quaternion attitude, four rotors with first-order motor lag, thrust and drag, ground
+//! contact, an SE(3) geometric controller tracking the desired velocity, fixed-step RK4 at
+//! 500–1000 Hz with no heap allocation per step.
+//!
+//! The World drives a [`QuadrotorFleet`] exactly like its point masses: one
+//! [`QuadrotorFleet::advance`] per control tick with the flocking's v_d held.
+//!
+//! Measured step response with the default parameters ([`QuadrotorParams::default`]): a
+//! 1 m/s step in desired horizontal velocity from hover reaches 63 % at
+//! [`STEP_RESPONSE_T63_XY`]; a vertical step at [`STEP_RESPONSE_T63_Z`] (test
+//! `velocity_step_settles_with_the_documented_time_constant` checks both).
+
+pub mod airframe;
+pub mod controller;
+pub mod fleet;
+pub mod params;
+pub mod rigid_body;
+pub mod rk4;
+pub mod rotor;
+
+pub use airframe::Airframe;
+pub use controller::GeometricController;
+pub use fleet::{QuadrotorFleet, Vehicle};
+pub use params::{ControllerGains, QuadrotorError, QuadrotorParams, GRAVITY};
+pub use rigid_body::RigidBodyState;
+
+/// Measured 63 % rise time of the horizontal velocity after a 1 m/s step in v_d, s
+/// (default parameters; the velocity loop alone would give 1/K_v = 0.25 s).
+pub const STEP_RESPONSE_T63_XY: f64 = 0.273;
+
+/// Measured 63 % rise time of the vertical velocity after a 1 m/s step in v_d, s.
+pub const STEP_RESPONSE_T63_Z: f64 = 0.254;
