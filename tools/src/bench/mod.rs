@@ -3,6 +3,7 @@
 use clap::Subcommand;
 
 mod learner;
+mod quadrotor;
 mod transport;
 
 /// Benchmarks.
@@ -29,6 +30,15 @@ pub enum BenchCmd {
         #[arg(long)]
         peer_python: Option<std::path::PathBuf>,
     },
+    /// Rigid-body quadrotor vehicle-steps/s at 1 kHz (N = 1, 5, 100) beside the point mass.
+    Quadrotor {
+        /// Vehicle-steps per case and repetition.
+        #[arg(long, default_value_t = 2_000_000)]
+        steps: u64,
+        /// Repetitions (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        reps: usize,
+    },
     /// The echo side of the transport benchmark (started by `mpl bench transport`).
     #[command(hide = true)]
     EchoPeer {
@@ -51,6 +61,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
             steps,
             peer_python,
         } => learner::run(&data, reps, steps, peer_python),
+        BenchCmd::Quadrotor { steps, reps } => quadrotor::run(steps, reps),
         BenchCmd::EchoPeer { case, size, run_id } => transport::echo_peer(&case, size, &run_id),
     }
 }

@@ -141,7 +141,7 @@ impl QuadrotorFleet {
             let controlled = matches!(drive, Drive::Velocity(_));
             let v_d = v_d.unwrap_or_else(Vector3::zeros);
             for k in 0..n as u64 {
-                if controlled && (self.steps + k) % self.control_every == 0 {
+                if controlled && (self.steps + k).is_multiple_of(self.control_every) {
                     v.rotor_cmd = ctl.control(&v.state, &v_d, af).rotor_cmd;
                 }
                 let before = v.state.vel;

@@ -210,7 +210,7 @@ impl QuadrotorParams {
         check("rotor_drag_z", self.rotor_drag_z, 0.0, 1e-2)?;
         check("physics_hz", f64::from(self.physics_hz), 500.0, 1000.0)?;
         check("control_hz", f64::from(self.control_hz), 100.0, 500.0)?;
-        if self.control_hz > self.physics_hz || self.physics_hz % self.control_hz != 0 {
+        if self.control_hz > self.physics_hz || !self.physics_hz.is_multiple_of(self.control_hz) {
             return Err(QuadrotorError::Parameter {
                 field: "control_hz",
                 value: f64::from(self.control_hz),
