@@ -7,6 +7,7 @@ use mpl_physics::quadrotor::{
 };
 use nalgebra::{Vector3, Vector4};
 use rand::{Rng, SeedableRng};
+use std::hint::black_box;
 
 const TICK: f64 = 0.01;
 
@@ -321,4 +322,48 @@ fn many_vehicles_advance_independently_and_deterministically() {
             "{vi:?}"
         );
     }
+}
+
+/// Counts heap allocations made by the current thread (other tests run on other threads).
+struct CountingAlloc;
+
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator; the counter is a const-initialised thread local.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+#[test]
+fn advancing_allocates_nothing_on_the_heap() {
+    let starts: Vec<[f64; 3]> = (0..20).map(|i| [i as f64 * 3.0, 0.0, 10.0]).collect();
+    let mut f = QuadrotorFleet::new(&starts, &QuadrotorParams::default()).unwrap();
+    let cmd = vec![[1.0, -0.5, 0.2]; 20];
+    f.advance(&cmd, 0.05);
+    let before = ALLOCATIONS.with(|c| c.get());
+    for _ in 0..100 {
+        f.advance(&cmd, 0.05);
+        f.advance_open_loop(&[[400.0; 4]; 20], 0.05);
+    }
+    let after = ALLOCATIONS.with(|c| c.get());
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in 200 ticks",
+        after - before
+    );
+    // The counter does count: one Vec is one allocation.
+    let v = black_box(vec![0u8; 16]);
+    assert_eq!(ALLOCATIONS.with(|c| c.get()) - after, 1, "{v:?}");
 }
