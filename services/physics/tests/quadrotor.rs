@@ -367,3 +367,21 @@ fn advancing_allocates_nothing_on_the_heap() {
     let v = black_box(vec![0u8; 16]);
     assert_eq!(ALLOCATIONS.with(|c| c.get()) - after, 1, "{v:?}");
 }
+
+#[test]
+fn a_velocity_measurement_error_biases_what_the_controller_tracks() {
+    // The controller sees v + e: it settles near v + e = v_d, as the point mass with v̂ (a
+    // little above, since its drag feed-forward is computed at the measured velocity too).
+    let mut f = one_at(20.0);
+    for _ in 0..300 {
+        f.advance_measured(&[[1.0, 0.0, 0.0]], &[[0.2, 0.0, -0.1]], TICK);
+    }
+    let v = f.velocities().next().unwrap();
+    assert!(
+        (v[0] - 0.8).abs() < 0.03 && (v[2] - 0.1).abs() < 0.03,
+        "{v:?}"
+    );
+    let pm = f.point_masses().next().unwrap();
+    assert_eq!(pm.vel, Vector3::from(v));
+    assert_eq!(pm.acc, Vector3::from(f.accelerations().next().unwrap()));
+}

@@ -8,6 +8,7 @@ use super::airframe::Airframe;
 use super::controller::GeometricController;
 use super::params::{QuadrotorError, QuadrotorParams};
 use super::rigid_body::{self, RigidBodyState};
+use crate::point_mass::PointMass;
 
 /// One vehicle of the fleet.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,8 +26,9 @@ pub struct Vehicle {
 /// What drives the vehicles during a tick.
 #[derive(Clone, Copy)]
 enum Drive<'a> {
-    /// Desired velocities v_d through the controller.
-    Velocity(&'a [[f64; 3]]),
+    /// Desired velocities v_d through the controller, which sees the velocity plus the
+    /// given measurement errors (none: the true velocity).
+    Velocity(&'a [[f64; 3]], &'a [[f64; 3]]),
     /// Rotor speed commands Ω_cmd directly (open loop).
     Rotors(&'a [[f64; 4]]),
 }
@@ -115,7 +117,19 @@ impl QuadrotorFleet {
     /// Advances one control tick of `tick_s` with desired velocities `v_desired` (m/s, world
     /// frame) held; a vehicle without an entry is told v_d = 0 (hover).
     pub fn advance(&mut self, v_desired: &[[f64; 3]], tick_s: f64) {
-        self.run(Drive::Velocity(v_desired), tick_s);
+        self.run(Drive::Velocity(v_desired, &[]), tick_s);
+    }
+
+    /// As [`Self::advance`], with the controller fed the measured velocity v + `vel_error`
+    /// (the GPS velocity error of each vehicle, held over the tick; missing entries: 0), as
+    /// the point mass's v̂ = v + gps_v.
+    pub fn advance_measured(
+        &mut self,
+        v_desired: &[[f64; 3]],
+        vel_error: &[[f64; 3]],
+        tick_s: f64,
+    ) {
+        self.run(Drive::Velocity(v_desired, vel_error), tick_s);
     }
 
     /// Advances one tick with rotor speed commands Ω_cmd (rad/s) held, bypassing the
@@ -130,19 +144,23 @@ impl QuadrotorFleet {
         for (i, v) in self.vehicles.iter_mut().enumerate() {
             let was_down = v.ground_contact && v.state.pos.z <= 0.0;
             v.ground_contact = false;
-            let v_d = match drive {
-                Drive::Velocity(cmds) => cmds.get(i).map(|c| Vector3::from(*c)),
+            let at = |cmds: &[[f64; 3]]| {
+                cmds.get(i)
+                    .map_or_else(Vector3::zeros, |c| Vector3::from(*c))
+            };
+            let (controlled, v_d, err) = match drive {
+                Drive::Velocity(cmds, errors) => (true, at(cmds), at(errors)),
                 Drive::Rotors(cmds) => {
                     let c = cmds.get(i).copied().unwrap_or([0.0; 4]);
                     v.rotor_cmd = Vector4::from(c).map(|w| af.rotors.clip(w));
-                    None
+                    (false, Vector3::zeros(), Vector3::zeros())
                 }
             };
-            let controlled = matches!(drive, Drive::Velocity(_));
-            let v_d = v_d.unwrap_or_else(Vector3::zeros);
             for k in 0..n as u64 {
                 if controlled && (self.steps + k).is_multiple_of(self.control_every) {
-                    v.rotor_cmd = ctl.control(&v.state, &v_d, af).rotor_cmd;
+                    let mut seen = v.state;
+                    seen.vel += err;
+                    v.rotor_cmd = ctl.control(&seen, &v_d, af).rotor_cmd;
                 }
                 let before = v.state.vel;
                 let mut next = rigid_body::step(&v.state, h, af, &v.rotor_cmd, &wind);
@@ -209,6 +227,16 @@ impl QuadrotorFleet {
     /// Ground-contact flags of the last tick.
     pub fn ground_contacts(&self) -> impl ExactSizeIterator<Item = bool> + '_ {
         self.vehicles.iter().map(|v| v.ground_contact)
+    }
+
+    /// Each vehicle's kinematic state as a [`PointMass`] (position, velocity, last
+    /// acceleration), for the World's sensing and contact code.
+    pub fn point_masses(&self) -> impl ExactSizeIterator<Item = PointMass> + '_ {
+        self.vehicles.iter().map(|v| PointMass {
+            pos: v.state.pos,
+            vel: v.state.vel,
+            acc: v.acc,
+        })
     }
 
     /// Ground-contact events so far (a vehicle reaching the ground from the air).

@@ -3,8 +3,22 @@
 //! contact, an SE(3) geometric controller tracking the desired velocity, fixed-step RK4 at
 //! 500–1000 Hz with no heap allocation per step.
 //!
-//! The World drives a [`QuadrotorFleet`] exactly like its point masses: one
-//! [`QuadrotorFleet::advance`] per control tick with the flocking's v_d held.
+//! The World drives a [`QuadrotorFleet`] like its point masses:
+//!
+//! ```
+//! use mpl_physics::quadrotor::{QuadrotorFleet, QuadrotorParams};
+//! let params = QuadrotorParams::default(); // from `[physics.quadrotor]`, then validated
+//! let starts = [[0.0, 0.0, 10.0], [3.0, 0.0, 10.0]];
+//! let mut fleet = QuadrotorFleet::new(&starts, &params).unwrap(); // hovering at the starts
+//! let (v_d, gps_vel_error) = ([[1.0, 0.0, 0.0]; 2], [[0.0; 3]; 2]);
+//! for _ in 0..20 {
+//!     // One control tick (0.05 s = 50 RK4 steps at 1 kHz), v_d held.
+//!     fleet.advance_measured(&v_d, &gps_vel_error, 0.05);
+//! }
+//! let robots: Vec<_> = fleet.point_masses().collect(); // pos, vel, acc for sensing
+//! let on_ground: Vec<bool> = fleet.ground_contacts().collect();
+//! assert!(robots[0].vel.x > 0.9 && !on_ground[0]);
+//! ```
 //!
 //! Measured step response with the default parameters ([`QuadrotorParams::default`]): a
 //! 1 m/s step in desired horizontal velocity from hover reaches 63 % at
