@@ -385,3 +385,11 @@ fn a_velocity_measurement_error_biases_what_the_controller_tracks() {
     assert_eq!(pm.vel, Vector3::from(v));
     assert_eq!(pm.acc, Vector3::from(f.accelerations().next().unwrap()));
 }
+
+#[test]
+fn non_finite_commands_read_as_zero() {
+    let mut f = one_at(20.0);
+    f.advance(&[[f64::NAN, f64::INFINITY, 0.0]], TICK);
+    f.advance_open_loop(&[[f64::NAN; 4]], TICK);
+    assert!(f.positions().next().unwrap().iter().all(|x| x.is_finite()));
+}

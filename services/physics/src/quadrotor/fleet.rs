@@ -109,13 +109,14 @@ impl QuadrotorFleet {
         self.wind = Vector3::from(wind);
     }
 
-    /// Physics steps in a tick of `tick_s` (rounded, at least 1).
+    /// Physics steps in a tick of `tick_s` (rounded, at least 1; the caller validates
+    /// `tick_s`, as the World does).
     pub fn substeps(&self, tick_s: f64) -> usize {
         ((tick_s / self.h).round() as usize).max(1)
     }
 
     /// Advances one control tick of `tick_s` with desired velocities `v_desired` (m/s, world
-    /// frame) held; a vehicle without an entry is told v_d = 0 (hover).
+    /// frame) held; a vehicle without an entry (or with a non-finite one) is told v_d = 0.
     pub fn advance(&mut self, v_desired: &[[f64; 3]], tick_s: f64) {
         self.run(Drive::Velocity(v_desired, &[]), tick_s);
     }
@@ -144,15 +145,22 @@ impl QuadrotorFleet {
         for (i, v) in self.vehicles.iter_mut().enumerate() {
             let was_down = v.ground_contact && v.state.pos.z <= 0.0;
             v.ground_contact = false;
-            let at = |cmds: &[[f64; 3]]| {
-                cmds.get(i)
-                    .map_or_else(Vector3::zeros, |c| Vector3::from(*c))
+            // A missing or non-finite entry reads as zero.
+            let at = |cmds: &[[f64; 3]]| match cmds.get(i) {
+                Some(c) if c.iter().all(|x| x.is_finite()) => Vector3::from(*c),
+                _ => Vector3::zeros(),
             };
             let (controlled, v_d, err) = match drive {
                 Drive::Velocity(cmds, errors) => (true, at(cmds), at(errors)),
                 Drive::Rotors(cmds) => {
                     let c = cmds.get(i).copied().unwrap_or([0.0; 4]);
-                    v.rotor_cmd = Vector4::from(c).map(|w| af.rotors.clip(w));
+                    v.rotor_cmd = Vector4::from(c).map(|w| {
+                        if w.is_finite() {
+                            af.rotors.clip(w)
+                        } else {
+                            af.rotors.omega_min
+                        }
+                    });
                     (false, Vector3::zeros(), Vector3::zeros())
                 }
             };
