@@ -393,3 +393,30 @@ fn non_finite_commands_read_as_zero() {
     f.advance_open_loop(&[[f64::NAN; 4]], TICK);
     assert!(f.positions().next().unwrap().iter().all(|x| x.is_finite()));
 }
+
+#[test]
+fn the_step_response_is_stable_at_every_allowed_rate_pair() {
+    for (physics_hz, control_hz) in [(500, 100), (500, 250), (500, 500), (1000, 100), (1000, 500)] {
+        let p = QuadrotorParams {
+            physics_hz,
+            control_hz,
+            ..Default::default()
+        };
+        let mut f = QuadrotorFleet::new(&[[0.0, 0.0, 50.0]], &p).unwrap();
+        let mut peak = 0.0f64;
+        for _ in 0..300 {
+            f.advance(&[[2.0, 0.0, 0.0]], TICK);
+            peak = peak.max(f.velocities().next().unwrap()[0]);
+        }
+        let v = f.velocities().next().unwrap();
+        let rate = f.vehicles()[0].state.rate.norm();
+        assert!(
+            (v[0] - 2.0).abs() < 0.02 && v[2].abs() < 0.01 && rate < 1e-3,
+            "{physics_hz}/{control_hz} Hz: v {v:?}, body rate {rate}"
+        );
+        assert!(
+            peak < 2.0 * 1.1,
+            "{physics_hz}/{control_hz} Hz: overshoot to {peak}"
+        );
+    }
+}
