@@ -267,3 +267,44 @@ fn f32_training_follows_f64_training() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("allowed: f64, f32"));
 }
+
+/// A learner killed mid-run (SIGKILL, restart on failure) resumes its user from the checkpoint
+/// it wrote after its last update: the lockstep run ends exactly as an undisturbed one.
+#[test]
+fn a_killed_learner_resumes_its_user_and_the_run_is_unchanged() {
+    let dir = temp_dir("learner-resume");
+    let (model, _) = train(&dir, "maml", 0, "300");
+    let model_set = format!("learner.model={:?}", model.display().to_string());
+    let args = ["--ticks", "1500", "--set", &model_set];
+    let reference = launch(&repo_launch(), &dir.join("ref"), &args);
+    assert!(reference.status.success());
+    let reference = json(&dir.join("ref").join("summary.json"));
+
+    let run_dir = dir.join("killed");
+    let mut bg = Background::start(&repo_launch(), &run_dir, &args);
+    let checkpoint = run_dir.join("services").join("learner-checkpoint.json");
+    let needle = format!("service learner --run-dir {}", run_dir.display());
+    let mut killed = false;
+    for _ in 0..2000 {
+        if checkpoint.exists() {
+            if let Some(pid) = processes_mentioning(&needle).first() {
+                unsafe { libc::kill(*pid as i32, libc::SIGKILL) };
+                killed = true;
+                break;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    assert!(killed, "the learner wrote no checkpoint: {:?}", bg.seen);
+    let (code, _) = bg.wait_exit(std::time::Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{:?}", bg.seen);
+    let summary = json(&run_dir.join("summary.json"));
+    let learner = &summary["services"]["learner"];
+    assert_eq!(learner["restarts"], 1, "{learner}");
+    assert!(
+        learner["report"]["resumed_at_update"].as_u64().unwrap_or(0) >= 1,
+        "{learner}"
+    );
+    assert_eq!(summary["ticks"], reference["ticks"]);
+    assert_eq!(summary["interventions"], reference["interventions"]);
+}

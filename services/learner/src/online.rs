@@ -7,8 +7,41 @@
 
 use std::collections::VecDeque;
 
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
 use crate::mlp::{Batch, Mlp};
 use crate::real::Real;
+
+/// The adapted state of one user (weights θ', support buffer, update count), saved after each
+/// update so that a restarted learner resumes the user instead of starting over.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// Adapted parameters θ' (exact: every f32 is an f64).
+    pub params: Vec<f64>,
+    /// Labelled states (I, label), oldest first.
+    pub buffer: Vec<(Vec<f64>, Vec<f64>)>,
+    /// Updates applied for the user.
+    pub updates: u32,
+}
+
+/// Why a checkpoint does not fit this adapter.
+#[derive(Debug, Error, PartialEq)]
+pub enum CheckpointError {
+    /// Sizes differ from the network or the buffer capacity.
+    #[error("checkpoint {what} is {found}, the adapter needs {expected}")]
+    Size {
+        /// What has the wrong size.
+        what: &'static str,
+        /// Size in the checkpoint.
+        found: usize,
+        /// Size the adapter needs.
+        expected: usize,
+    },
+    /// A value is NaN or infinite.
+    #[error("checkpoint holds a value that is not finite")]
+    NotFinite,
+}
 
 /// The learner's per-user state.
 #[derive(Debug, Clone)]
@@ -98,6 +131,63 @@ impl<R: Real> OnlineAdapter<R> {
         self.updates
     }
 
+    /// The current user's adapted state.
+    pub fn checkpoint(&self) -> Checkpoint {
+        let wide = |v: &[R]| v.iter().map(|x| x.to_f64()).collect::<Vec<f64>>();
+        Checkpoint {
+            params: wide(&self.params),
+            buffer: self
+                .buffer
+                .iter()
+                .map(|(x, y)| (wide(x), wide(y)))
+                .collect(),
+            updates: self.updates,
+        }
+    }
+
+    /// Resumes the user of `c` (checked against the network and the buffer capacity).
+    pub fn restore(&mut self, c: &Checkpoint) -> Result<(), CheckpointError> {
+        let size = |what, found, expected| {
+            if found == expected {
+                Ok(())
+            } else {
+                Err(CheckpointError::Size {
+                    what,
+                    found,
+                    expected,
+                })
+            }
+        };
+        size("parameter count", c.params.len(), self.mlp.n_params())?;
+        if c.buffer.len() > self.capacity {
+            return Err(CheckpointError::Size {
+                what: "buffer length",
+                found: c.buffer.len(),
+                expected: self.capacity,
+            });
+        }
+        for (x, y) in &c.buffer {
+            size("state width", x.len(), self.mlp.d_in())?;
+            size("label width", y.len(), self.mlp.d_out())?;
+        }
+        let all = c
+            .params
+            .iter()
+            .chain(c.buffer.iter().flat_map(|(x, y)| x.iter().chain(y)));
+        if !all.clone().all(|v| v.is_finite()) {
+            return Err(CheckpointError::NotFinite);
+        }
+        let narrow = |v: &[f64]| v.iter().map(|x| R::from_f64(*x)).collect::<Vec<R>>();
+        self.params = narrow(&c.params);
+        self.buffer = c
+            .buffer
+            .iter()
+            .map(|(x, y)| (narrow(x), narrow(y)))
+            .collect();
+        self.updates = c.updates;
+        Ok(())
+    }
+
     /// A new user: back to the meta-trained weights, empty buffer.
     pub fn reset(&mut self) {
         self.params.clone_from(&self.meta);
@@ -127,6 +217,38 @@ mod tests {
         assert_eq!(a.updates(), 5);
         a.reset();
         assert_eq!(a.predict(&x), before);
+    }
+
+    /// A restored adapter continues exactly as the original would have.
+    #[test]
+    fn a_restored_checkpoint_continues_the_same_user() {
+        let m = Mlp::new(&[20, 8, 4]);
+        let p = m.glorot(2);
+        let mut a = OnlineAdapter::<f32>::new(m.clone(), &p, 0.5, 1, 3);
+        let x: Vec<f64> = (0..20).map(|i| (0.3 * i as f64).sin()).collect();
+        for k in 0..5 {
+            a.instruct(&x, &[1, 0, -1, k % 2]);
+        }
+        let c = a.checkpoint();
+        let mut b = OnlineAdapter::<f32>::new(m.clone(), &p, 0.5, 1, 3);
+        b.restore(&c).unwrap();
+        assert_eq!(b.checkpoint(), c);
+        a.instruct(&x, &[-1, 1, 0, 0]);
+        b.instruct(&x, &[-1, 1, 0, 0]);
+        assert_eq!(a.predict(&x), b.predict(&x));
+        assert_eq!(b.updates(), 6);
+        let mut bad = c.clone();
+        bad.params.pop();
+        assert!(matches!(
+            b.restore(&bad),
+            Err(CheckpointError::Size {
+                what: "parameter count",
+                ..
+            })
+        ));
+        let mut nan = c;
+        nan.buffer[0].1[2] = f64::NAN;
+        assert_eq!(b.restore(&nan), Err(CheckpointError::NotFinite));
     }
 
     #[test]

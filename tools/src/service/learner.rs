@@ -4,6 +4,7 @@
 use std::collections::VecDeque;
 use std::path::Path;
 
+use mpl_learner::online::Checkpoint;
 use mpl_runtime::{RunSpec, Runtime};
 use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic};
 use serde_json::json;
@@ -12,6 +13,31 @@ use crate::launch_file::Loaded;
 
 /// States whose features are kept for instructions that refer to them.
 const RECENT: usize = 256;
+
+/// Where the learner keeps the running user's adapted state (written after every update).
+fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
+    run_dir.join("services").join("learner-checkpoint.json")
+}
+
+/// The checkpoint a previous learner process of this run left: (episode key, state).
+fn saved_checkpoint(run_dir: &Path) -> Option<(String, Checkpoint)> {
+    let text = std::fs::read_to_string(checkpoint_path(run_dir)).ok()?;
+    let v: serde_json::Value = match serde_json::from_str(&text) {
+        Ok(v) => v,
+        Err(e) => {
+            tracing::warn!("ignoring an unreadable learner checkpoint: {e}");
+            return None;
+        }
+    };
+    let key = v["episode"].as_str()?.to_string();
+    match serde_json::from_value(v["state"].clone()) {
+        Ok(c) => Some((key, c)),
+        Err(e) => {
+            tracing::warn!("ignoring an unreadable learner checkpoint: {e}");
+            None
+        }
+    }
+}
 
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
@@ -26,6 +52,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut tracker = super::EpisodeTracker::default();
     let mut used = 0u64;
     let mut last_tick = None;
+    let mut saved = saved_checkpoint(run_dir);
+    let mut resumed_at = None;
     let outcome = (|| -> anyhow::Result<()> {
         loop {
             let Some(st) =
@@ -35,8 +63,20 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             };
             // A new user (or a reset) goes back to the meta-trained weights.
             while let Some(e) = episodes.try_recv()? {
-                if e.kind == EpisodeKind::Reset as u32 || tracker.is_new_start(&e) {
+                if e.kind == EpisodeKind::Reset as u32 {
                     learner.reset();
+                    saved = None;
+                } else if tracker.is_new_start(&e) {
+                    learner.reset();
+                    // A restarted learner resumes the user it was adapting to.
+                    if let Some((key, c)) = saved.take() {
+                        if tracker.running_key().as_deref() == Some(key.as_str()) {
+                            match learner.restore(&c) {
+                                Ok(()) => resumed_at = Some(c.updates),
+                                Err(e) => tracing::warn!("not resuming the checkpoint: {e}"),
+                            }
+                        }
+                    }
                 }
             }
             // Instructions of earlier ticks are in (lockstep: published before this state).
@@ -45,6 +85,14 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                     if let Some((_, x)) = recent.iter().find(|(t, _)| *t == ins.state_tick) {
                         learner.instruct(x, &ins.ins);
                         used += 1;
+                        crate::run_dir::write_json(
+                            &checkpoint_path(run_dir),
+                            &json!({
+                                "episode": tracker.running_key(),
+                                "tick": ins.state_tick,
+                                "state": learner.checkpoint(),
+                            }),
+                        )?;
                     }
                 }
             }
@@ -74,6 +122,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "model": loaded.file.learner.model_path(&loaded.base_dir),
             "instructions_used": used,
             "updates_current_user": learner.updates(),
+            "resumed_at_update": resumed_at,
             "instruction_invalid_dropped": instructions.stats().invalid,
         }),
     )?;

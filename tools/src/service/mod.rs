@@ -102,6 +102,14 @@ impl EpisodeTracker {
         new
     }
 
+    /// The running episode as a string key (user id, index, seed, method), if one runs.
+    pub fn running_key(&self) -> Option<String> {
+        self.running.map(|(id, index, seed, method)| {
+            let id: String = id.iter().map(|b| format!("{b:02x}")).collect();
+            format!("{id}:{index}:{seed}:{method}")
+        })
+    }
+
     /// No episode runs any more (after a stop).
     pub fn stopped(&mut self) {
         self.running = None;
