@@ -7,6 +7,8 @@ mod launch_file;
 mod launcher;
 mod learn;
 mod pipeline;
+mod record;
+mod replay;
 mod run_dir;
 mod service;
 mod users;
@@ -43,6 +45,22 @@ enum Cmd {
         /// Override any key: --set section.key=value (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         sets: Vec<String>,
+    },
+    /// Publish a recording back into a fresh run (physics replaced by the recording; the
+    /// services whose topics are not replayed run live and are compared with it).
+    Replay {
+        /// The recording (`recording.mcap` of a run directory).
+        file: PathBuf,
+        /// Pace: X times the recorded tick rate; 0 = as fast as the services take it.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Topics to publish from the recording, comma separated (default: all but episode
+        /// and health); the services that publish them are not started.
+        #[arg(long, value_delimiter = ',')]
+        only: Option<Vec<String>>,
+        /// Run directory (default runs/<time>-<name>-replay).
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
     },
     /// Run one pipeline service (started by `mpl launch`).
     Service {
@@ -181,6 +199,17 @@ fn main() -> ExitCode {
             )
             .map(|()| 0)
         }
+        Cmd::Replay {
+            file,
+            speed,
+            only,
+            run_dir,
+        } => replay::replay(replay::ReplayArgs {
+            file,
+            speed,
+            only,
+            run_dir,
+        }),
         Cmd::Topics { run } => introspect::topics(run.as_deref()),
         Cmd::Echo { topic, count, run } => introspect::echo(&topic, count, run.as_deref()),
         Cmd::Hz {

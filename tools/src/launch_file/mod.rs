@@ -7,6 +7,7 @@ mod learner;
 mod oracle;
 mod order;
 mod overrides;
+mod recording;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -19,13 +20,17 @@ pub use diagnostic::ConfigError;
 pub use learner::LearnerSection;
 pub use oracle::OracleSection;
 pub use order::start_order;
+pub use recording::{LoggerSection, RecorderSection, ReplaySection};
 
 /// Services this build knows, in their natural start order.
-pub const KNOWN_SERVICES: [&str; 6] = [
-    "physics", "planner", "flocking", "learner", "oracle", "logger",
+/// (The recorder and the logger come first so that they see every message from tick 0.)
+pub const KNOWN_SERVICES: [&str; 7] = [
+    "recorder", "logger", "physics", "planner", "flocking", "learner", "oracle",
 ];
 /// Services this build can start.
-pub const AVAILABLE_SERVICES: [&str; 4] = ["physics", "flocking", "learner", "oracle"];
+pub const AVAILABLE_SERVICES: [&str; 6] = [
+    "recorder", "logger", "physics", "flocking", "learner", "oracle",
+];
 
 /// The whole launch file.
 #[derive(Debug, Clone, Deserialize)]
@@ -55,12 +60,33 @@ pub struct LaunchFile {
     /// The preference model.
     #[serde(default)]
     pub learner: LearnerSection,
+    /// The MCAP recorder.
+    #[serde(default)]
+    pub recorder: RecorderSection,
+    /// The rerun logger sidecar.
+    #[serde(default)]
+    pub logger: LoggerSection,
+    /// Replay of a recording in place of physics (written by `mpl replay`).
+    #[serde(default)]
+    pub replay: Option<ReplaySection>,
     /// The services to start, by name.
     pub services: BTreeMap<Spanned<String>, ServiceSection>,
 }
 
 fn default_name() -> Spanned<String> {
     Spanned::new(0..0, "mpl".to_string())
+}
+
+impl LaunchFile {
+    /// False for a listed service that its own section switches off (`[logger] enabled =
+    /// false`).
+    pub fn enabled(&self, service: &str) -> bool {
+        match service {
+            "recorder" => self.recorder.enabled,
+            "logger" => self.logger.enabled,
+            _ => true,
+        }
+    }
 }
 
 /// `[run]`.
@@ -298,6 +324,9 @@ pub struct Loaded {
 impl Loaded {
     /// Settings of service `name`, if listed.
     pub fn service(&self, name: &str) -> Option<&ServiceSection> {
+        if !self.file.enabled(name) {
+            return None;
+        }
         self.file
             .services
             .iter()
@@ -347,7 +376,8 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
         toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
     validate(path, text, &file)?;
     file.learner.validate(path, text)?;
-    let order = start_order(path, text, &file)?;
+    let mut order = start_order(path, text, &file)?;
+    order.retain(|n| file.enabled(n));
     let user = oracle::resolve_user(path, text, &file.oracle, base)?;
     Ok(Loaded {
         file,

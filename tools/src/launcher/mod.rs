@@ -1,7 +1,8 @@
 //! `mpl launch`: start the services of a launch file in dependency order, show readiness,
 //! supervise them with their restart policies, stop them all cleanly, write the run directory.
 
-mod child;
+pub(crate) mod child;
+pub(crate) mod sidecar;
 mod summary;
 
 use std::path::{Path, PathBuf};
@@ -73,6 +74,12 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
     if loaded.has("learner") {
         if let Err(e) = crate::learn::ensure_model(&loaded) {
             eprintln!("error: [learner] model: {e:#}");
+            return Ok(2);
+        }
+    }
+    if loaded.has("logger") {
+        if let Err(e) = sidecar::ensure_venv() {
+            eprintln!("error: [logger]: {e:#}");
             return Ok(2);
         }
     }
@@ -304,6 +311,13 @@ fn supervise(
                     s.backoff()
                 ));
                 s.phase = Phase::Backoff(Instant::now() + s.backoff());
+            } else if sidecar::is_observer(&s.name) {
+                s.phase = Phase::Exited;
+                say(&format!(
+                    "{} died ({}); the run goes on without it (what it wrote so far is kept)",
+                    s.name,
+                    describe(&status)
+                ));
             } else {
                 s.phase = Phase::Exited;
                 let why = if s.section.restart == crate::launch_file::Restart::Never {

@@ -2,8 +2,10 @@
 
 mod flocking;
 mod learner;
+mod logger;
 mod oracle;
 mod physics;
+pub(crate) mod recorder;
 
 use std::path::{Path, PathBuf};
 
@@ -36,10 +38,15 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(args.run_dir.join("services"))
         .context("creating the services report directory")?;
     match name {
+        "physics" if loaded.file.replay.is_some() => {
+            crate::replay::standin::run(&loaded, &spec, &args.run_dir)
+        }
         "physics" => physics::run(&loaded, &spec, &args.run_dir),
         "flocking" => flocking::run(&loaded, &spec, &args.run_dir),
         "oracle" => oracle::run(&loaded, &spec, &args.run_dir),
         "learner" => learner::run(&loaded, &spec, &args.run_dir),
+        "recorder" => recorder::run(&loaded, &spec, &args.run_dir),
+        "logger" => logger::run(&loaded, &spec, &args.run_dir),
         other => bail!(
             "unknown service '{other}'; available: {}",
             launch_file::AVAILABLE_SERVICES.join(", ")

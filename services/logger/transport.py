@@ -1,0 +1,128 @@
+"""The logger's iceoryx2 side: the run's own configuration, one deep subscriber per topic and
+the health publisher, opened with exactly the settings the Rust runtime uses (passed in by
+`mpl service logger`), the schema hash attribute included."""
+
+import ctypes
+import os
+import time
+
+import iceoryx2 as iox2
+
+import mpl_schema as schema
+
+SCHEMA_ATTRIBUTE = "mpl.schema"
+# Header.source of the logger sidecar (schema SourceId::Logger).
+SOURCE_LOGGER = 8
+HEALTH_READY, HEALTH_HEARTBEAT, HEALTH_STOPPING = 1, 2, 3
+
+
+def run_config(prefix: str, root: str):
+    """The run's explicit iceoryx2 configuration (never the machine's global one)."""
+    config = iox2.config.default()
+    config.global_cfg.prefix = iox2.FileName.new(prefix)
+    config.global_cfg.root_path = iox2.Path.new(root.rstrip("/") + "/")
+    return config
+
+
+def _verifier():
+    return iox2.AttributeVerifier.new().require(
+        iox2.AttributeKey.new(SCHEMA_ATTRIBUTE), iox2.AttributeValue.new(schema.SCHEMA_HASH)
+    )
+
+
+class Port:
+    """One topic: its pub/sub service and event service, with the run's settings."""
+
+    def __init__(self, node, topic: str, settings: dict):
+        self.topic = topic
+        self.type = schema.TOPICS[topic]
+        self.settings = settings
+        name = iox2.ServiceName.new("mpl/" + topic)
+        self.service = (
+            node.service_builder(name)
+            .publish_subscribe(self.type)
+            .max_publishers(settings["max_publishers"])
+            .max_subscribers(settings["max_subscribers"])
+            .max_nodes(settings["max_nodes"])
+            .subscriber_max_buffer_size(settings["max_buffer"])
+            .history_size(settings["history"])
+            .enable_safe_overflow(settings["safe_overflow"])
+            .open_or_create_with_attributes(_verifier())
+        )
+        self.event = (
+            node.service_builder(name)
+            .event()
+            .max_listeners(settings["max_subscribers"])
+            .max_notifiers(settings["max_publishers"])
+            .max_nodes(settings["max_nodes"])
+            .open_or_create()
+        )
+
+
+class Tap:
+    """A deep subscriber (the deepest buffer the topic admits) that counts what it loses."""
+
+    def __init__(self, port: Port):
+        self.port = port
+        self.sub = port.service.subscriber_builder().buffer_size(port.settings["max_buffer"]).create()
+        self.last_seq = {}
+        self.received = 0
+        self.lost = 0
+
+    def drain(self):
+        """Every queued message, copied out of shared memory, oldest first."""
+        out = []
+        while True:
+            sample = self.sub.receive()
+            if sample is None:
+                return out
+            msg = self.port.type.from_buffer_copy(
+                ctypes.string_at(sample.payload_ptr, ctypes.sizeof(self.port.type))
+            )
+            sample.delete()
+            h = msg.header
+            last = self.last_seq.get(h.source)
+            if last is not None and h.seq > last + 1:
+                self.lost += h.seq - last - 1
+            self.last_seq[h.source] = h.seq
+            self.received += 1
+            out.append(msg)
+
+
+class Health:
+    """The sidecar's health notices, as the Rust runtime sends them."""
+
+    def __init__(self, port: Port, name: str):
+        self.pub = port.service.publisher_builder().create()
+        self.notifier = port.event.notifier_builder().create()
+        self.name = name.encode()[: schema.ID_LEN]
+        self.seq = 0
+        self.last = 0.0
+
+    def send(self, state: int, ticks: int):
+        h = schema.Health()
+        now = time.monotonic_ns()
+        h.header.tick, h.header.seq = ticks, self.seq
+        h.header.publish_ns = h.header.origin_ns = now
+        h.header.source = SOURCE_LOGGER
+        h.state, h.pid, h.ticks = state, os.getpid(), ticks
+        ctypes.memmove(h.name, self.name, len(self.name))
+        self.pub.send_copy(h)
+        self.notifier.notify()
+        self.seq += 1
+        self.last = time.monotonic()
+
+    def beat_if_due(self, ticks: int):
+        if time.monotonic() - self.last >= 1.0:
+            self.send(HEALTH_HEARTBEAT, ticks)
+
+
+def open_node(prefix: str, root: str):
+    """The logger's node in the run."""
+    return (
+        iox2.NodeBuilder.new()
+        .name(iox2.NodeName.new("logger"))
+        .config(run_config(prefix, root))
+        .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+        .create(iox2.ServiceType.Ipc)
+    )

@@ -1,0 +1,351 @@
+//! Recording and replay: the MCAP recorder's file read by a third-party reader (the `mcap`
+//! Python package), `mpl replay` reproducing a lockstep run, the rerun logger's `.rrd`
+//! verified and read back by rerun's own reader, a logger killed mid-run, and an unwritable
+//! recording.
+//!
+//! The Python checks need `MPL_RECORDING_PYTHON`: an interpreter with `mcap` and the logger's
+//! requirements (tools/test makes one); without it these tests fail and say so.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use common::*;
+
+/// The interpreter with `mcap`, `rerun-sdk` and `iceoryx2` (tools/test sets it).
+fn python() -> PathBuf {
+    PathBuf::from(std::env::var("MPL_RECORDING_PYTHON").expect(
+        "MPL_RECORDING_PYTHON is not set: run the tests with tools/test, which creates the \
+         Python environment these checks read recordings with",
+    ))
+}
+
+/// Runs a Python snippet with `args`; returns its standard output parsed as JSON.
+fn py(code: &str, args: &[&str]) -> serde_json::Value {
+    let out = Command::new(python())
+        .arg("-c")
+        .arg(code)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The default launch file (no learner) with the recorder and, when asked, the logger.
+fn launch_with(logger: bool) -> PathBuf {
+    let mut text = std::fs::read_to_string(default_launch()).unwrap();
+    text.push_str("\n[services.recorder]\n");
+    if logger {
+        text.push_str("\n[services.logger]\n");
+    }
+    write_launch(&temp_dir("rec-launch"), "launch.toml", &text)
+}
+
+fn run(file: &Path, tag: &str, args: &[&str]) -> (PathBuf, serde_json::Value) {
+    let run_dir = temp_dir(tag).join("run");
+    let out = launch(file, &run_dir, args);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{tag}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    (run_dir, summary)
+}
+
+const MCAP_COUNTS: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+with open(sys.argv[1], "rb") as f:
+    r = make_reader(f)
+    counts, schemas = {}, {}
+    for schema, channel, message in r.iter_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        schemas[channel.topic] = [schema.name, schema.encoding, channel.message_encoding,
+                                  channel.metadata.get("mpl.schema"), len(message.data)]
+    stats = r.get_summary().statistics.channel_message_counts
+print(json.dumps({"counts": counts, "schemas": schemas, "stats": sum(stats.values())}))
+"#;
+
+#[test]
+fn the_mcap_of_a_short_run_is_read_by_the_mcap_package_with_every_message_counted() {
+    let (run_dir, summary) = run(&launch_with(false), "mcap", &["--ticks", "300"]);
+    let rec = &summary["services"]["recorder"]["report"];
+    assert_eq!(rec["finalised"], true, "{rec}");
+    let got = py(
+        MCAP_COUNTS,
+        &[run_dir.join("recording.mcap").to_str().unwrap()],
+    );
+    let physics = &summary["services"]["physics"]["report"];
+    // Published per topic, from the publishers' own reports.
+    let states = 301 + physics["states_resent"].as_u64().unwrap();
+    let commands = physics["commands_received"].as_u64().unwrap();
+    for (topic, published) in [("state", states), ("command", commands)] {
+        let t = &rec["topics"][topic];
+        let written = got["counts"][topic].as_u64().unwrap_or(0);
+        assert_eq!(
+            written,
+            t["written"].as_u64().unwrap(),
+            "{topic}: file vs report"
+        );
+        // The recorder never slows the pipeline: what it could not take it counts.
+        assert!(
+            written + t["lost"].as_u64().unwrap() >= published,
+            "{topic}: {written} written + {} lost < {published} published",
+            t["lost"]
+        );
+        assert!(written > 0, "{topic}: nothing recorded");
+    }
+    assert_eq!(got["counts"]["episode"], 1);
+    let s = &got["schemas"]["state"];
+    assert_eq!(s[0], "mpl::State");
+    assert_eq!(s[1], "mpl-layout");
+    assert_eq!(s[2], "mpl-repr-c");
+    assert_eq!(s[3], summary["schema_hash"]);
+    let total: u64 = got["counts"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(got["stats"].as_u64().unwrap(), total, "summary statistics");
+}
+
+/// A run whose recording lost no message, paced (real time at 4x) so that the recorder, which
+/// never slows the pipeline, keeps up even on a busy machine; at that pace the oracle and
+/// flocking answer every state, as they do in lockstep.
+fn complete_recording(tag: &str) -> (PathBuf, serde_json::Value) {
+    for attempt in 0..3 {
+        let (run_dir, summary) = run(
+            &launch_with(false),
+            &format!("{tag}-{attempt}"),
+            &[
+                "--ticks",
+                "200",
+                "--mode",
+                "realtime",
+                "--set",
+                "run.speed=4",
+            ],
+        );
+        if summary["services"]["recorder"]["report"]["messages_lost"] == 0 {
+            return (run_dir, summary);
+        }
+    }
+    panic!("three paced recordings in a row lost messages");
+}
+
+#[test]
+fn replaying_physics_in_lockstep_reproduces_the_summary_of_the_recorded_run() {
+    let (orig, summary) = complete_recording("replay-orig");
+    let file = orig.join("recording.mcap");
+    let rep = temp_dir("replay").join("run");
+    let out = mpl()
+        .arg("replay")
+        .arg(&file)
+        .args(["--speed", "0", "--only", "scene,state,plan", "--run-dir"])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let replayed = json(&rep.join("summary.json"));
+    assert_ne!(replayed["run_id"], summary["run_id"], "a fresh run");
+    assert_eq!(replayed["ticks"], summary["ticks"]);
+    assert_eq!(replayed["success"], true);
+    assert_eq!(replayed["interventions"], summary["interventions"]);
+    let physics = &replayed["services"]["physics"]["report"];
+    assert_eq!(physics["replay"]["complete"], true, "{physics}");
+    assert_eq!(
+        json(&rep.join("services").join("physics.json"))["final_state"],
+        json(&orig.join("services").join("physics.json"))["final_state"],
+        "the same final state, bit for bit"
+    );
+    // The live flocking and oracle published exactly what was recorded, tick by tick.
+    for topic in ["command", "truth", "instruction"] {
+        let c = &physics["replay"]["live"][topic];
+        assert_eq!(c["differ"], 0, "{topic}: {c}");
+        assert_eq!(c["missing"], 0, "{topic}: {c}");
+        assert!(c["equal"].as_u64().unwrap() > 0, "{topic}: {c}");
+    }
+    // Every state, the final one included, answered by flocking.
+    assert_eq!(physics["replay"]["live"]["command"]["equal"], 201);
+    // The replay recorded itself: its recording holds the replayed states.
+    assert!(
+        replayed["services"]["recorder"]["report"]["topics"]["state"]["written"]
+            .as_u64()
+            .is_some_and(|n| n > 0)
+    );
+}
+
+#[test]
+fn replay_refuses_a_topic_list_without_state() {
+    let (orig, _) = run(&launch_with(false), "replay-bad", &["--ticks", "20"]);
+    let out = mpl()
+        .arg("replay")
+        .arg(orig.join("recording.mcap"))
+        .args(["--only", "command"])
+        .output()
+        .unwrap();
+    assert_ne!(out.status.code(), Some(0));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("must include 'state'"), "{err}");
+}
+
+const RRD_ROWS: &str = r#"
+import json, sys
+from rerun.chunk import RrdReader
+rows, ticks = {}, {}
+for c in RrdReader(sys.argv[1]).stream():
+    e = c.entity_path
+    rows[e] = rows.get(e, 0) + c.num_rows
+    if "tick" in c.timeline_names:
+        ticks.setdefault(e, []).extend(c.to_record_batch().column("tick").to_pylist())
+print(json.dumps({"rows": rows, "ticks": {e: [len(t), len(set(t))] for e, t in ticks.items()}}))
+"#;
+
+fn rerun_cli() -> PathBuf {
+    python().with_file_name("rerun")
+}
+
+#[test]
+fn the_rrd_of_a_short_run_verifies_and_has_one_row_per_logged_tick() {
+    let (run_dir, summary) = run(
+        &launch_with(true),
+        "rrd",
+        &[
+            "--ticks",
+            "200",
+            "--mode",
+            "realtime",
+            "--set",
+            "run.speed=10",
+        ],
+    );
+    let rrd = run_dir.join("recording.rrd");
+    let verify = Command::new(rerun_cli())
+        .args(["rrd", "verify"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        verify.status.success(),
+        "rerun rrd verify: {}",
+        String::from_utf8_lossy(&verify.stderr)
+    );
+    let got = py(RRD_ROWS, &[rrd.to_str().unwrap()]);
+    let logger = &summary["services"]["logger"]["report"];
+    let logged = logger["states_logged"].as_u64().unwrap();
+    assert!(logged > 0);
+    assert_eq!(got["rows"]["/world/robots"], logged, "{got}");
+    assert_eq!(
+        got["ticks"]["/world/robots"][0], got["ticks"]["/world/robots"][1],
+        "one row per tick"
+    );
+    assert_eq!(
+        logged + logger["topics"]["state"]["lost"].as_u64().unwrap(),
+        201 + summary["services"]["physics"]["report"]["states_resent"]
+            .as_u64()
+            .unwrap(),
+        "every state logged or counted as lost"
+    );
+    for e in [
+        "/world/robots/velocity",
+        "/behaviour/height/measured",
+        "/behaviour/height/truth",
+        "/supervisor/instructions",
+        "/latency/state_to_command",
+    ] {
+        assert!(got["rows"][e].as_u64().is_some_and(|n| n > 0), "{e}: {got}");
+    }
+}
+
+#[test]
+fn a_killed_logger_leaves_a_readable_recording_and_the_run_goes_on() {
+    let file = launch_with(true);
+    let run_dir = temp_dir("kill-logger").join("run");
+    let mut bg = Background::start(
+        &file,
+        &run_dir,
+        &[
+            "--ticks",
+            "400",
+            "--mode",
+            "realtime",
+            "--set",
+            "run.speed=4",
+        ],
+    );
+    assert!(
+        bg.wait_for_line("episode started", Duration::from_secs(60)),
+        "{:?}",
+        bg.seen
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    let pids = processes_mentioning(&format!("{}", run_dir.display()));
+    let logger: Vec<u32> = pids
+        .into_iter()
+        .filter(|p| {
+            std::fs::read(format!("/proc/{p}/cmdline"))
+                .map(|c| String::from_utf8_lossy(&c).contains("logger.py"))
+                .unwrap_or(false)
+        })
+        .collect();
+    assert_eq!(logger.len(), 1, "the logger process");
+    unsafe {
+        libc::kill(logger[0] as i32, libc::SIGKILL);
+    }
+    let (code, _) = bg.wait_exit(Duration::from_secs(120));
+    assert_eq!(code, Some(0), "the run completes: {:?}", bg.seen);
+    assert!(
+        bg.seen
+            .iter()
+            .any(|l| l.contains("logger died") && l.contains("goes on")),
+        "the launcher reports it: {:?}",
+        bg.seen
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    assert_eq!(summary["ticks"], 400);
+    assert_eq!(
+        summary["services"]["logger"]["last_exit"],
+        "signal 9 (SIGKILL)"
+    );
+    let got = py(RRD_ROWS, &[run_dir.join("recording.rrd").to_str().unwrap()]);
+    assert!(
+        got["rows"]["/world/robots"].as_u64().is_some_and(|n| n > 0),
+        "what was written before the kill reads back: {got}"
+    );
+}
+
+#[test]
+fn an_unwritable_recording_stops_the_run_at_its_start() {
+    let run_dir = temp_dir("unwritable").join("run");
+    // A directory where the recording file should go: it cannot be created (even as root).
+    std::fs::create_dir_all(run_dir.join("recording.mcap")).unwrap();
+    let out = launch(&launch_with(false), &run_dir, &["--ticks", "50"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("service recorder exited before it was ready"),
+        "{err}"
+    );
+    let log = std::fs::read_to_string(run_dir.join("logs").join("recorder.log")).unwrap();
+    assert!(
+        log.contains("cannot start the recording") && log.contains("recording.mcap"),
+        "{log}"
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    assert_eq!(summary["ticks"], 0, "physics never started");
+}

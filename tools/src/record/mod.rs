@@ -1,0 +1,161 @@
+//! The recording format: every topic's raw `#[repr(C)]` messages in an MCAP file, one channel
+//! per topic, each with its schema (the message type's name and layout description).
+//!
+//! - schema: name = the iceoryx2 type name (`mpl::State`), encoding [`SCHEMA_ENCODING`], data =
+//!   the type's layout lines (as in `mpl schema layout`, nested types first);
+//! - channel: topic = the topic name (`state`), message encoding [`MESSAGE_ENCODING`],
+//!   metadata `mpl.schema` (the schema hash) and `size` (bytes per message);
+//! - message: the payload bytes exactly as they were in shared memory; `log_time` = the
+//!   recorder's receive time and `publish_time` = the header's publish stamp (both
+//!   CLOCK_MONOTONIC ns); `sequence` = the header's sequence number;
+//! - metadata record [`LAUNCH_METADATA`]: the run id, the schema hash and the launch file as
+//!   used, so that a recording replays on its own.
+
+mod reader;
+mod writer;
+
+use std::fmt::Write as _;
+
+use mpl_schema::{all_types, Topic, TypeLayout};
+use thiserror::Error;
+
+pub use reader::{Recorded, Recording};
+pub use writer::Writer;
+
+/// Schema encoding of every channel: the layout text of the type.
+pub const SCHEMA_ENCODING: &str = "mpl-layout";
+/// Message encoding of every channel: the raw `#[repr(C)]` bytes (little endian, x86-64/arm64).
+pub const MESSAGE_ENCODING: &str = "mpl-repr-c";
+/// Name of the metadata record that holds the run id, schema hash and launch file.
+pub const LAUNCH_METADATA: &str = "mpl.run";
+
+/// Errors of writing or reading a recording.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// The file cannot be created, written or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The recording.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The MCAP library refused the file or a record.
+    #[error("{path}: {detail}")]
+    Mcap {
+        /// The recording.
+        path: String,
+        /// The library's error.
+        detail: String,
+    },
+    /// The file is MCAP but not an MPL recording of this schema.
+    #[error("{path}: {detail}")]
+    Foreign {
+        /// The recording.
+        path: String,
+        /// What does not match.
+        detail: String,
+    },
+}
+
+/// The layout of the message type of `topic`.
+pub fn topic_layout(topic: Topic) -> TypeLayout {
+    all_types()
+        .into_iter()
+        .find(|t| t.name == topic.message_name())
+        .unwrap_or_else(|| unreachable!("every topic's message is in all_types()"))
+}
+
+/// The schema data of `topic`'s channel: the layout lines of its type and of every type it
+/// embeds, nested ones first.
+pub fn schema_text(topic: Topic) -> String {
+    let types = all_types();
+    let mut wanted = vec![topic.message_name()];
+    let mut i = 0;
+    while i < wanted.len() {
+        if let Some(t) = types.iter().find(|t| t.name == wanted[i]) {
+            for n in t.nested() {
+                if !wanted.contains(&n) {
+                    wanted.push(n);
+                }
+            }
+        }
+        i += 1;
+    }
+    let mut s = format!("mpl-schema {}\n", mpl_schema::schema_hash());
+    // all_types() lists nested types before the structs that embed them.
+    for t in types.iter().filter(|t| wanted.contains(&t.name)) {
+        let _ = writeln!(
+            s,
+            "{} {} size={} align={}",
+            t.name, t.type_name, t.size, t.align
+        );
+        for f in &t.fields {
+            let _ = writeln!(s, "  {} @{} {}", f.name, f.offset, f.ty.canonical());
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schema_text_names_the_type_and_its_nested_types() {
+        let s = schema_text(Topic::State);
+        assert!(s.contains("State mpl::State size="));
+        assert!(s.contains("RobotState mpl::RobotState"));
+        assert!(s.contains("Header mpl::Header"));
+        assert!(!s.contains("Scene"));
+        assert!(s.find("RobotState").unwrap() < s.find("State mpl::State").unwrap());
+    }
+}
+
+#[cfg(test)]
+mod speed_probe {
+    #[test]
+    #[ignore]
+    fn probe() {
+        let data = {
+            let mut v = vec![0u8; 155_000];
+            for (i, b) in v.iter_mut().take(1000).enumerate() {
+                *b = (i * 7919 % 251) as u8;
+            }
+            v
+        };
+        for (level, crc) in [(1, true), (1, false), (3, true), (-1, true)] {
+            let path = std::env::temp_dir().join("probe.mcap");
+            let f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
+            let mut o = mcap::WriteOptions::new().calculate_chunk_crcs(crc);
+            o = if level < 0 {
+                o.compression(None)
+            } else {
+                o.compression(Some(mcap::Compression::Zstd))
+                    .compression_level(level as u32)
+            };
+            let mut w = o.create(f).unwrap();
+            let s = w.add_schema("x", "y", b"z").unwrap();
+            let c = w.add_channel(s, "t", "r", &Default::default()).unwrap();
+            let t0 = std::time::Instant::now();
+            for i in 0..2000u32 {
+                w.write_to_known_channel(
+                    &mcap::records::MessageHeader {
+                        channel_id: c,
+                        sequence: i,
+                        log_time: i as u64,
+                        publish_time: 0,
+                    },
+                    &data,
+                )
+                .unwrap();
+            }
+            w.finish().unwrap();
+            println!(
+                "level {level} crc {crc}: {:?} per msg, {} bytes",
+                t0.elapsed() / 2000,
+                std::fs::metadata(&path).unwrap().len()
+            );
+        }
+    }
+}

@@ -1,0 +1,150 @@
+//! Writing a recording: one channel per topic, raw payloads, finalised with a summary.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use mpl_schema::Topic;
+
+use super::{
+    schema_text, topic_layout, RecordError, LAUNCH_METADATA, MESSAGE_ENCODING, SCHEMA_ENCODING,
+};
+
+/// Messages and bytes written for one topic.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TopicCounts {
+    /// Messages written.
+    pub messages: u64,
+    /// Payload bytes written (before compression).
+    pub bytes: u64,
+}
+
+/// An open recording.
+pub struct Writer {
+    path: PathBuf,
+    inner: mcap::Writer<BufWriter<File>>,
+    channels: BTreeMap<Topic, u16>,
+    counts: BTreeMap<Topic, TopicCounts>,
+}
+
+impl Writer {
+    /// Creates `path` (replacing an old file) and writes the header, the run's metadata and a
+    /// channel with its schema for every topic. Fails at once when the file cannot be created.
+    pub fn create(
+        path: &Path,
+        run_id: &str,
+        launch_text: &str,
+        base_dir: &Path,
+    ) -> Result<Self, RecordError> {
+        let file = File::create(path).map_err(|source| RecordError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mcap_err = |e: mcap::McapError| RecordError::Mcap {
+            path: path.display().to_string(),
+            detail: e.to_string(),
+        };
+        let mut inner = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .profile("mpl")
+            .library(concat!("mpl ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(mcap_err)?;
+        let mut meta = BTreeMap::new();
+        meta.insert("run_id".to_string(), run_id.to_string());
+        meta.insert(
+            "schema_hash".to_string(),
+            mpl_schema::schema_hash().to_string(),
+        );
+        meta.insert("launch.toml".to_string(), launch_text.to_string());
+        meta.insert("base_dir".to_string(), base_dir.display().to_string());
+        inner
+            .write_metadata(&mcap::records::Metadata {
+                name: LAUNCH_METADATA.to_string(),
+                metadata: meta,
+            })
+            .map_err(mcap_err)?;
+        let mut channels = BTreeMap::new();
+        for topic in Topic::ALL {
+            let layout = topic_layout(topic);
+            let schema = inner
+                .add_schema(
+                    layout.type_name,
+                    SCHEMA_ENCODING,
+                    schema_text(topic).as_bytes(),
+                )
+                .map_err(mcap_err)?;
+            let mut cm = BTreeMap::new();
+            cm.insert(
+                "mpl.schema".to_string(),
+                mpl_schema::schema_hash().to_string(),
+            );
+            cm.insert("size".to_string(), layout.size.to_string());
+            let id = inner
+                .add_channel(schema, topic.name(), MESSAGE_ENCODING, &cm)
+                .map_err(mcap_err)?;
+            channels.insert(topic, id);
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            inner,
+            channels,
+            counts: BTreeMap::new(),
+        })
+    }
+
+    fn err(&self, e: mcap::McapError) -> RecordError {
+        RecordError::Mcap {
+            path: self.path.display().to_string(),
+            detail: e.to_string(),
+        }
+    }
+
+    /// Writes one message of `topic`: its raw bytes, its sequence number, its publish stamp
+    /// and the time it was received.
+    pub fn write(
+        &mut self,
+        topic: Topic,
+        bytes: &[u8],
+        seq: u64,
+        publish_ns: u64,
+        receive_ns: u64,
+    ) -> Result<(), RecordError> {
+        let header = mcap::records::MessageHeader {
+            channel_id: self.channels[&topic],
+            sequence: seq as u32,
+            log_time: receive_ns,
+            publish_time: publish_ns,
+        };
+        self.inner
+            .write_to_known_channel(&header, bytes)
+            .map_err(|e| self.err(e))?;
+        let c = self.counts.entry(topic).or_default();
+        c.messages += 1;
+        c.bytes += bytes.len() as u64;
+        Ok(())
+    }
+
+    /// Counts so far, per topic.
+    pub fn counts(&self) -> &BTreeMap<Topic, TopicCounts> {
+        &self.counts
+    }
+
+    /// Writes the summary (statistics, indexes) and the footer, and flushes the file.
+    pub fn finish(mut self) -> Result<BTreeMap<Topic, TopicCounts>, RecordError> {
+        self.inner.finish().map_err(|e| self.err(e))?;
+        let path = self.path.display().to_string();
+        self.inner
+            .into_inner()
+            .into_inner()
+            .map_err(|e| RecordError::Io {
+                path: path.clone(),
+                source: e.into_error(),
+            })?
+            .sync_all()
+            .map_err(|source| RecordError::Io { path, source })?;
+        Ok(self.counts)
+    }
+}
