@@ -23,13 +23,12 @@ pub use order::start_order;
 pub use recording::{LoggerSection, RecorderSection, ReplaySection};
 
 /// Services this build knows, in their natural start order.
-/// (The recorder and the logger come first so that they see every message from tick 0.)
 pub const KNOWN_SERVICES: [&str; 7] = [
-    "recorder", "logger", "physics", "planner", "flocking", "learner", "oracle",
+    "physics", "planner", "flocking", "learner", "oracle", "logger", "recorder",
 ];
 /// Services this build can start.
 pub const AVAILABLE_SERVICES: [&str; 6] = [
-    "recorder", "logger", "physics", "flocking", "learner", "oracle",
+    "physics", "flocking", "learner", "oracle", "logger", "recorder",
 ];
 
 /// The whole launch file.
@@ -378,6 +377,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     file.learner.validate(path, text)?;
     let mut order = start_order(path, text, &file)?;
     order.retain(|n| file.enabled(n));
+    recording::observers_first(&mut order, &file);
     let user = oracle::resolve_user(path, text, &file.oracle, base)?;
     Ok(Loaded {
         file,

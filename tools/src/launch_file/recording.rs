@@ -51,3 +51,19 @@ pub struct ReplaySection {
     #[serde(default)]
     pub speed: f64,
 }
+
+/// Moves the recorder and the logger to the front of the start order (unless they wait for
+/// another service) so that they see every message from tick 0.
+pub fn observers_first(order: &mut Vec<String>, file: &super::LaunchFile) {
+    let free = |n: &str| {
+        file.services
+            .iter()
+            .any(|(k, s)| k.get_ref() == n && s.depends_on.is_empty())
+    };
+    for name in ["logger", "recorder"] {
+        if let Some(i) = order.iter().position(|n| n == name && free(n)) {
+            let n = order.remove(i);
+            order.insert(0, n);
+        }
+    }
+}

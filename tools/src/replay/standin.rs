@@ -157,11 +157,12 @@ fn final_state(bytes: &[u8]) -> Option<(serde_json::Value, f64, u32, u64)> {
     if bytes.len() != core::mem::size_of::<State>() {
         return None;
     }
-    let mut st = Box::<State>::new_zeroed();
-    // SAFETY: `State` is plain old data of numbers and `bytes` has exactly its size.
-    let st = unsafe {
+    let mut st = Box::new(core::mem::MaybeUninit::<State>::uninit());
+    // SAFETY: `State` is plain old data of numbers (every bit pattern is valid) and `bytes`
+    // has exactly its size, so the copy initialises all of it.
+    let st: Box<State> = unsafe {
         core::ptr::copy_nonoverlapping(bytes.as_ptr(), st.as_mut_ptr().cast::<u8>(), bytes.len());
-        st.assume_init()
+        Box::from_raw(Box::into_raw(st).cast::<State>())
     };
     let robots = st
         .active()
