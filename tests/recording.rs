@@ -349,3 +349,51 @@ fn an_unwritable_recording_stops_the_run_at_its_start() {
     let summary = json(&run_dir.join("summary.json"));
     assert_eq!(summary["ticks"], 0, "physics never started");
 }
+
+#[test]
+fn logger_enabled_false_runs_without_python() {
+    let run_dir = temp_dir("no-logger").join("run");
+    let out = mpl()
+        .arg("launch")
+        .arg(launch_with(true))
+        .args(["--ticks", "20", "--set", "logger.enabled=false", "--run-dir"])
+        .arg(&run_dir)
+        // An environment that does not exist: never looked at when the logger is off.
+        .env("MPL_LOGGER_VENV", temp_dir("no-venv").join("absent"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    assert!(summary["services"].get("logger").is_none(), "{summary}");
+    assert!(!run_dir.join("recording.rrd").exists());
+    assert!(run_dir.join("recording.mcap").exists(), "the recorder still runs");
+}
+
+#[test]
+fn a_failing_pip_stops_the_launch_with_its_reason() {
+    let venv = temp_dir("bad-venv").join("venv");
+    let out = mpl()
+        .arg("launch")
+        .arg(launch_with(true))
+        .args(["--ticks", "20", "--run-dir"])
+        .arg(temp_dir("bad-pip").join("run"))
+        .env("MPL_LOGGER_VENV", &venv)
+        // A package index on the loopback where nothing listens: pip cannot download.
+        .env("PIP_INDEX_URL", "http://127.0.0.1:9/simple")
+        .env("PIP_NO_CACHE_DIR", "1")
+        .env("PIP_RETRIES", "0")
+        .env("PIP_TIMEOUT", "2")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("creating the logger's Python environment"), "{err}");
+    assert!(err.contains("pip could not install the logger's requirements"), "{err}");
+    assert!(err.contains("logger.enabled=false"), "{err}");
+    assert!(!venv.exists(), "a half-made environment is removed");
+}
