@@ -356,7 +356,13 @@ fn logger_enabled_false_runs_without_python() {
     let out = mpl()
         .arg("launch")
         .arg(launch_with(true))
-        .args(["--ticks", "20", "--set", "logger.enabled=false", "--run-dir"])
+        .args([
+            "--ticks",
+            "20",
+            "--set",
+            "logger.enabled=false",
+            "--run-dir",
+        ])
         .arg(&run_dir)
         // An environment that does not exist: never looked at when the logger is off.
         .env("MPL_LOGGER_VENV", temp_dir("no-venv").join("absent"))
@@ -371,7 +377,10 @@ fn logger_enabled_false_runs_without_python() {
     let summary = json(&run_dir.join("summary.json"));
     assert!(summary["services"].get("logger").is_none(), "{summary}");
     assert!(!run_dir.join("recording.rrd").exists());
-    assert!(run_dir.join("recording.mcap").exists(), "the recorder still runs");
+    assert!(
+        run_dir.join("recording.mcap").exists(),
+        "the recorder still runs"
+    );
 }
 
 #[test]
@@ -392,8 +401,14 @@ fn a_failing_pip_stops_the_launch_with_its_reason() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("creating the logger's Python environment"), "{err}");
-    assert!(err.contains("pip could not install the logger's requirements"), "{err}");
+    assert!(
+        err.contains("creating the logger's Python environment"),
+        "{err}"
+    );
+    assert!(
+        err.contains("pip could not install the logger's requirements"),
+        "{err}"
+    );
     assert!(err.contains("logger.enabled=false"), "{err}");
     assert!(!venv.exists(), "a half-made environment is removed");
 }

@@ -2,12 +2,14 @@
 `tick` and `sim_time`. One message at a time with `rr.log`, or a backlog of states at once
 with `rr.send_columns` (about 20 times faster)."""
 
+import ctypes
 import math
 from collections import deque
 
 import numpy as np
 import rerun as rr
 
+import mpl_schema as schema
 from blueprint import BEHAVIOURS
 
 TRAIL = 100  # positions kept per robot for its trail
@@ -18,10 +20,6 @@ def _time(tick: int, sim_time: float | None = None):
     rr.set_time("tick", sequence=int(tick))
     if sim_time is not None:
         rr.set_time("sim_time", duration=float(sim_time))
-
-
-def _active(arr, n):
-    return np.ctypeslib.as_array(arr)[:n]
 
 
 class Content:
@@ -80,10 +78,11 @@ class Content:
         self.rows += len(batch)
 
     def _robots(self, m):
-        r = m.robots[: m.n_robots]
-        pos = np.array([list(x.pos) for x in r]).reshape(-1, 3)
-        vel = np.array([list(x.vel) for x in r]).reshape(-1, 3)
-        return pos, vel
+        """Positions and velocities of the robots in use (views of the message's bytes)."""
+        n = m.n_robots
+        width = ctypes.sizeof(schema.RobotState) // 8  # f64 slots per robot
+        r = np.frombuffer(m.robots, dtype=np.float64, count=n * width).reshape(n, width)
+        return r[:, 0:3].copy(), r[:, 3:6].copy()
 
     def _state(self, m):
         _time(m.header.tick, m.sim_time)
