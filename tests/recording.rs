@@ -412,3 +412,37 @@ fn a_failing_pip_stops_the_launch_with_its_reason() {
     assert!(err.contains("logger.enabled=false"), "{err}");
     assert!(!venv.exists(), "a half-made environment is removed");
 }
+
+#[test]
+fn ctrl_c_finalises_the_recording() {
+    let run_dir = temp_dir("ctrl-c").join("run");
+    let mut bg = Background::start(
+        &launch_with(false),
+        &run_dir,
+        &["--ticks", "2000", "--mode", "realtime"],
+    );
+    assert!(
+        bg.wait_for_line("episode started", Duration::from_secs(60)),
+        "{:?}",
+        bg.seen
+    );
+    std::thread::sleep(Duration::from_millis(800));
+    bg.signal(libc::SIGINT);
+    let (code, _) = bg.wait_exit(Duration::from_secs(30));
+    assert_eq!(code, Some(130), "{:?}", bg.seen);
+    let summary = json(&run_dir.join("summary.json"));
+    assert_eq!(summary["services"]["recorder"]["report"]["finalised"], true);
+    // The summary section (statistics) is there: the file was closed, not cut off.
+    let got = py(
+        MCAP_COUNTS,
+        &[run_dir.join("recording.mcap").to_str().unwrap()],
+    );
+    assert!(
+        got["counts"]["state"].as_u64().is_some_and(|n| n > 0),
+        "{got}"
+    );
+    assert_eq!(
+        got["counts"]["state"],
+        summary["services"]["recorder"]["report"]["topics"]["state"]["written"]
+    );
+}
