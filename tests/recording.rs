@@ -120,8 +120,8 @@ fn the_mcap_of_a_short_run_is_read_by_the_mcap_package_with_every_message_counte
 }
 
 /// A run whose recording lost no message, paced (real time at 4x) so that the recorder, which
-/// never slows the pipeline, keeps up even on a busy machine; at that pace the oracle and
-/// flocking answer every state, as they do in lockstep.
+/// never slows the pipeline, keeps up even on a busy machine, and in which the oracle and
+/// flocking answered every state, as they do in lockstep.
 fn complete_recording(tag: &str) -> (PathBuf, serde_json::Value) {
     for attempt in 0..3 {
         let (run_dir, summary) = run(
@@ -136,11 +136,18 @@ fn complete_recording(tag: &str) -> (PathBuf, serde_json::Value) {
                 "run.speed=4",
             ],
         );
-        if summary["services"]["recorder"]["report"]["messages_lost"] == 0 {
+        let rec = &summary["services"]["recorder"]["report"];
+        let written = |t: &str| rec["topics"][t]["written"].as_u64().unwrap_or(0);
+        // Real time: a service that falls behind takes the newest state and skips one; the
+        // oracle and flocking answered every state when there is a truth and a command per
+        // state (then their outputs are those of lockstep).
+        let every_state_answered =
+            written("truth") == written("state") && written("command") == written("state");
+        if rec["messages_lost"] == 0 && every_state_answered {
             return (run_dir, summary);
         }
     }
-    panic!("three paced recordings in a row lost messages");
+    panic!("three paced recordings in a row lost messages or skipped states");
 }
 
 #[test]
