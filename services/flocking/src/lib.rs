@@ -1,18 +1,30 @@
-//! The flocking library: the desired-velocity law of spec/flocking.md section 3, driven by the
-//! human preference H.
+//! The flocking library: the desired-velocity law of spec/flocking.md section 3 driven by the
+//! human preference H, its calibration, and the order parameters of section 6.
 //!
-//! This first version implements the goal term (3.1, without obstacle sliding) and the
-//! short-range repulsion (3.2) with the cap (3.7); the remaining terms land with the
-//! flocking issue. Every term is a pure function, unit-tested on its own.
+//! One module per term (goal with obstacle sliding, repulsion, attraction, alignment, shills,
+//! height keeping, cap), each a pure function unit-tested on its own; `law` sums them in the
+//! order of section 3.7 and `hold` keeps v_d between control updates.
 
+pub mod alignment;
+pub mod attraction;
 pub mod braking_curve;
 pub mod cap;
 pub mod goal;
+pub mod grid;
+pub mod height;
+pub mod hold;
 pub mod law;
+pub mod mapping;
 pub mod preference;
 pub mod repulsion;
 pub mod route;
+pub mod shill;
+pub mod site;
 
-pub use law::{desired_velocities, Neighbour, Params};
+pub use grid::Search;
+pub use hold::ZeroOrderHold;
+pub use law::{desired_velocities, Kinematics, Params};
+pub use mapping::{Calibration, Setpoints};
 pub use preference::HumanPreference;
 pub use route::Route;
+pub use site::{ConvexObstacle, PieceShape, Site};

@@ -1,0 +1,170 @@
+//! The neighbour set N_i: the k nearest agents within r_c, found with a uniform cell grid so
+//! that one control update is near linear in N; the brute-force search is kept as the oracle.
+
+use std::collections::HashMap;
+
+use nalgebra::Vector3;
+
+/// Below this many agents the grid is not built: brute force is as fast and gives the same set.
+const BRUTE_FORCE_BELOW: usize = 32;
+
+/// How neighbours are searched (both give the same set in the same order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Search {
+    /// Uniform cell grid (default).
+    Grid,
+    /// Every pair (test oracle).
+    BruteForce,
+}
+
+/// One neighbour of agent i: its index and horizontal distance r_ij.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Near {
+    /// Index j.
+    pub index: usize,
+    /// r_ij, m.
+    pub distance: f64,
+}
+
+fn by_distance(a: &Near, b: &Near) -> std::cmp::Ordering {
+    a.distance
+        .total_cmp(&b.distance)
+        .then(a.index.cmp(&b.index))
+}
+
+/// The k nearest neighbours of `own` (agent `i`) among `points` within `r_c`, nearest first
+/// (ties by index), by checking every point.
+pub fn brute_force(
+    i: usize,
+    own: &Vector3<f64>,
+    points: &[Vector3<f64>],
+    k: usize,
+    r_c: f64,
+    out: &mut Vec<Near>,
+) {
+    out.clear();
+    for (j, q) in points.iter().enumerate() {
+        if j == i {
+            continue;
+        }
+        let distance = (own.xy() - q.xy()).norm();
+        if distance <= r_c {
+            out.push(Near { index: j, distance });
+        }
+    }
+    out.sort_by(by_distance);
+    out.truncate(k);
+}
+
+/// Agents bucketed by horizontal cell.
+#[derive(Debug, Clone)]
+pub struct NeighbourGrid {
+    cell: f64,
+    cells: HashMap<(i64, i64), Vec<usize>>,
+    n: usize,
+}
+
+impl NeighbourGrid {
+    /// Buckets `points` into square cells of side `cell` metres.
+    pub fn new(points: &[Vector3<f64>], cell: f64) -> Self {
+        let mut cells: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+        if points.len() >= BRUTE_FORCE_BELOW {
+            for (j, p) in points.iter().enumerate() {
+                cells.entry(key(p, cell)).or_default().push(j);
+            }
+        }
+        Self {
+            cell,
+            cells,
+            n: points.len(),
+        }
+    }
+
+    /// As [`brute_force`], visiting rings of cells outward until no unvisited cell can hold a
+    /// nearer neighbour.
+    pub fn nearest(
+        &self,
+        i: usize,
+        own: &Vector3<f64>,
+        points: &[Vector3<f64>],
+        k: usize,
+        r_c: f64,
+        out: &mut Vec<Near>,
+    ) {
+        if self.n < BRUTE_FORCE_BELOW {
+            return brute_force(i, own, points, k, r_c, out);
+        }
+        out.clear();
+        let (cx, cy) = key(own, self.cell);
+        let max_ring = (r_c / self.cell).ceil() as i64 + 1;
+        for ring in 0..=max_ring {
+            for dx in -ring..=ring {
+                for dy in -ring..=ring {
+                    if dx.abs() != ring && dy.abs() != ring {
+                        continue;
+                    }
+                    if let Some(list) = self.cells.get(&(cx + dx, cy + dy)) {
+                        for &j in list {
+                            if j == i {
+                                continue;
+                            }
+                            let distance = (own.xy() - points[j].xy()).norm();
+                            if distance <= r_c {
+                                out.push(Near { index: j, distance });
+                            }
+                        }
+                    }
+                }
+            }
+            // Every unvisited point is at least ring · cell away.
+            let reach = ring as f64 * self.cell;
+            if out.len() >= k {
+                out.sort_by(by_distance);
+                if out[k - 1].distance <= reach {
+                    break;
+                }
+            }
+            if reach > r_c {
+                break;
+            }
+        }
+        out.sort_by(by_distance);
+        out.truncate(k);
+    }
+}
+
+fn key(p: &Vector3<f64>, cell: f64) -> (i64, i64) {
+    ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn grid_equals_brute_force() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for n in [5usize, 40, 300] {
+            let pts: Vec<Vector3<f64>> = (0..n)
+                .map(|_| {
+                    Vector3::new(
+                        rng.random_range(0.0..150.0),
+                        rng.random_range(-20.0..60.0),
+                        rng.random_range(0.0..30.0),
+                    )
+                })
+                .collect();
+            let g = NeighbourGrid::new(&pts, 7.0);
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for (k, r_c) in [(10, 100.0), (3, 12.0), (400, 30.0)] {
+                for (i, p) in pts.iter().enumerate() {
+                    let own = p + Vector3::new(0.3, -0.2, 0.0);
+                    g.nearest(i, &own, &pts, k, r_c, &mut a);
+                    brute_force(i, &own, &pts, k, r_c, &mut b);
+                    assert_eq!(a, b, "n {n} agent {i} k {k}");
+                }
+            }
+        }
+    }
+}
