@@ -217,9 +217,10 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
     };
     let sim = pipeline::simulate(&loaded)?;
     let oracle = sim.supervisor.as_ref().map(pipeline::oracle_report);
+    let order = sim.flocking.as_ref().map(pipeline::Flocking::order);
     println!(
         "{}",
-        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "oracle": oracle})
+        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "oracle": oracle, "flocking": order})
     );
     Ok(0)
 }

@@ -2,7 +2,10 @@
 //! lockstep loop built from them (`mpl simulate`). The multi-process pipeline must give
 //! exactly the same results; the tests compare the two bit for bit.
 
-use mpl_flocking::{desired_velocities, HumanPreference, Neighbour, Params, Route};
+use mpl_flocking::{
+    desired_velocities, HumanPreference, Kinematics, OrderAccumulator, OrderConfig, OrderReport,
+    Params, Route, Search, Site, ZeroOrderHold,
+};
 use mpl_learner::online::OnlineAdapter;
 use mpl_oracle::Supervisor;
 use mpl_physics::{FlawPreset, World, WorldConfig};
@@ -10,29 +13,133 @@ use nalgebra::Vector3;
 
 use crate::launch_file::Loaded;
 
-/// The flocking computation of one tick from what the robots report (own measured position,
-/// shared position): desired velocity per robot. The route advances as the centroid passes
-/// its waypoints.
-pub fn flocking_step(
-    own_meas: &[[f64; 3]],
-    shared: &[[f64; 3]],
-    route: &mut Route,
-    pref: &HumanPreference,
-    params: &Params,
-) -> Vec<[f64; 3]> {
-    let own: Vec<Vector3<f64>> = own_meas.iter().map(|p| Vector3::from(*p)).collect();
-    let shared: Vec<Neighbour> = shared
-        .iter()
-        .map(|p| Neighbour {
-            pos: Vector3::from(*p),
-        })
-        .collect();
-    let centroid = own.iter().sum::<Vector3<f64>>() / own.len().max(1) as f64;
-    let waypoint = route.update(&centroid);
-    desired_velocities(&own, &shared, waypoint, pref, params)
-        .into_iter()
-        .map(|v| [v.x, v.y, v.z])
-        .collect()
+/// What the flocking computation reads of one robot in a tick (the `state` message's robot
+/// entry, or a physics snapshot): truth for the order parameters, own measurement, and what
+/// the neighbours receive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotView {
+    /// True position and velocity.
+    pub truth: Kinematics,
+    /// The robot's own measurement.
+    pub own: Kinematics,
+    /// What the others receive (t_del old).
+    pub shared: Kinematics,
+}
+
+fn kin(p: [f64; 3], v: [f64; 3]) -> Kinematics {
+    Kinematics {
+        pos: Vector3::from(p),
+        vel: Vector3::from(v),
+    }
+}
+
+impl From<&mpl_schema::RobotState> for RobotView {
+    fn from(r: &mpl_schema::RobotState) -> Self {
+        Self {
+            truth: kin(r.pos, r.vel),
+            own: kin(r.meas_pos, r.meas_vel),
+            shared: kin(r.shared_pos, r.shared_vel),
+        }
+    }
+}
+
+impl From<&mpl_physics::RobotSnapshot> for RobotView {
+    fn from(r: &mpl_physics::RobotSnapshot) -> Self {
+        Self {
+            truth: kin(r.pos, r.vel),
+            own: kin(r.meas_pos, r.meas_vel),
+            shared: kin(r.shared_pos, r.shared_vel),
+        }
+    }
+}
+
+/// The flocking computation the service performs, tick by tick: route, zero-order hold,
+/// the law of spec/flocking.md section 3 and the order parameters of section 6.
+#[derive(Debug, Clone)]
+pub struct Flocking {
+    /// The route.
+    pub route: Route,
+    hold: ZeroOrderHold,
+    params: Params,
+    site: Site,
+    order: OrderAccumulator,
+    tick_s: f64,
+    last_pref: HumanPreference,
+}
+
+impl Flocking {
+    /// The flocking of a launch file, in open terrain until [`Flocking::set_site`].
+    pub fn new(loaded: &Loaded) -> Self {
+        let f = &loaded.file;
+        let flaws = FlawPreset::named(f.physics.preset);
+        let tick_s = *f.run.tick_s.get_ref();
+        let params = Params {
+            r_c: flaws.r_c,
+            t_del: flaws.t_del,
+            ..Params::default()
+        };
+        Self {
+            route: Route::new(f.scenario.waypoints.clone()),
+            hold: ZeroOrderHold::new(flaws.t_upd, tick_s),
+            params,
+            site: Site::open(),
+            order: OrderAccumulator::new(OrderConfig {
+                r_coll: flaws.r_coll,
+                ..OrderConfig::default()
+            }),
+            tick_s,
+            last_pref: HumanPreference::default(),
+        }
+    }
+
+    /// The site the law avoids (from the `scene` message).
+    pub fn set_site(&mut self, site: Site) {
+        self.site = site;
+    }
+
+    /// The site in use.
+    pub fn site(&self) -> &Site {
+        &self.site
+    }
+
+    /// Desired velocity per robot for `tick` with preference `pref` (read every tick); the
+    /// route advances as the measured centroid passes its waypoints, the order parameters
+    /// take the true state.
+    pub fn step(
+        &mut self,
+        tick: u64,
+        robots: &[RobotView],
+        pref: &HumanPreference,
+    ) -> Vec<[f64; 3]> {
+        let n = robots.len();
+        let centroid = robots.iter().map(|r| r.own.pos).sum::<Vector3<f64>>() / n.max(1) as f64;
+        let waypoint = self.route.update(&centroid);
+        let t = tick as f64 * self.tick_s;
+        let truth_c = robots.iter().map(|r| r.truth.pos).sum::<Vector3<f64>>() / n.max(1) as f64;
+        if self.route.finished(&truth_c) {
+            self.order.mission_done(t);
+        }
+        let pos: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.pos).collect();
+        let vel: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.vel).collect();
+        self.order
+            .observe(t, &pos, &vel, pref, &self.site, &self.params);
+        self.last_pref = *pref;
+        let (params, site) = (&self.params, &self.site);
+        self.hold
+            .at(tick, n, || {
+                let own: Vec<Kinematics> = robots.iter().map(|r| r.own).collect();
+                let shared: Vec<Kinematics> = robots.iter().map(|r| r.shared).collect();
+                desired_velocities(&own, &shared, waypoint, pref, site, params, Search::Grid)
+            })
+            .iter()
+            .map(|v| [v.x, v.y, v.z])
+            .collect()
+    }
+
+    /// The order parameters so far (speed ratio against the last preference's h_v).
+    pub fn order(&self) -> OrderReport {
+        self.order.report(self.last_pref.speed)
+    }
 }
 
 /// The world a launch file describes.
@@ -50,7 +157,7 @@ pub fn world_config(loaded: &Loaded) -> WorldConfig {
 
 /// The fixed preference of a launch file.
 pub fn fixed_preference(loaded: &Loaded) -> anyhow::Result<HumanPreference> {
-    HumanPreference::physical(*loaded.file.preference.fixed.get_ref())
+    HumanPreference::physical(loaded.file.preference.physical())
         .ok_or_else(|| anyhow::anyhow!("preference.fixed is not finite"))
 }
 
@@ -87,6 +194,8 @@ pub struct Simulated {
     pub world: World,
     /// The supervisor, when the launch file runs an oracle.
     pub supervisor: Option<Supervisor>,
+    /// The flocking computation (order parameters), when the launch file runs flocking.
+    pub flocking: Option<Flocking>,
 }
 
 /// Runs the launch file's lockstep episode in this process with the same libraries, in the
@@ -95,9 +204,7 @@ pub struct Simulated {
 pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
     let mut world = World::new(world_config(loaded))?;
     let fixed = fixed_preference(loaded)?;
-    let params = Params::default();
-    let mut route = Route::new(loaded.file.scenario.waypoints.clone());
-    let commander = loaded.has("flocking");
+    let mut flocking = loaded.has("flocking").then(|| Flocking::new(loaded));
     let mut supervisor = loaded
         .has("oracle")
         .then(|| Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()));
@@ -128,15 +235,17 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
                 pending = Some((tick, r.judgement.ins, features));
             }
         }
-        if commander {
-            let snaps: Vec<_> = world.snapshots().collect();
-            let own: Vec<[f64; 3]> = snaps.iter().map(|s| s.meas_pos).collect();
-            let shared: Vec<[f64; 3]> = snaps.iter().map(|s| s.shared_pos).collect();
-            v_d = flocking_step(&own, &shared, &mut route, &pref, &params);
+        if let Some(f) = &mut flocking {
+            let robots: Vec<RobotView> = world.snapshots().map(|s| RobotView::from(&s)).collect();
+            v_d = f.step(tick, &robots, &pref);
         }
         world.advance(&v_d);
     }
-    Ok(Simulated { world, supervisor })
+    Ok(Simulated {
+        world,
+        supervisor,
+        flocking,
+    })
 }
 
 /// The final state as the physics report writes it.

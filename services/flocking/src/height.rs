@@ -49,7 +49,10 @@ mod tests {
         let g = HeightGains::default();
         assert_eq!(height_keeping(10.0, 10.0, &g), Vector3::zeros());
         assert_eq!(height_keeping(0.0, 30.0, &g).z, 3.0, "v_z_max");
-        assert!((height_keeping(10.0, 10.5, &g).z - 0.5).abs() < 1e-12, "p_z · dz");
+        assert!(
+            (height_keeping(10.0, 10.5, &g).z - 0.5).abs() < 1e-12,
+            "p_z · dz"
+        );
         assert!((height_keeping(10.5, 10.0, &g).z + 0.5).abs() < 1e-12);
         let v = height_keeping(3.0, 5.0, &g);
         assert!(v.x == 0.0 && v.y == 0.0);

@@ -40,8 +40,12 @@ pub struct Params {
     pub r_body: f64,
     /// Height-keeping constants.
     pub height: HeightGains,
-    /// Communication delay t_del assumed by the sliding length, s.
+    /// Communication delay t_del, s: sets the sliding length and how far a neighbour's
+    /// shared state is extrapolated.
     pub t_del: f64,
+    /// Extrapolate neighbours by t_del along their shared velocity (project decision:
+    /// without it the delayed image of the flock drags every agent backwards).
+    pub predict: bool,
     /// The preference calibration.
     pub calibration: Calibration,
     /// Side of a neighbour-grid cell, m.
@@ -63,6 +67,7 @@ impl Default for Params {
             r_body: 0.5,
             height: HeightGains::default(),
             t_del: 0.1,
+            predict: true,
             calibration: Calibration::default(),
             grid_cell: 10.0,
         }
@@ -145,7 +150,8 @@ pub fn agent_terms(
         ali: alignment(
             &me.pos,
             &me.vel,
-            near.iter().map(|n| (shared[n.index].pos, shared[n.index].vel)),
+            near.iter()
+                .map(|n| (shared[n.index].pos, shared[n.index].vel)),
             &params.alignment,
         ),
         saf: shill_avoidance(&me.vel, shills, set.r0_sh, set.v_sh, &params.shill),
@@ -165,6 +171,15 @@ pub fn desired_velocities(
     search: Search,
 ) -> Vec<Vector3<f64>> {
     let set = Setpoints::of(pref, params);
+    let lead = if params.predict { params.t_del } else { 0.0 };
+    let shared: Vec<Kinematics> = shared
+        .iter()
+        .map(|s| Kinematics {
+            pos: s.pos + s.vel * lead,
+            vel: s.vel,
+        })
+        .collect();
+    let shared = &shared[..];
     let points: Vec<Vector3<f64>> = shared.iter().map(|s| s.pos).collect();
     let grid = (search == Search::Grid).then(|| NeighbourGrid::new(&points, params.grid_cell));
     let mut scratch = Scratch::default();
@@ -256,7 +271,11 @@ mod tests {
     #[test]
     fn goal_pull_into_a_building_slides_along_it() {
         let site = Site::new(
-            &[ConvexObstacle::cuboid([0.0, 0.0, 15.0], [50.0, 5.0, 15.0], 0.0)],
+            &[ConvexObstacle::cuboid(
+                [0.0, 0.0, 15.0],
+                [50.0, 5.0, 15.0],
+                0.0,
+            )],
             None,
         )
         .unwrap();
@@ -282,7 +301,11 @@ mod tests {
         );
         assert!(t.flock.x > 0.0, "tangential part kept");
         assert!(t.saf.y > 0.0, "shill pushes out");
-        assert!(t.sum().y > -1.0, "barely any pull into the wall: {:?}", t.sum());
+        assert!(
+            t.sum().y > -1.0,
+            "barely any pull into the wall: {:?}",
+            t.sum()
+        );
     }
 
     #[test]
@@ -295,7 +318,11 @@ mod tests {
                 rng.random_range(0.0..120.0),
                 rng.random_range(5.0..15.0),
             ),
-            vel: Vector3::new(rng.random_range(-4.0..4.0), rng.random_range(-4.0..4.0), 0.0),
+            vel: Vector3::new(
+                rng.random_range(-4.0..4.0),
+                rng.random_range(-4.0..4.0),
+                0.0,
+            ),
         };
         let own: Vec<Kinematics> = (0..n).map(|_| mk(&mut rng)).collect();
         let shared: Vec<Kinematics> = own
@@ -306,7 +333,11 @@ mod tests {
             })
             .collect();
         let site = Site::new(
-            &[ConvexObstacle::cuboid([60.0, 60.0, 10.0], [8.0, 3.0, 10.0], 0.4)],
+            &[ConvexObstacle::cuboid(
+                [60.0, 60.0, 10.0],
+                [8.0, 3.0, 10.0],
+                0.4,
+            )],
             Some([0.0, 0.0, 120.0, 120.0]),
         )
         .unwrap();

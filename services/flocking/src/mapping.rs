@@ -36,29 +36,97 @@ impl Affine {
 pub struct Calibration {
     /// h_in ↦ r0_rep (repulsion radius), m.
     pub inner: Affine,
-    /// h_v ↦ v_flock = v_cap (goal speed and cap), m/s.
+    /// h_v ↦ v_flock (goal speed), m/s.
     pub speed: Affine,
-    /// h_s ↦ r0_sh (shill radius, floored at r_body), m.
-    pub safety: Affine,
+    /// h_v ↦ v_cap (final cap), m/s.
+    pub cap: Affine,
+    /// Stand-off table: (h_v, δ) with δ how far beyond r0_sh a robot sliding along a building
+    /// settles, m; r0_sh = max(h_s, clearance_floor) − δ(h_v), δ interpolated linearly.
+    pub stand_off: [(f64, f64); 5],
+    /// Head-on stand-off table (h_v, δ_head): where a robot pushed straight at a building
+    /// settles beyond r0_sh. r0_sh is never below clearance_floor − δ_head(h_v), so that even
+    /// head-on the clearance stays at the floor (safety before calibration).
+    pub head_on: [(f64, f64); 5],
+    /// Smallest clearance (robot centre to surface) the law aims for whatever h_s, m
+    /// (spec section 8.7: h_s = 0 does not mean touching).
+    pub clearance_floor: f64,
+}
+
+fn interpolate(t: &[(f64, f64); 5], x: f64) -> f64 {
+    if x <= t[0].0 {
+        return t[0].1;
+    }
+    for w in t.windows(2) {
+        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+        if x <= x1 {
+            return y0 + (y1 - y0) * (x - x0) / (x1 - x0);
+        }
+    }
+    t[t.len() - 1].1
 }
 
 impl Calibration {
-    /// The uncalibrated mapping of spec/flocking.md section 3 (r0_rep = h_in, v_flock = h_v,
-    /// r0_sh = h_s + r_body).
+    /// δ(h_v): the stand-off beyond r0_sh, interpolated in the table (clamped at its ends).
+    pub fn stand_off(&self, h_v: f64) -> f64 {
+        interpolate(&self.stand_off, h_v)
+    }
+
+    /// r0_sh for preference (h_s, h_v).
+    pub fn shill_radius(&self, h_s: f64, h_v: f64) -> f64 {
+        let floor = self.clearance_floor - interpolate(&self.head_on, h_v);
+        (h_s.max(self.clearance_floor) - self.stand_off(h_v)).max(floor)
+    }
+}
+
+impl Calibration {
+    /// The uncalibrated mapping of spec/flocking.md section 3 (r0_rep = h_in, v_flock =
+    /// v_cap = h_v, r0_sh = h_s + r_body).
     pub fn spec() -> Self {
         Self {
             inner: Affine::IDENTITY,
             speed: Affine::IDENTITY,
-            safety: Affine {
-                offset: 0.5,
-                slope: 1.0,
-            },
+            cap: Affine::IDENTITY,
+            stand_off: [
+                (3.0, -0.5),
+                (4.0, -0.5),
+                (5.0, -0.5),
+                (6.0, -0.5),
+                (7.0, -0.5),
+            ],
+            head_on: [(3.0, 0.0), (4.0, 0.0), (5.0, 0.0), (6.0, 0.0), (7.0, 0.0)],
+            clearance_floor: 0.0,
         }
     }
 
-    /// The calibration measured for the AirSim-like flaws, 5 robots (project default).
+    /// The calibration measured for the AirSim-like flaws, 5 robots (project default; see
+    /// README.md "Flocking calibration" and tests/flocking_calibration.rs):
+    /// r0_rep = 1.145 h_in − 0.127 m (5 robots with attraction settle at 0.89–0.92 r0_rep);
+    /// v_flock = v_cap = h_v (with neighbour extrapolation no drag is left); δ(h_v) measured
+    /// sliding along a building at 45°.
     pub fn airsim() -> Self {
-        Self::spec()
+        Self {
+            inner: Affine {
+                offset: -0.127,
+                slope: 1.145,
+            },
+            speed: Affine::IDENTITY,
+            cap: Affine::IDENTITY,
+            stand_off: [
+                (3.0, 0.04),
+                (4.25, 0.55),
+                (5.5, 1.51),
+                (6.75, 2.71),
+                (8.0, 4.18),
+            ],
+            head_on: [
+                (3.0, 0.0),
+                (4.25, 0.44),
+                (5.5, 0.86),
+                (6.75, 1.94),
+                (8.0, 3.21),
+            ],
+            clearance_floor: 0.9,
+        }
     }
 }
 
@@ -99,15 +167,16 @@ impl Setpoints {
         let c = &p.calibration;
         let r0_rep = c.inner.at(h.inner).max(0.0);
         let v = c.speed.at(h.speed).max(0.0);
+        let v_cap = c.cap.at(h.speed).max(v);
         Self {
             r0_rep,
             r0_att: r0_rep + p.b_att,
             p_att: p.p_att_ratio * p.p_rep,
             v_att_max: p.att_cap_ratio * h.speed,
             v_flock: v,
-            v_cap: v,
+            v_cap,
             z_t: height_target(h.height, &p.height),
-            r0_sh: c.safety.at(h.safety).max(p.r_body),
+            r0_sh: c.shill_radius(h.safety, h.speed),
             v_sh: p.k_sh * h.speed,
             l_slide: sliding_length(h.speed, p.shill.a_sh, p.t_del),
         }
@@ -142,6 +211,19 @@ mod tests {
         assert_eq!((s.v_flock, s.v_cap, s.v_sh), (6.0, 6.0, 6.0));
         assert_eq!(s.z_t, 1.0, "h_z = 0 is z_min");
         assert_eq!(s.r0_sh, 0.5, "h_s = 0 keeps r_body");
+        let c = Calibration::airsim();
+        assert!((c.stand_off(3.0) - 0.04).abs() < 1e-12);
+        assert!((c.stand_off(5.5) - 1.51).abs() < 1e-12);
+        assert!((c.stand_off(9.0) - 4.18).abs() < 1e-12);
+        assert!((c.shill_radius(2.0, 5.5) - 0.49).abs() < 1e-12);
+        assert!(
+            (c.shill_radius(0.75, 8.0) - (0.9 - 3.21)).abs() < 1e-12,
+            "head-on floor"
+        );
+        assert!(
+            (c.shill_radius(0.0, 3.0) - 0.86).abs() < 1e-12,
+            "floor 0.9 m"
+        );
         assert!((s.p_att - 0.4).abs() < 1e-12 && s.v_att_max == 3.0);
     }
 }

@@ -81,6 +81,9 @@ mod tests {
         // Fast along the wall, close: the tangential part is damped too.
         let t = shill_avoidance(&Vector3::new(6.0, 0.0, 0.0), &[wall(1.0)], 0.5, 5.0, &g);
         assert!(t.x < 0.0 && t.y > 0.0);
-        assert_eq!(shill_avoidance(&Vector3::zeros(), &[], 0.5, 5.0, &g), Vector3::zeros());
+        assert_eq!(
+            shill_avoidance(&Vector3::zeros(), &[], 0.5, 5.0, &g),
+            Vector3::zeros()
+        );
     }
 }

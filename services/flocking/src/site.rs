@@ -122,7 +122,10 @@ impl Site {
             };
             for (k, h) in o.half_extents.iter().enumerate() {
                 if !(h.is_finite() && *h > 0.0) {
-                    return Err(bad(["half_extents[0]", "half_extents[1]", "half_extents[2]"][k], *h));
+                    return Err(bad(
+                        ["half_extents[0]", "half_extents[1]", "half_extents[2]"][k],
+                        *h,
+                    ));
                 }
             }
             for c in o.center {
@@ -265,7 +268,11 @@ mod tests {
 
     fn one_box(yaw: f64) -> Site {
         Site::new(
-            &[ConvexObstacle::cuboid([0.0, 0.0, 10.0], [5.0, 2.0, 10.0], yaw)],
+            &[ConvexObstacle::cuboid(
+                [0.0, 0.0, 10.0],
+                [5.0, 2.0, 10.0],
+                yaw,
+            )],
             None,
         )
         .unwrap()

@@ -7,6 +7,7 @@ mod learner;
 mod oracle;
 mod order;
 mod overrides;
+mod preference;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -19,6 +20,7 @@ pub use diagnostic::ConfigError;
 pub use learner::LearnerSection;
 pub use oracle::OracleSection;
 pub use order::start_order;
+pub use preference::PreferenceSection;
 
 /// Services this build knows, in their natural start order.
 pub const KNOWN_SERVICES: [&str; 6] = [
@@ -208,27 +210,6 @@ pub struct PhysicsSection {
     /// Flaw preset: `airsim` (default) or `paper`.
     #[serde(default)]
     pub preset: PresetName,
-}
-
-/// `[preference]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PreferenceSection {
-    /// Fixed H in physical units `[inner m, height m, speed m/s, safety m]`.
-    #[serde(default = "default_fixed")]
-    pub fixed: Spanned<[f64; 4]>,
-}
-
-impl Default for PreferenceSection {
-    fn default() -> Self {
-        Self {
-            fixed: default_fixed(),
-        }
-    }
-}
-
-fn default_fixed() -> Spanned<[f64; 4]> {
-    Spanned::new(0..0, [3.5, 10.0, 5.0, 1.5])
 }
 
 /// `[services.NAME]`.
@@ -425,22 +406,7 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
             ),
         ));
     }
-    let fixed = f.preference.fixed.get_ref();
-    let ranges = mpl_flocking::preference::RANGES;
-    let names = ["inner distance", "height", "speed", "safety distance"];
-    for i in 0..4 {
-        let (lo, hi) = ranges[i];
-        if !(fixed[i].is_finite() && fixed[i] >= lo && fixed[i] <= hi) {
-            return Err(err(
-                f.preference.fixed.span(),
-                "preference.fixed",
-                format!(
-                    "{} = {} is out of range; allowed {lo}..={hi}",
-                    names[i], fixed[i]
-                ),
-            ));
-        }
-    }
+    f.preference.validate(path, text)?;
     for (svc, section) in &f.services {
         let n = svc.get_ref().as_str();
         if !KNOWN_SERVICES.contains(&n) {

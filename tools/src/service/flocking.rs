@@ -1,25 +1,49 @@
-//! The flocking process: answers `state` k with `command` k (desired velocities).
+//! The flocking process: answers `state` k with `command` k (desired velocities), reading the
+//! preference every tick and the site from `scene`; reports the order parameters.
 
 use std::path::Path;
 
-use mpl_flocking::{HumanPreference, Params, Route};
+use mpl_flocking::{ConvexObstacle, HumanPreference, PieceShape, Site};
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Command, Preference, SourceId, State, Topic};
+use mpl_schema::{Command, ObstacleShape, Preference, Scene, SourceId, State, Topic};
 use serde_json::json;
 
 use crate::launch_file::Loaded;
-use crate::pipeline::flocking_step;
+use crate::pipeline::{Flocking, RobotView};
+
+/// The site of a `scene` message as the flocking law sees it (yawed boxes and cylinders
+/// inside the site walls).
+pub fn site_of_scene(scene: &Scene) -> anyhow::Result<Site> {
+    let n = (scene.n_obstacles as usize).min(scene.obstacles.len());
+    let pieces: Vec<ConvexObstacle> = scene.obstacles[..n]
+        .iter()
+        .map(|o| ConvexObstacle {
+            shape: if o.shape == ObstacleShape::Cylinder as u32 {
+                PieceShape::Cylinder
+            } else {
+                PieceShape::Box
+            },
+            center: o.center,
+            half_extents: o.half_extents,
+            yaw: o.yaw,
+        })
+        .collect();
+    let b = scene.bounds;
+    // All-zero (or unordered) bounds: a scene without walls.
+    let walls = (b[0] < b[2] && b[1] < b[3]).then_some(b);
+    Ok(Site::new(&pieces, walls)?)
+}
 
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
     let mut pref = crate::pipeline::fixed_preference(loaded)?;
-    let mut route = Route::new(f.scenario.waypoints.clone());
+    let mut flocking = Flocking::new(loaded);
     // A restarted flocking process resumes the route where its predecessor was.
-    route.skip_to(checkpoint::load(run_dir));
-    let params = Params::default();
+    flocking.route.skip_to(checkpoint::load(run_dir));
     let mut rt = Runtime::new(spec, SourceId::Flocking, "flocking")?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
+    let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut commands = rt.publisher::<Command>(Topic::Command)?;
     // With a learner the preference is its Ĥ; without one, the launch file's fixed H.
     let mut learned = if loaded.has("learner") {
@@ -29,12 +53,25 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     };
     rt.ready()?;
     let mut last_tick: Option<u64> = None;
+    let mut scenes_used = 0u64;
     let outcome = loop {
         let st = match super::next_state(&mut rt, &mut states, last_tick, f.run.mode) {
             Ok(Some(s)) => s,
             Ok(None) => break Ok(()),
             Err(e) => break Err(e),
         };
+        // The site arrives once (with history); a newer one replaces it.
+        match scenes.latest() {
+            Ok(Some(scene)) => match site_of_scene(&scene) {
+                Ok(site) => {
+                    flocking.set_site(site);
+                    scenes_used += 1;
+                }
+                Err(e) => break Err(e.context("the scene message")),
+            },
+            Ok(None) => {}
+            Err(e) => break Err(e.into()),
+        }
         if let Some(sub) = &mut learned {
             match super::preference_for(&mut rt, sub, st.header.tick, f.run.mode) {
                 Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),
@@ -43,15 +80,13 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
                 Err(e) => break Err(e.into()),
             }
         }
-        let robots = st.active();
-        let own: Vec<[f64; 3]> = robots.iter().map(|r| r.meas_pos).collect();
-        let shared: Vec<[f64; 3]> = robots.iter().map(|r| r.shared_pos).collect();
-        let before = route.index();
-        let v = flocking_step(&own, &shared, &mut route, &pref, &params);
-        if route.index() != before {
-            checkpoint::save(run_dir, route.index())?;
-        }
+        let robots: Vec<RobotView> = st.active().iter().map(RobotView::from).collect();
+        let before = flocking.route.index();
         let tick = st.header.tick;
+        let v = flocking.step(tick, &robots, &pref);
+        if flocking.route.index() != before {
+            checkpoint::save(run_dir, flocking.route.index())?;
+        }
         let origin = st.header.publish_ns;
         commands.publish(tick, origin, |c| {
             c.n_robots = v.len() as u32;
@@ -68,10 +103,13 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             "service": "flocking",
             "ticks": rt.ticks(),
             "last_tick": last_tick,
-            "waypoint_index": route.index(),
+            "waypoint_index": flocking.route.index(),
             "state_received": states.stats().received,
             "state_invalid_dropped": states.stats().invalid,
+            "scenes_used": scenes_used,
+            "obstacles": flocking.site().obstacles().count(),
             "commands_sent": commands.sent(),
+            "order": flocking.order(),
         }),
     )?;
     outcome
