@@ -6,7 +6,7 @@
 //! prints the table that README.md ("Flocking calibration") quotes.
 
 use mpl_flocking::{
-    desired_velocities, ConvexObstacle, HumanPreference, Kinematics, Params, Search, Site,
+    desired_velocities, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Search, Site,
 };
 use mpl_physics::{FlawPreset, World, WorldConfig};
 use nalgebra::Vector3;
@@ -66,7 +66,7 @@ fn fly(
         let v = desired_velocities(
             &own,
             &shared,
-            Some(Vector3::from(waypoint)),
+            Some(Goal::stop_at(Vector3::from(waypoint))),
             pref,
             site,
             &params,
@@ -208,5 +208,5 @@ fn clearance_next_to_a_building_matches_the_safety_preference() {
         }
     }
     println!("worst safety error in the calibrated region: {worst_calibrated:.3}");
-    assert!(worst_calibrated <= 0.07, "{worst_calibrated}");
+    assert!(worst_calibrated <= 0.055, "{worst_calibrated}");
 }

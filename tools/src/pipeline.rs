@@ -3,8 +3,8 @@
 //! exactly the same results; the tests compare the two bit for bit.
 
 use mpl_flocking::{
-    desired_velocities, HumanPreference, Kinematics, OrderAccumulator, OrderConfig, OrderReport,
-    Params, Route, Search, Site, ZeroOrderHold,
+    desired_velocities, Goal, HumanPreference, Kinematics, OrderAccumulator, OrderConfig,
+    OrderReport, Params, Route, Search, Site, ZeroOrderHold,
 };
 use mpl_learner::online::OnlineAdapter;
 use mpl_oracle::Supervisor;
@@ -114,6 +114,8 @@ impl Flocking {
         let n = robots.len();
         let centroid = robots.iter().map(|r| r.own.pos).sum::<Vector3<f64>>() / n.max(1) as f64;
         let waypoint = self.route.update(&centroid);
+        let brake = self.route.at_last();
+        let waypoint = waypoint.map(|point| Goal { point, brake });
         let t = tick as f64 * self.tick_s;
         let truth_c = robots.iter().map(|r| r.truth.pos).sum::<Vector3<f64>>() / n.max(1) as f64;
         if self.route.finished(&truth_c) {

@@ -83,14 +83,33 @@ pub struct Kinematics {
     pub vel: Vector3<f64>,
 }
 
+/// The current waypoint w of the route.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Goal {
+    /// The waypoint, m (its height is not used: height follows h_z).
+    pub point: Vector3<f64>,
+    /// Brake toward it on the braking curve (the route's last waypoint); intermediate
+    /// waypoints are flown through at v_flock (project decision, so that the flock does not
+    /// slow down at every corner).
+    pub brake: bool,
+}
+
+impl Goal {
+    /// The last waypoint of a route (brake toward it).
+    pub fn stop_at(point: Vector3<f64>) -> Self {
+        Self { point, brake: true }
+    }
+}
+
 /// The terms of one agent's desired velocity, before the cap.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Terms {
     /// v_flock after obstacle sliding.
     pub flock: Vector3<f64>,
-    /// v_rep.
+    /// v_rep after obstacle sliding (project decision: neighbours must not push an agent
+    /// into a building either).
     pub rep: Vector3<f64>,
-    /// v_att.
+    /// v_att after obstacle sliding.
     pub att: Vector3<f64>,
     /// v_ali.
     pub ali: Vector3<f64>,
@@ -119,7 +138,7 @@ pub fn agent_terms(
     me: &Kinematics,
     shared: &[Kinematics],
     near: &[Near],
-    waypoint: Option<Vector3<f64>>,
+    waypoint: Option<Goal>,
     set: &Setpoints,
     site: &Site,
     params: &Params,
@@ -128,7 +147,13 @@ pub fn agent_terms(
     let speed = me.vel.xy().norm();
     site.shills(&me.pos, set.shill_range(speed, params), set.r0_sh, shills);
     let v_goal = match waypoint {
-        Some(w) => goal_velocity(&me.pos, &w, set.v_flock),
+        Some(g) if g.brake => goal_velocity(&me.pos, &g.point, set.v_flock),
+        Some(g) => match Vector3::new(g.point.x - me.pos.x, g.point.y - me.pos.y, 0.0)
+            .try_normalize(1e-9)
+        {
+            Some(u) => u * set.v_flock,
+            None => Vector3::zeros(),
+        },
         // No waypoint: [V18] self-propulsion along the own heading (at rest: none).
         None => match Vector3::new(me.vel.x, me.vel.y, 0.0).try_normalize(1e-9) {
             Some(u) => u * set.v_flock,
@@ -138,14 +163,24 @@ pub fn agent_terms(
     let pos = |n: &Near| shared[n.index].pos;
     Terms {
         flock: slide(v_goal, shills, set.r0_sh, set.l_slide),
-        rep: repulsion(&me.pos, near.iter().map(pos), set.r0_rep, params.p_rep),
-        att: attraction(
-            &me.pos,
-            near.iter().map(pos),
-            set.r0_att,
-            params.r_c,
-            set.p_att,
-            set.v_att_max,
+        rep: slide(
+            repulsion(&me.pos, near.iter().map(pos), set.r0_rep, params.p_rep),
+            shills,
+            set.r0_sh,
+            set.l_slide,
+        ),
+        att: slide(
+            attraction(
+                &me.pos,
+                near.iter().map(pos),
+                set.r0_att,
+                params.r_c,
+                set.p_att,
+                set.v_att_max,
+            ),
+            shills,
+            set.r0_sh,
+            set.l_slide,
         ),
         ali: alignment(
             &me.pos,
@@ -164,7 +199,7 @@ pub fn agent_terms(
 pub fn desired_velocities(
     own: &[Kinematics],
     shared: &[Kinematics],
-    waypoint: Option<Vector3<f64>>,
+    waypoint: Option<Goal>,
     pref: &HumanPreference,
     site: &Site,
     params: &Params,
@@ -293,7 +328,7 @@ mod tests {
             &me,
             &[me],
             &[],
-            Some(Vector3::new(30.0, -100.0, 10.0)),
+            Some(Goal::stop_at(Vector3::new(30.0, -100.0, 10.0))),
             &set,
             &site,
             &p,
@@ -342,7 +377,7 @@ mod tests {
         )
         .unwrap();
         let pref = HumanPreference::default();
-        let w = Some(Vector3::new(200.0, 50.0, 10.0));
+        let w = Some(Goal::stop_at(Vector3::new(200.0, 50.0, 10.0)));
         let p = Params::default();
         let a = desired_velocities(&own, &shared, w, &pref, &site, &p, Search::Grid);
         let b = desired_velocities(&own, &shared, w, &pref, &site, &p, Search::BruteForce);

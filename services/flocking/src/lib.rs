@@ -24,7 +24,7 @@ pub mod site;
 
 pub use grid::Search;
 pub use hold::ZeroOrderHold;
-pub use law::{desired_velocities, Kinematics, Params};
+pub use law::{desired_velocities, Goal, Kinematics, Params};
 pub use mapping::{Calibration, Setpoints};
 pub use order::{OrderAccumulator, OrderConfig, OrderReport};
 pub use preference::HumanPreference;

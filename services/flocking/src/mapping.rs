@@ -112,20 +112,20 @@ impl Calibration {
             speed: Affine::IDENTITY,
             cap: Affine::IDENTITY,
             stand_off: [
-                (3.0, 0.04),
-                (4.25, 0.55),
-                (5.5, 1.51),
-                (6.75, 2.71),
-                (8.0, 4.18),
+                (3.0, 0.80),
+                (4.25, 1.36),
+                (5.5, 2.31),
+                (6.75, 3.52),
+                (8.0, 5.07),
             ],
             head_on: [
-                (3.0, 0.0),
-                (4.25, 0.44),
-                (5.5, 0.86),
-                (6.75, 1.94),
-                (8.0, 3.21),
+                (3.0, 0.60),
+                (4.25, 0.98),
+                (5.5, 1.77),
+                (6.75, 2.88),
+                (8.0, 3.91),
             ],
-            clearance_floor: 0.9,
+            clearance_floor: 1.1,
         }
     }
 }
@@ -212,18 +212,13 @@ mod tests {
         assert_eq!(s.z_t, 1.0, "h_z = 0 is z_min");
         assert_eq!(s.r0_sh, 0.5, "h_s = 0 keeps r_body");
         let c = Calibration::airsim();
-        assert!((c.stand_off(3.0) - 0.04).abs() < 1e-12);
-        assert!((c.stand_off(5.5) - 1.51).abs() < 1e-12);
-        assert!((c.stand_off(9.0) - 4.18).abs() < 1e-12);
-        assert!((c.shill_radius(2.0, 5.5) - 0.49).abs() < 1e-12);
+        assert!((c.stand_off(2.0) - 0.80).abs() < 1e-12, "clamped below");
+        assert!((c.stand_off(3.625) - 1.08).abs() < 1e-12, "interpolated");
+        assert!((c.stand_off(9.0) - 5.07).abs() < 1e-12, "clamped above");
+        assert!((c.shill_radius(3.0, 5.5) - (3.0 - 2.31)).abs() < 1e-12);
         assert!(
-            (c.shill_radius(0.75, 8.0) - (0.9 - 3.21)).abs() < 1e-12,
-            "head-on floor"
+            (c.shill_radius(0.0, 8.0) - (1.1 - 3.91)).abs() < 1e-12,
+            "h_s below the floor: the head-on floor binds"
         );
-        assert!(
-            (c.shill_radius(0.0, 3.0) - 0.86).abs() < 1e-12,
-            "floor 0.9 m"
-        );
-        assert!((s.p_att - 0.4).abs() < 1e-12 && s.v_att_max == 3.0);
     }
 }

@@ -35,7 +35,7 @@ impl Default for OrderConfig {
 /// The time averages and extremes of a run (JSON block `order` of the flocking report).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct OrderReport {
-    /// Metric steps averaged (t ≥ t_0).
+    /// Metric steps averaged (t_0 ≤ t ≤ mission time).
     pub samples: u64,
     /// φ_vel: mean speed, m/s.
     pub speed: f64,
@@ -171,7 +171,9 @@ impl OrderAccumulator {
         let clearance: Vec<f64> = pos.iter().map(|p| site.clearance(p)).collect();
         let min_c = clearance.iter().copied().fold(f64::INFINITY, f64::min);
         self.sums.min_clearance = self.sums.min_clearance.min(min_c);
-        if t < self.cfg.t0 {
+        // Steady part: from t_0 until the mission is done (hovering at the last waypoint
+        // is not cruise).
+        if t < self.cfg.t0 || self.sums.mission_time.is_some_and(|m| t > m) {
             return;
         }
         let s = &mut self.sums;

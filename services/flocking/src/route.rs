@@ -37,6 +37,11 @@ impl Route {
         self.current = index.min(self.waypoints.len().saturating_sub(1));
     }
 
+    /// True when the current waypoint is the last one.
+    pub fn at_last(&self) -> bool {
+        self.current + 1 >= self.waypoints.len()
+    }
+
     /// Index of the current waypoint.
     pub fn index(&self) -> usize {
         self.current

@@ -1,0 +1,248 @@
+//! The team's acceptance flights: 5 robots in lockstep fly a hand-made route with each named
+//! preference type through the multi-process pipeline (equal to the in-process run), and
+//! around hand-made buildings (the physics crate's site is not used: these tests fly the
+//! flocking library against the physics World with a known set of boxes) at safety distance
+//! 0 and 3 m, and through 12 m and 8 m streets.
+
+mod common;
+
+use common::*;
+use mpl_flocking::braking_curve::stopping_distance;
+use mpl_flocking::{
+    desired_velocities, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Route, Search,
+    Setpoints, Site,
+};
+use mpl_physics::{FlawPreset, World, WorldConfig};
+use nalgebra::Vector3;
+
+fn scenario(fixed: &str) -> String {
+    format!(
+        "name = \"flock-scenario\"\nseed = 3\n[run]\nticks = 4400\n[scenario]\nrobots = 5\n\
+         start = [20.0, 20.0, 10.0]\nspacing = 3.5\n\
+         waypoints = [[330.0, 20.0, 0.0], [330.0, 330.0, 0.0], [20.0, 330.0, 0.0]]\n\
+         [physics]\npreset = \"airsim\"\n[preference]\nfixed = {fixed}\n\
+         [services.physics]\n[services.flocking]\ndepends_on = [\"physics\"]\n"
+    )
+}
+
+#[test]
+fn each_named_type_flies_the_route_and_realises_its_preference() {
+    for name in ["aggressive", "medium", "reserved"] {
+        let dir = temp_dir(&format!("flock-{name}"));
+        let file = write_launch(&dir, "launch.toml", &scenario(&format!("\"{name}\"")));
+        let out = launch(&file, &dir.join("run"), &[]);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // The service's own report (summary.json holds a re-serialised copy).
+        let report = &json(&dir.join("run").join("services").join("flocking.json"));
+        let order = &report["order"];
+        assert_eq!(report["waypoint_index"], 2, "{name}: route not finished");
+        assert!(order["mission_time"].is_number(), "{name}: {order}");
+        assert_eq!(order["collision_events"], 0, "{name}");
+        assert!(order["min_pair_distance"].as_f64().unwrap() > 1.0, "{name}");
+        for (b, what) in ["inner distance", "height", "speed"].iter().enumerate() {
+            let e = order["compliance"][b].as_f64().unwrap();
+            assert!(e <= 0.05, "{name}: {what} error {e}");
+        }
+        // The in-process simulation of the same file computes the same order parameters.
+        let sim = simulate(&file, &[]);
+        assert_eq!(&sim["flocking"], order, "{name}");
+    }
+}
+
+/// Flies `pref` over `site` along `waypoints` (lockstep, AirSim-like flaws, 5 robots) for at
+/// most `seconds`; returns (route finished, min clearance, min pair distance, time).
+fn fly_route(
+    pref: &HumanPreference,
+    site: &Site,
+    start: [f64; 3],
+    waypoints: Vec<[f64; 3]>,
+    seconds: f64,
+) -> (bool, f64, f64, f64) {
+    let tick_s = 0.05;
+    let mut world = World::new(WorldConfig {
+        robots: 5,
+        start,
+        spacing: pref.inner,
+        tick_s,
+        flaws: FlawPreset::airsim(),
+        seed: 5,
+    })
+    .unwrap();
+    let params = Params::default();
+    let mut route = Route::new(waypoints);
+    let (mut min_c, mut min_pair) = (f64::INFINITY, f64::INFINITY);
+    let kin = |p: [f64; 3], v: [f64; 3]| Kinematics {
+        pos: Vector3::from(p),
+        vel: Vector3::from(v),
+    };
+    for tick in 0..(seconds / tick_s) as u64 {
+        let snaps: Vec<_> = world.snapshots().collect();
+        let own: Vec<Kinematics> = snaps.iter().map(|s| kin(s.meas_pos, s.meas_vel)).collect();
+        let shared: Vec<Kinematics> = snaps
+            .iter()
+            .map(|s| kin(s.shared_pos, s.shared_vel))
+            .collect();
+        let truth: Vec<Vector3<f64>> = snaps.iter().map(|s| Vector3::from(s.pos)).collect();
+        for (i, p) in truth.iter().enumerate() {
+            min_c = min_c.min(site.clearance(p));
+            for q in &truth[i + 1..] {
+                min_pair = min_pair.min((p - q).norm());
+            }
+        }
+        let centroid = own.iter().map(|k| k.pos).sum::<Vector3<f64>>() / 5.0;
+        let w = route.update(&centroid);
+        if route.finished(&(truth.iter().sum::<Vector3<f64>>() / 5.0)) {
+            return (true, min_c, min_pair, tick as f64 * tick_s);
+        }
+        let goal = w.map(|point| Goal {
+            point,
+            brake: route.at_last(),
+        });
+        let v = desired_velocities(&own, &shared, goal, pref, site, &params, Search::Grid);
+        world.advance(&v.iter().map(|v| [v.x, v.y, v.z]).collect::<Vec<_>>());
+    }
+    (false, min_c, min_pair, seconds)
+}
+
+/// Two rows of 20 m high blocks along x with a street of `gap` metres between them
+/// (y from −gap/2 to gap/2), from x = 100 to x = 220.
+fn street(gap: f64) -> Site {
+    let mut blocks = Vec::new();
+    for k in 0..4 {
+        let x = 115.0 + 30.0 * k as f64;
+        for side in [-1.0, 1.0] {
+            blocks.push(ConvexObstacle::cuboid(
+                [x, side * (gap / 2.0 + 10.0), 10.0],
+                [14.0, 10.0, 10.0],
+                0.0,
+            ));
+        }
+    }
+    Site::new(&blocks, Some([-50.0, -200.0, 400.0, 200.0])).unwrap()
+}
+
+#[test]
+fn named_types_round_buildings_at_safety_0_and_3_m_without_contact() {
+    // A hand-made block of four yawed buildings between the start and the goal.
+    let site = Site::new(
+        &[
+            ConvexObstacle::cuboid([100.0, 0.0, 15.0], [12.0, 25.0, 15.0], 0.3),
+            ConvexObstacle::cuboid([140.0, 35.0, 10.0], [10.0, 10.0, 10.0], -0.5),
+            ConvexObstacle::cuboid([150.0, -30.0, 12.0], [15.0, 8.0, 12.0], 0.9),
+            ConvexObstacle {
+                shape: mpl_flocking::PieceShape::Cylinder,
+                center: [190.0, 5.0, 10.0],
+                half_extents: [8.0, 8.0, 10.0],
+                yaw: 0.0,
+            },
+        ],
+        Some([-50.0, -150.0, 300.0, 150.0]),
+    )
+    .unwrap();
+    for (name, values) in mpl_tools_named() {
+        for safety in [0.0, 3.0] {
+            let pref = HumanPreference {
+                safety,
+                // Below the roofs, so that the buildings are in the way.
+                height: values[1].min(8.0),
+                ..HumanPreference::physical(values).unwrap()
+            };
+            let (done, min_c, min_pair, t) = fly_route(
+                &pref,
+                &site,
+                [0.0, 0.0, 5.0],
+                vec![[250.0, 0.0, 0.0]],
+                150.0,
+            );
+            assert!(done, "{name} h_s {safety}: not arrived in {t} s");
+            assert!(
+                min_c > 0.5,
+                "{name} h_s {safety}: building contact, clearance {min_c}"
+            );
+            assert!(
+                min_pair > 1.0,
+                "{name} h_s {safety}: pair contact {min_pair}"
+            );
+        }
+    }
+}
+
+/// The named types' values (launch_file/preference.rs), repeated here because the binary
+/// crate has no library target.
+fn mpl_tools_named() -> [(&'static str, [f64; 4]); 3] {
+    [
+        ("aggressive", [2.9, 21.3, 6.95, 0.57]),
+        ("medium", [3.5, 16.5, 5.75, 1.05]),
+        ("reserved", [4.1, 11.7, 4.55, 1.53]),
+    ]
+}
+
+#[test]
+fn a_12_m_street_is_passed_at_8_m_s() {
+    let pref = HumanPreference {
+        inner: 2.0,
+        height: 10.0,
+        speed: 8.0,
+        safety: 1.0,
+    };
+    let (done, min_c, min_pair, t) = fly_route(
+        &pref,
+        &street(12.0),
+        [0.0, 0.0, 10.0],
+        vec![[320.0, 0.0, 0.0]],
+        120.0,
+    );
+    assert!(done, "stuck in the 12 m street ({t} s)");
+    assert!(
+        min_c > 0.5 && min_pair > 1.0,
+        "clearance {min_c}, pair {min_pair}"
+    );
+}
+
+/// The plan's speed limit for a passage of width `gap`: the largest h_v whose shill radius
+/// plus stopping distance fits in half the gap (spec/flocking.md section 3.5).
+fn street_speed_limit(gap: f64, pref: &HumanPreference, p: &Params) -> f64 {
+    let fits = |v: f64| {
+        let s = Setpoints::of(&HumanPreference { speed: v, ..*pref }, p);
+        s.r0_sh + stopping_distance(v, p.shill.a_sh, p.shill.p_sh) <= gap / 2.0
+    };
+    let mut v = 8.0;
+    while v > 3.0 && !fits(v) {
+        v -= 0.05;
+    }
+    v.max(3.0)
+}
+
+#[test]
+fn an_8_m_street_is_passed_once_the_speed_limit_applies() {
+    let p = Params::default();
+    let pref = HumanPreference {
+        inner: 2.0,
+        height: 10.0,
+        speed: 8.0,
+        safety: 1.0,
+    };
+    let limit = street_speed_limit(8.0, &pref, &p);
+    assert!(limit < 8.0, "the limit lowers the speed: {limit}");
+    let limited = HumanPreference {
+        speed: limit,
+        ..pref
+    };
+    let (done, min_c, min_pair, t) = fly_route(
+        &limited,
+        &street(8.0),
+        [0.0, 0.0, 10.0],
+        vec![[320.0, 0.0, 0.0]],
+        150.0,
+    );
+    assert!(done, "stuck in the 8 m street at {limit} m/s ({t} s)");
+    assert!(
+        min_c > 0.5 && min_pair > 1.0,
+        "clearance {min_c}, pair {min_pair}"
+    );
+}
