@@ -138,8 +138,8 @@ fn open_terrain_behaviour_matches_the_preference() {
                     "| {inner} | {height} | {speed} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {:.2} |",
                     f.mean[0], f.mean[1], f.mean[2], f.abs_err[0], f.abs_err[1], f.abs_err[2], f.min_pair
                 );
-                for b in 0..3 {
-                    worst[b] = worst[b].max(f.abs_err[b]);
+                for (w, e) in worst.iter_mut().zip(f.abs_err) {
+                    *w = w.max(e);
                 }
                 assert!(f.min_pair > 1.0, "robot-robot contact at {pref:?}");
             }

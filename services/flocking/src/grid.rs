@@ -1,8 +1,6 @@
 //! The neighbour set N_i: the k nearest agents within r_c, found with a uniform cell grid so
 //! that one control update is near linear in N; the brute-force search is kept as the oracle.
 
-use std::collections::HashMap;
-
 use nalgebra::Vector3;
 
 /// Below this many agents the grid is not built: brute force is as fast and gives the same set.
@@ -56,28 +54,63 @@ pub fn brute_force(
     out.truncate(k);
 }
 
-/// Agents bucketed by horizontal cell.
+/// Agents bucketed by horizontal cell: a dense array of cells over the agents' bounding box
+/// (compressed rows: `start[c]..start[c + 1]` indexes `members`).
 #[derive(Debug, Clone)]
 pub struct NeighbourGrid {
     cell: f64,
-    cells: HashMap<(i64, i64), Vec<usize>>,
+    origin: (i64, i64),
+    dims: (i64, i64),
+    start: Vec<usize>,
+    members: Vec<usize>,
     n: usize,
 }
 
 impl NeighbourGrid {
     /// Buckets `points` into square cells of side `cell` metres.
     pub fn new(points: &[Vector3<f64>], cell: f64) -> Self {
-        let mut cells: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-        if points.len() >= BRUTE_FORCE_BELOW {
-            for (j, p) in points.iter().enumerate() {
-                cells.entry(key(p, cell)).or_default().push(j);
-            }
-        }
-        Self {
+        let mut g = Self {
             cell,
-            cells,
+            origin: (0, 0),
+            dims: (0, 0),
+            start: vec![0],
+            members: Vec::new(),
             n: points.len(),
+        };
+        if points.len() < BRUTE_FORCE_BELOW {
+            return g;
         }
+        let keys: Vec<(i64, i64)> = points.iter().map(|p| key(p, cell)).collect();
+        let (mut lo, mut hi) = (keys[0], keys[0]);
+        for k in &keys {
+            lo = (lo.0.min(k.0), lo.1.min(k.1));
+            hi = (hi.0.max(k.0), hi.1.max(k.1));
+        }
+        g.origin = lo;
+        g.dims = (hi.0 - lo.0 + 1, hi.1 - lo.1 + 1);
+        let cells = (g.dims.0 * g.dims.1) as usize;
+        let mut count = vec![0usize; cells + 1];
+        let slot: Vec<usize> = keys.iter().map(|k| g.slot(*k).unwrap_or(0)).collect();
+        for s in &slot {
+            count[s + 1] += 1;
+        }
+        for c in 0..cells {
+            count[c + 1] += count[c];
+        }
+        let mut fill = count.clone();
+        g.members = vec![0; points.len()];
+        for (j, s) in slot.iter().enumerate() {
+            g.members[fill[*s]] = j;
+            fill[*s] += 1;
+        }
+        g.start = count;
+        g
+    }
+
+    fn slot(&self, k: (i64, i64)) -> Option<usize> {
+        let (x, y) = (k.0 - self.origin.0, k.1 - self.origin.1);
+        (x >= 0 && y >= 0 && x < self.dims.0 && y < self.dims.1)
+            .then(|| (y * self.dims.0 + x) as usize)
     }
 
     /// As [`brute_force`], visiting rings of cells outward until no unvisited cell can hold a
@@ -98,13 +131,12 @@ impl NeighbourGrid {
         let (cx, cy) = key(own, self.cell);
         let max_ring = (r_c / self.cell).ceil() as i64 + 1;
         for ring in 0..=max_ring {
-            for dx in -ring..=ring {
-                for dy in -ring..=ring {
-                    if dx.abs() != ring && dy.abs() != ring {
-                        continue;
-                    }
-                    if let Some(list) = self.cells.get(&(cx + dx, cy + dy)) {
-                        for &j in list {
+            for dy in -ring..=ring {
+                let step = if dy.abs() == ring { 1 } else { 2 * ring.max(1) };
+                let mut dx = -ring;
+                while dx <= ring {
+                    if let Some(s) = self.slot((cx + dx, cy + dy)) {
+                        for &j in &self.members[self.start[s]..self.start[s + 1]] {
                             if j == i {
                                 continue;
                             }
@@ -114,6 +146,7 @@ impl NeighbourGrid {
                             }
                         }
                     }
+                    dx += step;
                 }
             }
             // Every unvisited point is at least ring · cell away.

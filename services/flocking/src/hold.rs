@@ -36,7 +36,7 @@ impl ZeroOrderHold {
         n: usize,
         compute: impl FnOnce() -> Vec<Vector3<f64>>,
     ) -> &[Vector3<f64>] {
-        if self.last.is_none() || tick % self.period == 0 || self.held.len() != n {
+        if self.last.is_none() || tick.is_multiple_of(self.period) || self.held.len() != n {
             self.held = compute();
             self.last = Some(tick);
         }

@@ -69,7 +69,7 @@ impl Default for Params {
             t_del: 0.1,
             predict: true,
             calibration: Calibration::default(),
-            grid_cell: 10.0,
+            grid_cell: 5.0,
         }
     }
 }
@@ -133,17 +133,27 @@ pub struct Scratch {
     shills: Vec<Shill>,
 }
 
+/// What every agent's update shares: the set-points of H, the site and the constants.
+#[derive(Debug, Clone, Copy)]
+pub struct Context<'a> {
+    /// Set-points from H.
+    pub set: &'a Setpoints,
+    /// Obstacles and walls.
+    pub site: &'a Site,
+    /// Constants.
+    pub params: &'a Params,
+}
+
 /// The terms for agent `i` with own state `me`, neighbour set `near` (indices into `shared`).
 pub fn agent_terms(
     me: &Kinematics,
     shared: &[Kinematics],
     near: &[Near],
     waypoint: Option<Goal>,
-    set: &Setpoints,
-    site: &Site,
-    params: &Params,
+    ctx: &Context,
     shills: &mut Vec<Shill>,
 ) -> Terms {
+    let (set, site, params) = (ctx.set, ctx.site, ctx.params);
     let speed = me.vel.xy().norm();
     site.shills(&me.pos, set.shill_range(speed, params), set.r0_sh, shills);
     let v_goal = match waypoint {
@@ -239,14 +249,17 @@ pub fn desired_velocities(
                     &mut scratch.near,
                 ),
             }
+            let ctx = Context {
+                set: &set,
+                site,
+                params,
+            };
             let t = agent_terms(
                 me,
                 shared,
                 &scratch.near,
                 waypoint,
-                &set,
-                site,
-                params,
+                &ctx,
                 &mut scratch.shills,
             );
             cap(t.sum(), set.v_cap)
@@ -329,9 +342,11 @@ mod tests {
             &[me],
             &[],
             Some(Goal::stop_at(Vector3::new(30.0, -100.0, 10.0))),
-            &set,
-            &site,
-            &p,
+            &Context {
+                set: &set,
+                site: &site,
+                params: &p,
+            },
             &mut Vec::new(),
         );
         assert!(t.flock.x > 0.0, "tangential part kept");

@@ -94,10 +94,13 @@ struct Piece {
 }
 
 /// The site: convex pieces and optional rectangular walls `[x_min, y_min, x_max, y_max]`.
+/// Pieces are kept sorted by the x of their centre so that a query only visits the window of
+/// pieces that can be within range (a one-dimensional sweep).
 #[derive(Debug, Clone, Default)]
 pub struct Site {
     pieces: Vec<Piece>,
     bounds: Option<[f64; 4]>,
+    max_reach: f64,
 }
 
 impl Site {
@@ -161,10 +164,24 @@ impl Site {
                 reach,
             });
         }
-        Ok(Self { pieces, bounds })
+        pieces.sort_by(|a, b| a.obstacle.center[0].total_cmp(&b.obstacle.center[0]));
+        let max_reach = pieces.iter().map(|p| p.reach).fold(0.0, f64::max);
+        Ok(Self {
+            pieces,
+            bounds,
+            max_reach,
+        })
     }
 
-    /// The obstacle pieces.
+    /// The pieces whose centre x lies within `range + max_reach` of `x`.
+    fn window(&self, x: f64, range: f64) -> &[Piece] {
+        let (lo, hi) = (x - range - self.max_reach, x + range + self.max_reach);
+        let a = self.pieces.partition_point(|p| p.obstacle.center[0] < lo);
+        let b = self.pieces.partition_point(|p| p.obstacle.center[0] <= hi);
+        &self.pieces[a..b.max(a)]
+    }
+
+    /// The obstacle pieces (sorted by centre x).
     pub fn obstacles(&self) -> impl Iterator<Item = &ConvexObstacle> {
         self.pieces.iter().map(|p| &p.obstacle)
     }
@@ -176,10 +193,11 @@ impl Site {
 
     /// Shills of every piece within horizontal distance `range` of `pos` and not below it by
     /// more than `above` (a piece of roof height H is ignored when z > H + above), then one per
-    /// wall within `range`. Pieces come in site order, walls last (x_min, y_min, x_max, y_max).
+    /// wall within `range`. Pieces come sorted by centre x, walls last (x_min, y_min, x_max,
+    /// y_max).
     pub fn shills(&self, pos: &Vector3<f64>, range: f64, above: f64, out: &mut Vec<Shill>) {
         out.clear();
-        for p in &self.pieces {
+        for p in self.window(pos.x, range) {
             if pos.z > p.obstacle.top() + above {
                 continue;
             }

@@ -2,6 +2,7 @@
 
 use clap::Subcommand;
 
+mod flocking;
 mod learner;
 mod transport;
 
@@ -29,6 +30,13 @@ pub enum BenchCmd {
         #[arg(long)]
         peer_python: Option<std::path::PathBuf>,
     },
+    /// One control update of the flocking law (200 buildings), N = 5, 100, 1000: neighbour
+    /// grid against brute force.
+    Flocking {
+        /// Repetitions per case (the fastest is reported).
+        #[arg(long, default_value_t = 200)]
+        reps: usize,
+    },
     /// The echo side of the transport benchmark (started by `mpl bench transport`).
     #[command(hide = true)]
     EchoPeer {
@@ -51,6 +59,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
             steps,
             peer_python,
         } => learner::run(&data, reps, steps, peer_python),
+        BenchCmd::Flocking { reps } => flocking::run(reps),
         BenchCmd::EchoPeer { case, size, run_id } => transport::echo_peer(&case, size, &run_id),
     }
 }

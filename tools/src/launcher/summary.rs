@@ -92,5 +92,10 @@ pub fn write(
             "log": oracle["intervention_log"],
         });
     }
+    let flocking = read_report(run_dir, "flocking");
+    if !flocking["order"].is_null() {
+        // The order parameters of spec/flocking.md section 6 (the flocking service's report).
+        summary["flocking"] = flocking["order"].clone();
+    }
     crate::run_dir::write_json(&run_dir.join("summary.json"), &summary)
 }
