@@ -246,3 +246,26 @@ fn an_8_m_street_is_passed_once_the_speed_limit_applies() {
         "clearance {min_c}, pair {min_pair}"
     );
 }
+
+#[test]
+fn an_unknown_preference_type_is_refused_with_the_allowed_values() {
+    let dir = temp_dir("flock-bad-type");
+    let file = write_launch(&dir, "launch.toml", &scenario("\"bold\""));
+    let out = launch(&file, &dir.join("run"), &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("launch.toml")
+            && err.contains("preference.fixed")
+            && err.contains("\"aggressive\", \"medium\", \"reserved\""),
+        "{err}"
+    );
+    let file = write_launch(&dir, "range.toml", &scenario("[3.5, 10.0, 9.0, 1.0]"));
+    let out = launch(&file, &dir.join("run2"), &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("speed = 9 is out of range; allowed 3..=8"),
+        "{err}"
+    );
+}

@@ -64,6 +64,7 @@ pub struct Flocking {
     site: Site,
     order: OrderAccumulator,
     tick_s: f64,
+    metric_every: u64,
     last_pref: HumanPreference,
 }
 
@@ -88,6 +89,8 @@ impl Flocking {
                 ..OrderConfig::default()
             }),
             tick_s,
+            // The metric step of spec/flocking.md section 6: 0.1 s.
+            metric_every: (0.1 / tick_s).round().max(1.0) as u64,
             last_pref: HumanPreference::default(),
         }
     }
@@ -121,10 +124,12 @@ impl Flocking {
         if self.route.finished(&truth_c) {
             self.order.mission_done(t);
         }
-        let pos: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.pos).collect();
-        let vel: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.vel).collect();
-        self.order
-            .observe(t, &pos, &vel, pref, &self.site, &self.params);
+        if tick.is_multiple_of(self.metric_every) {
+            let pos: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.pos).collect();
+            let vel: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.vel).collect();
+            self.order
+                .observe(t, &pos, &vel, pref, &self.site, &self.params);
+        }
         self.last_pref = *pref;
         let (params, site) = (&self.params, &self.site);
         self.hold

@@ -1,7 +1,7 @@
 //! From the human preference H to the set-points of the law, with the calibration that makes
 //! the measured behaviour R match H at steady state (spec/flocking.md sections 1 and 3,
 //! spec/mpl.md section 1). The calibration constants are measured by
-//! `tests/flocking_calibration.rs` (table in README.md, "Flocking calibration").
+//! `tests/flocking_calibration.rs` (tables in README.md, section "Flocking").
 
 use crate::braking_curve::stopping_distance;
 use crate::goal::sliding_length;
