@@ -137,3 +137,52 @@ mod checkpoint {
         crate::run_dir::write_atomic(&path(run_dir), format!("{index}\n").as_bytes())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mpl_schema::{Header, Obstacle, Target, MAX_OBSTACLES, MAX_TARGETS};
+    use nalgebra::Vector3;
+
+    fn scene(bounds: [f64; 4], obstacles: &[Obstacle]) -> Box<Scene> {
+        let mut s = Box::new(Scene {
+            header: Header::default(),
+            bounds,
+            start: [0.0; 3],
+            n_obstacles: obstacles.len() as u32,
+            n_targets: 0,
+            obstacles: [Obstacle::default(); MAX_OBSTACLES],
+            targets: [Target::default(); MAX_TARGETS],
+        });
+        s.obstacles[..obstacles.len()].copy_from_slice(obstacles);
+        s
+    }
+
+    #[test]
+    fn a_scene_becomes_the_site_the_law_avoids() {
+        let boxed = Obstacle {
+            center: [50.0, 50.0, 10.0],
+            half_extents: [10.0, 5.0, 10.0],
+            yaw: std::f64::consts::FRAC_PI_2,
+            shape: ObstacleShape::Box as u32,
+            reserved: 0,
+        };
+        let round = Obstacle {
+            center: [150.0, 50.0, 5.0],
+            half_extents: [4.0, 4.0, 5.0],
+            yaw: 0.0,
+            shape: ObstacleShape::Cylinder as u32,
+            reserved: 0,
+        };
+        let site = site_of_scene(&scene([0.0, 0.0, 400.0, 400.0], &[boxed, round])).unwrap();
+        assert_eq!(site.obstacles().count(), 2);
+        assert_eq!(site.bounds(), Some([0.0, 0.0, 400.0, 400.0]));
+        // Yawed by 90°: the 10 m half extent runs along y.
+        assert!((site.clearance(&Vector3::new(50.0, 65.0, 3.0)) - 5.0).abs() < 1e-9);
+        assert!((site.clearance(&Vector3::new(160.0, 50.0, 3.0)) - 6.0).abs() < 1e-9);
+        assert_eq!(site.outside(&Vector3::new(-3.0, 10.0, 3.0)), 3.0);
+        // All-zero bounds: no walls.
+        let open = site_of_scene(&scene([0.0; 4], &[])).unwrap();
+        assert_eq!(open.bounds(), None);
+    }
+}
