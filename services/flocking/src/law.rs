@@ -155,7 +155,10 @@ pub fn agent_terms(
 ) -> Terms {
     let (set, site, params) = (ctx.set, ctx.site, ctx.params);
     let speed = me.vel.xy().norm();
-    site.shills(&me.pos, set.shill_range(speed, params), set.r0_sh, shills);
+    // A building is ignored above its roof + r0_sh (at least r_body: the calibrated r0_sh
+    // can be below it, even negative).
+    let above = set.r0_sh.max(params.r_body);
+    site.shills(&me.pos, set.shill_range(speed, params), above, shills);
     let v_goal = match waypoint {
         Some(g) if g.brake => goal_velocity(&me.pos, &g.point, set.v_flock),
         Some(g) => match Vector3::new(g.point.x - me.pos.x, g.point.y - me.pos.y, 0.0)
