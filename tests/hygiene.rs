@@ -31,11 +31,14 @@ fn a_crashed_launchers_files_are_reported_and_swept_by_the_next_launch() {
     let left = spec.resources();
     assert!(!left.is_empty(), "a SIGKILLed run leaves files");
     // Pretend the crash was a minute ago (younger files could belong to a run starting up).
-    let past = SystemTime::now() - Duration::from_secs(60);
-    std::fs::File::open(spec.root_dir())
-        .unwrap()
-        .set_modified(past)
-        .unwrap();
+    let backdate = || {
+        let past = SystemTime::now() - Duration::from_secs(60);
+        std::fs::File::open(spec.root_dir())
+            .unwrap()
+            .set_modified(past)
+            .unwrap();
+    };
+    backdate();
 
     let doctor = mpl()
         .args(["doctor", "--launch"])
@@ -48,6 +51,8 @@ fn a_crashed_launchers_files_are_reported_and_swept_by_the_next_launch() {
         "{report}"
     );
 
+    // Looking at a run's nodes may tidy its dead ones (and touch the directory).
+    backdate();
     let next_dir = temp_dir("after-crash").join("run");
     let out = launch(&default_launch(), &next_dir, &["--ticks", "5"]);
     let stderr = String::from_utf8_lossy(&out.stderr);

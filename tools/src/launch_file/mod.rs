@@ -9,8 +9,8 @@ mod learner;
 mod oracle;
 mod order;
 mod overrides;
-mod recording;
 mod preference;
+mod recording;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -23,8 +23,8 @@ pub use diagnostic::ConfigError;
 pub use learner::LearnerSection;
 pub use oracle::OracleSection;
 pub use order::start_order;
-pub use recording::{LoggerSection, RecorderSection, ReplaySection};
 pub use preference::PreferenceSection;
+pub use recording::{LoggerSection, RecorderSection, ReplaySection};
 
 /// Services this build knows, in their natural start order.
 pub const KNOWN_SERVICES: [&str; 7] = [
