@@ -36,6 +36,14 @@ pub enum RuntimeError {
         /// iceoryx2's error, rendered.
         detail: String,
     },
+    /// A latency file could not be written.
+    #[error("cannot write the latency file {path}: {source}")]
+    LatencyFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
     /// The node could not be created.
     #[error("cannot create the iceoryx2 node '{name}': {detail}")]
     Node {

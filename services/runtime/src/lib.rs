@@ -7,6 +7,7 @@
 pub mod clock;
 pub mod error;
 pub mod health;
+pub mod latency;
 pub mod pubsub;
 pub mod run;
 pub mod service;

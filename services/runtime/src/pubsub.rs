@@ -3,6 +3,7 @@
 
 use core::ops::Deref;
 use core::time::Duration;
+use std::sync::{Arc, Mutex};
 
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
@@ -16,6 +17,7 @@ use mpl_schema::{schema_hash, Header, Message, SourceId, Topic};
 
 use crate::clock::monotonic_ns;
 use crate::error::RuntimeError;
+use crate::latency::TopicLatency;
 use crate::run::Wakeup;
 use crate::settings::settings;
 
@@ -261,6 +263,7 @@ pub struct Subscriber<T: Message> {
     inner: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
     pub(crate) listener: Option<Listener<ipc::Service>>,
     stats: SubscriberStats,
+    latency: Option<Arc<Mutex<TopicLatency>>>,
 }
 
 impl<T: Message> Subscriber<T> {
@@ -269,6 +272,7 @@ impl<T: Message> Subscriber<T> {
         topic: Topic,
         wakeup: Wakeup,
         buffer: Option<usize>,
+        latency: Option<Arc<Mutex<TopicLatency>>>,
     ) -> Result<Self, RuntimeError> {
         let (pubsub, event) = open_topic::<T>(node, topic)?;
         let s = settings(topic);
@@ -291,6 +295,7 @@ impl<T: Message> Subscriber<T> {
             inner,
             listener,
             stats: SubscriberStats::default(),
+            latency,
         })
     }
 
@@ -307,10 +312,14 @@ impl<T: Message> Subscriber<T> {
             match sample.payload().validate() {
                 Ok(()) => {
                     self.stats.received += 1;
-                    return Ok(Some(Received {
-                        sample,
-                        receive_ns: monotonic_ns(),
-                    }));
+                    let receive_ns = monotonic_ns();
+                    if let Some(l) = &self.latency {
+                        // Only this subscriber records into it: the lock is never contended.
+                        if let Ok(mut l) = l.lock() {
+                            l.record(sample.payload().header(), receive_ns);
+                        }
+                    }
+                    return Ok(Some(Received { sample, receive_ns }));
                 }
                 Err(e) => {
                     self.stats.invalid += 1;

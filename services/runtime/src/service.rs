@@ -1,6 +1,8 @@
 //! [`Runtime`]: one service's node, ports, lockstep waiting, health and shutdown.
 
 use core::time::Duration;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
 
 use iceoryx2::node::{Node, NodeBuilder};
 use iceoryx2::prelude::*;
@@ -9,6 +11,8 @@ use thiserror::Error;
 
 use crate::error::RuntimeError;
 use crate::health::HealthReporter;
+use crate::latency::file::{self as latency_file, ServiceLatency};
+use crate::latency::TopicLatency;
 use crate::pubsub::{Publisher, Received, Subscriber};
 use crate::run::{RunSpec, Wakeup};
 use crate::shutdown;
@@ -42,6 +46,9 @@ pub struct Runtime {
     source: SourceId,
     health: Option<HealthReporter>,
     ticks: u64,
+    instance: String,
+    latency: Mutex<Vec<Arc<Mutex<TopicLatency>>>>,
+    deadline_misses: u64,
 }
 
 impl Runtime {
@@ -77,6 +84,9 @@ impl Runtime {
             source,
             health: Some(HealthReporter::new(health_pub, instance)),
             ticks: 0,
+            instance: instance.to_string(),
+            latency: Mutex::new(Vec::new()),
+            deadline_misses: 0,
         })
     }
 
@@ -120,7 +130,47 @@ impl Runtime {
 
     /// A pipeline subscriber on `topic` (small buffer, the run's wakeup mode).
     pub fn subscriber<T: Message>(&self, topic: Topic) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(&self.node, topic, self.spec.wakeup, None)
+        Subscriber::open(&self.node, topic, self.spec.wakeup, None, self.recorder(topic))
+    }
+
+    /// A latency recorder for a new subscriber on `topic`, kept for [`Self::write_latency`].
+    fn recorder(&self, topic: Topic) -> Option<Arc<Mutex<TopicLatency>>> {
+        let r = Arc::new(Mutex::new(TopicLatency::new(topic)));
+        self.latency.lock().ok()?.push(Arc::clone(&r));
+        Some(r)
+    }
+
+    /// Counts `n` ticks whose deadline this service missed (a state it skipped, a period it
+    /// overran); written with the latency histograms.
+    pub fn missed_deadlines(&mut self, n: u64) {
+        self.deadline_misses += n;
+    }
+
+    /// What this process measured so far: every subscriber's histograms, its CPU affinity and
+    /// its deadline misses.
+    pub fn latency(&self) -> ServiceLatency {
+        let mut s = ServiceLatency {
+            service: self.instance.clone(),
+            pids: vec![std::process::id()],
+            wakeup: self.spec.wakeup.name().to_string(),
+            cpu_affinity: latency_file::cpu_affinity(),
+            deadline_misses: self.deadline_misses,
+            hops: Vec::new(),
+        };
+        if let Ok(recorders) = self.latency.lock() {
+            let guards: Vec<_> = recorders.iter().filter_map(|r| r.lock().ok()).collect();
+            s.add_topics(guards.iter().map(|g| &**g));
+        }
+        s
+    }
+
+    /// Writes [`Self::latency`] to `<run_dir>/latency/<service>.json` (atomically, adding to
+    /// what an earlier process of this service wrote there). Call once, at exit.
+    pub fn write_latency(&self, run_dir: &Path) -> Result<(), RuntimeError> {
+        let path = latency_file::path(run_dir, &self.instance);
+        self.latency()
+            .write_merged(&path)
+            .map_err(|source| RuntimeError::LatencyFile { path, source })
     }
 
     /// A subscriber with a chosen buffer depth (logger, tools).
@@ -129,7 +179,13 @@ impl Runtime {
         topic: Topic,
         buffer: usize,
     ) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(&self.node, topic, self.spec.wakeup, Some(buffer))
+        Subscriber::open(
+            &self.node,
+            topic,
+            self.spec.wakeup,
+            Some(buffer),
+            self.recorder(topic),
+        )
     }
 
     /// Announces that every port is open.
