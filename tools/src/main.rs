@@ -3,6 +3,7 @@
 
 mod bench;
 mod introspect;
+mod latency;
 mod launch_file;
 mod launcher;
 mod learn;
@@ -115,6 +116,14 @@ enum Cmd {
         #[command(subcommand)]
         what: SchemaCmd,
     },
+    /// Print the latency table of a finished run (from its latency.json); --png plots it.
+    Latency {
+        /// The run directory.
+        run_dir: PathBuf,
+        /// Also draw the percentile distribution of every hop to this PNG file.
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
     /// Benchmarks (results go to BENCHMARKS.md by hand or script).
     Bench {
         #[command(subcommand)]
@@ -196,6 +205,7 @@ fn main() -> ExitCode {
             what: EvalCmd::Offline(a),
         } => learn::eval_cmd(&a),
         Cmd::Schema { what } => schema(what),
+        Cmd::Latency { run_dir, png } => latency::run(&run_dir, png.as_deref()),
         Cmd::Bench { what } => bench::run(what),
     };
     match result {

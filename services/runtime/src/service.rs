@@ -130,7 +130,13 @@ impl Runtime {
 
     /// A pipeline subscriber on `topic` (small buffer, the run's wakeup mode).
     pub fn subscriber<T: Message>(&self, topic: Topic) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(&self.node, topic, self.spec.wakeup, None, self.recorder(topic))
+        Subscriber::open(
+            &self.node,
+            topic,
+            self.spec.wakeup,
+            None,
+            self.recorder(topic),
+        )
     }
 
     /// A latency recorder for a new subscriber on `topic`, kept for [`Self::write_latency`].

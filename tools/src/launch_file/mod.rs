@@ -2,6 +2,7 @@
 //! unknown keys denied and validated with errors that name file, line, column and the
 //! allowed values.
 
+pub mod cpu;
 mod diagnostic;
 mod learner;
 mod oracle;
@@ -247,6 +248,9 @@ pub struct ServiceSection {
     /// First restart delay, ms; doubles with every restart.
     #[serde(default = "default_backoff")]
     pub backoff_ms: u64,
+    /// The CPU to pin the service to (see [`cpu`]); none: the scheduler's choice.
+    #[serde(default)]
+    pub cpu: Option<Spanned<i64>>,
 }
 
 fn default_max_restarts() -> u32 {
@@ -346,6 +350,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     let file: LaunchFile =
         toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
     validate(path, text, &file)?;
+    cpu::validate(path, text, &file)?;
     file.learner.validate(path, text)?;
     let order = start_order(path, text, &file)?;
     let user = oracle::resolve_user(path, text, &file.oracle, base)?;

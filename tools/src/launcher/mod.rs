@@ -2,6 +2,7 @@
 //! supervise them with their restart policies, stop them all cleanly, write the run directory.
 
 mod child;
+pub mod latency;
 mod summary;
 
 use std::path::{Path, PathBuf};
@@ -133,6 +134,8 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
     let removed = spec.remove_resources();
     let wall = started.elapsed().as_secs_f64();
     summary::write(&run_dir, &loaded, &spec, &services, &outcome, wall, removed)?;
+    let names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
+    latency::write(&run_dir, &loaded, &spec, &names)?;
     match &outcome {
         Outcome::Completed => say(&format!(
             "run completed in {wall:.2} s; summary in {}",

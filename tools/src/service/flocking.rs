@@ -62,6 +62,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         drop(st);
         rt.tick_done()?;
     };
+    rt.write_latency(run_dir)?;
     crate::run_dir::write_json(
         &crate::run_dir::service_report(run_dir, "flocking"),
         &json!({

@@ -66,6 +66,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             rt.tick_done()?;
         }
     })();
+    rt.write_latency(run_dir)?;
     crate::run_dir::write_json(
         &crate::run_dir::service_report(run_dir, "learner"),
         &json!({

@@ -33,6 +33,12 @@ fn load(run_dir: &Path, base_dir: &Path) -> anyhow::Result<Loaded> {
 pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     let loaded = load(&args.run_dir, &args.base_dir)?;
     let spec = RunSpec::new(&args.run_id, loaded.file.run.wakeup.wakeup())?;
+    if let Some(cpu) = loaded
+        .service(name)
+        .and_then(|s| launch_file::cpu::requested(&s.cpu))
+    {
+        launch_file::cpu::pin(cpu).with_context(|| format!("pinning {name} to CPU {cpu}"))?;
+    }
     std::fs::create_dir_all(args.run_dir.join("services"))
         .context("creating the services report directory")?;
     match name {
@@ -76,7 +82,9 @@ pub(crate) fn next_state(
     };
     if mode == launch_file::Mode::Realtime {
         while let Some(newer) = states.try_recv()? {
+            // The state this one replaces was never answered: its tick's deadline is missed.
             st = newer;
+            rt.missed_deadlines(1);
         }
     }
     Ok(Some(st))

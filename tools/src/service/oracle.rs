@@ -165,6 +165,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             rt.tick_done()?;
         }
     })();
+    rt.write_latency(run_dir)?;
     let mut report = ep.report();
     report["ticks"] = json!(rt.ticks());
     report["state_invalid_dropped"] = json!(states.stats().invalid);

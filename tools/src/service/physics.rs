@@ -96,6 +96,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         }
     })();
     let wall = started.elapsed().as_secs_f64();
+    rt.missed_deadlines(c.deadline_misses);
+    rt.write_latency(run_dir)?;
     let final_state = crate::pipeline::final_state_json(&world);
     crate::run_dir::write_json(
         &crate::run_dir::service_report(run_dir, "physics"),

@@ -140,14 +140,20 @@ mod tests {
         for k in 0..100u64 {
             let origin = 1_000_000 + k * 50_000_000;
             let publish = origin + 30_000;
-            t.record(&header(SourceId::Flocking, k, publish, origin), publish + 5_000);
+            t.record(
+                &header(SourceId::Flocking, k, publish, origin),
+                publish + 5_000,
+            );
         }
         let pubs: Vec<_> = t.publishers().collect();
         assert_eq!(pubs.len(), 1);
         let (src, p) = pubs[0];
         assert_eq!(src, SourceId::Flocking);
         assert_eq!(p.hop.len(), 100);
-        assert_eq!(p.hop.value_at_quantile(0.5), p.hop.highest_equivalent(5_000));
+        assert_eq!(
+            p.hop.value_at_quantile(0.5),
+            p.hop.highest_equivalent(5_000)
+        );
         assert_eq!(p.end_to_end.len(), 100);
         assert_eq!(
             p.end_to_end.value_at_quantile(0.5),
