@@ -2,7 +2,9 @@
 
 use clap::Subcommand;
 
+mod all;
 mod learner;
+mod pipeline;
 mod transport;
 
 /// Benchmarks.
@@ -29,6 +31,48 @@ pub enum BenchCmd {
         #[arg(long)]
         peer_python: Option<std::path::PathBuf>,
     },
+    /// Per-hop latency of a real-time run (event wakeup) beside the raw iceoryx2 round trip / 2.
+    Latency {
+        /// The launch file.
+        #[arg(default_value = "launch.toml")]
+        file: std::path::PathBuf,
+        /// Seconds of real time (at 20 Hz).
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// Round trips of the raw baseline.
+        #[arg(long, default_value_t = 20000)]
+        iterations: u64,
+        /// Extra launch overrides (section.key=value, repeatable).
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Lockstep pipeline rate (ticks/s) with event wakeup and busy polling.
+    Lockstep {
+        /// The launch file.
+        #[arg(default_value = "launch.toml")]
+        file: std::path::PathBuf,
+        /// Ticks per run.
+        #[arg(long, default_value_t = 2000)]
+        ticks: u64,
+        /// Runs per configuration (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Team sizes (repeatable).
+        #[arg(long = "robots", default_value = "5")]
+        robots: Vec<u32>,
+    },
+    /// Run every benchmark and rewrite the generated blocks of BENCHMARKS.md.
+    All {
+        /// The file to rewrite.
+        #[arg(long, default_value = "BENCHMARKS.md")]
+        file: std::path::PathBuf,
+        /// Only these benchmarks (repeatable).
+        #[arg(long)]
+        only: Vec<String>,
+        /// List the benchmarks and their commands without running them.
+        #[arg(long)]
+        dry_run: bool,
+    },
     /// The echo side of the transport benchmark (started by `mpl bench transport`).
     #[command(hide = true)]
     EchoPeer {
@@ -51,6 +95,23 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
             steps,
             peer_python,
         } => learner::run(&data, reps, steps, peer_python),
+        BenchCmd::Latency {
+            file,
+            seconds,
+            iterations,
+            sets,
+        } => pipeline::latency(&file, seconds, iterations, &sets),
+        BenchCmd::Lockstep {
+            file,
+            ticks,
+            runs,
+            robots,
+        } => pipeline::lockstep(&file, ticks, runs, &robots),
+        BenchCmd::All {
+            file,
+            only,
+            dry_run,
+        } => all::run(&file, &only, dry_run),
         BenchCmd::EchoPeer { case, size, run_id } => transport::echo_peer(&case, size, &run_id),
     }
 }

@@ -278,3 +278,11 @@ fn echo_typed<T: Message>(case: &str, run_id: &str) -> anyhow::Result<i32> {
 }
 
 mod raw;
+
+/// The raw iceoryx2 baseline of the latency benchmark: p50 and p99 of the 64 B round trip
+/// with event wakeup (listener wait), µs.
+pub(super) fn raw_event_round_trip_us(iterations: u64) -> anyhow::Result<(f64, f64)> {
+    let run_id = format!("bench-{}-raw-baseline", std::process::id());
+    let s = raw::ping::<Blob64>("raw-event", 64, &run_id, iterations.max(100))?;
+    Ok((s.p50_us, s.p99_us))
+}

@@ -1,0 +1,172 @@
+//! Benchmarks of the whole multi-process pipeline, each run through `mpl launch`:
+//! `mpl bench latency` (per-hop p50 in real time beside the raw iceoryx2 round trip / 2,
+//! measured in the same invocation) and `mpl bench lockstep` (ticks per second).
+
+use std::path::Path;
+use std::process::Command;
+
+use anyhow::{bail, Context};
+use serde_json::Value;
+
+/// What one `mpl launch` left: its summary and its latency document.
+struct Run {
+    summary: Value,
+    latency: Value,
+}
+
+/// Runs `mpl launch FILE ARGS` in a fresh run directory and reads what it wrote.
+fn launch(file: &Path, args: &[String]) -> anyhow::Result<Run> {
+    let dir = std::env::temp_dir().join(format!(
+        "mpl-bench-{}-{}",
+        std::process::id(),
+        chrono::Local::now().format("%H%M%S%3f")
+    ));
+    let exe = std::env::current_exe().context("locating the mpl executable")?;
+    let out = Command::new(exe)
+        .arg("launch")
+        .arg(file)
+        .arg("--run-dir")
+        .arg(&dir)
+        .args(args)
+        .output()
+        .context("starting mpl launch")?;
+    if !out.status.success() {
+        bail!(
+            "mpl launch {} {} failed: {}",
+            file.display(),
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let read = |name: &str| -> anyhow::Result<Value> {
+        let p = dir.join(name);
+        let text = std::fs::read_to_string(&p).with_context(|| format!("{}", p.display()))?;
+        Ok(serde_json::from_str(&text)?)
+    };
+    let run = Run {
+        summary: read("summary.json")?,
+        latency: read("latency.json")?,
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(run)
+}
+
+fn us(ns: &Value) -> f64 {
+    ns.as_f64().unwrap_or(f64::NAN) / 1e3
+}
+
+/// Markdown line naming the machine of a latency document.
+fn machine_line(doc: &Value) -> String {
+    let m = &doc["machine"];
+    format!(
+        "machine: {}, {} CPUs online, Linux {}",
+        m["cpu_model"].as_str().unwrap_or("?"),
+        m["cpus_online"],
+        m["kernel"].as_str().unwrap_or("?")
+    )
+}
+
+/// `mpl bench latency`: the raw baseline, then a real-time run with event wakeup.
+pub fn latency(file: &Path, seconds: f64, iterations: u64, sets: &[String]) -> anyhow::Result<i32> {
+    let (raw_p50, raw_p99) = super::transport::raw_event_round_trip_us(iterations)?;
+    let half = raw_p50 / 2.0;
+    let ticks = (seconds * 20.0).round().max(1.0) as u64;
+    let mut args = vec![
+        "--mode".to_string(),
+        "realtime".into(),
+        "--ticks".into(),
+        ticks.to_string(),
+        "--set".into(),
+        "run.wakeup=\"event\"".into(),
+    ];
+    for s in sets {
+        args.extend(["--set".to_string(), s.clone()]);
+    }
+    let run = launch(file, &args)?;
+    let doc = &run.latency;
+    println!(
+        "{}; {} ticks in real time (tick {} s), {} robots, event wakeup",
+        machine_line(doc),
+        run.summary["ticks"],
+        doc["tick_s"],
+        doc["robots"]
+    );
+    println!();
+    println!("| kind | topic | publisher → subscriber | count | p50 µs | p99 µs | max µs | p50 / (raw RTT / 2) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    println!(
+        "| baseline | raw iceoryx2 64 B round trip / 2 (event, listener wait) | — | {iterations} | {half:.1} | {:.1} | — | 1.00 |",
+        raw_p99 / 2.0
+    );
+    for h in doc["hops"].as_array().into_iter().flatten() {
+        let p50 = us(&h["p50_ns"]);
+        println!(
+            "| {} | {} | {} → {} | {} | {p50:.1} | {:.1} | {:.1} | {:.2}x |",
+            h["kind"].as_str().unwrap_or("?"),
+            h["topic"].as_str().unwrap_or("?"),
+            h["publisher"].as_str().unwrap_or("?"),
+            h["subscriber"].as_str().unwrap_or("?"),
+            h["count"],
+            us(&h["p99_ns"]),
+            us(&h["max_ns"]),
+            p50 / half
+        );
+    }
+    println!();
+    let misses: Vec<String> = doc["services"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .map(|(n, v)| format!("{n} {}", v["deadline_misses"]))
+        .collect();
+    println!("deadline misses: {}", misses.join(", "));
+    Ok(0)
+}
+
+/// The p50 of physics' end-to-end command latency (state published to command received), µs.
+fn end_to_end_p50_us(doc: &Value) -> Option<f64> {
+    doc["hops"].as_array()?.iter().find_map(|h| {
+        (h["kind"] == "end_to_end" && h["topic"] == "command" && h["subscriber"] == "physics")
+            .then(|| us(&h["p50_ns"]))
+    })
+}
+
+/// `mpl bench lockstep`: ticks per second of lockstep runs, event wakeup and busy polling.
+pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow::Result<i32> {
+    println!(
+        "| robots | wakeup | ticks | ticks/s per run | median ticks/s | e2e p50 µs (median run) |"
+    );
+    println!("|---|---|---|---|---|---|");
+    let mut machine = None;
+    for &n in robots {
+        for wakeup in ["event", "busy-poll"] {
+            let mut rates = Vec::new();
+            for _ in 0..runs.max(1) {
+                let args: Vec<String> = vec![
+                    "--mode".into(),
+                    "lockstep".into(),
+                    "--ticks".into(),
+                    ticks.to_string(),
+                    "--set".into(),
+                    format!("run.wakeup=\"{wakeup}\""),
+                    "--set".into(),
+                    format!("scenario.robots={n}"),
+                ];
+                let run = launch(file, &args)?;
+                let rate = run.summary["ticks_per_s"].as_f64().unwrap_or(f64::NAN);
+                rates.push((rate, end_to_end_p50_us(&run.latency).unwrap_or(f64::NAN)));
+                machine.get_or_insert_with(|| machine_line(&run.latency));
+            }
+            let all: Vec<String> = rates.iter().map(|r| format!("{:.0}", r.0)).collect();
+            rates.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (median, e2e) = rates[rates.len() / 2];
+            println!(
+                "| {n} | {wakeup} | {ticks} | {} | {median:.0} | {e2e:.1} |",
+                all.join(" / ")
+            );
+        }
+    }
+    println!();
+    println!("{}", machine.unwrap_or_default());
+    Ok(0)
+}
