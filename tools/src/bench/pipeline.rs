@@ -4,9 +4,13 @@
 
 use std::path::Path;
 use std::process::Command;
+use std::time::Duration;
 
 use anyhow::{bail, Context};
 use serde_json::Value;
+
+/// Round trips of the paced raw baseline (one per 50 ms: 10 s).
+const PACED_ROUND_TRIPS: u64 = 200;
 
 /// What one `mpl launch` left: its summary and its latency document.
 struct Run {
@@ -66,10 +70,14 @@ fn machine_line(doc: &Value) -> String {
     )
 }
 
-/// `mpl bench latency`: the raw baseline, then a real-time run with event wakeup.
+/// `mpl bench latency`: the raw baselines, then a real-time run with event wakeup.
 pub fn latency(file: &Path, seconds: f64, iterations: u64, sets: &[String]) -> anyhow::Result<i32> {
-    let (raw_p50, raw_p99) = super::transport::raw_event_round_trip_us(iterations)?;
-    let half = raw_p50 / 2.0;
+    use super::transport::raw_event_baseline_us as raw;
+    // The baseline: back-to-back round trips, both sides hot.
+    let [rtt50, rtt99, _, _] = raw(iterations, Duration::ZERO)?;
+    // Like for like: one ping per control period, the echo side idle in between; its one-way
+    // time is stamped as the pipeline's hops are.
+    let [prtt50, prtt99, one50, one99] = raw(PACED_ROUND_TRIPS, Duration::from_millis(50))?;
     let ticks = (seconds * 20.0).round().max(1.0) as u64;
     let mut args = vec![
         "--mode".to_string(),
@@ -92,16 +100,33 @@ pub fn latency(file: &Path, seconds: f64, iterations: u64, sets: &[String]) -> a
         doc["robots"]
     );
     println!();
-    println!("| kind | topic | publisher → subscriber | count | p50 µs | p99 µs | max µs | p50 / (raw RTT / 2) |");
-    println!("|---|---|---|---|---|---|---|---|");
-    println!(
-        "| baseline | raw iceoryx2 64 B round trip / 2 (event, listener wait) | — | {iterations} | {half:.1} | {:.1} | — | 1.00 |",
-        raw_p99 / 2.0
+    println!("| kind | topic | publisher → subscriber | count | p50 µs | p99 µs | max µs | p50 / (raw RTT / 2) | p50 / paced raw one way |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let half = rtt50 / 2.0;
+    let base = |what: &str, n: u64, p50: f64, p99: f64| {
+        println!(
+            "| baseline | raw iceoryx2 64 B, event wakeup: {what} | — | {n} | {p50:.1} | {p99:.1} | — | {:.2}x | {:.2}x |",
+            p50 / half,
+            p50 / one50
+        );
+    };
+    base(
+        "round trip / 2, back to back",
+        iterations,
+        half,
+        rtt99 / 2.0,
     );
+    base(
+        "round trip / 2, one per 50 ms",
+        PACED_ROUND_TRIPS,
+        prtt50 / 2.0,
+        prtt99 / 2.0,
+    );
+    base("one way, one per 50 ms", PACED_ROUND_TRIPS, one50, one99);
     for h in doc["hops"].as_array().into_iter().flatten() {
         let p50 = us(&h["p50_ns"]);
         println!(
-            "| {} | {} | {} → {} | {} | {p50:.1} | {:.1} | {:.1} | {:.2}x |",
+            "| {} | {} | {} → {} | {} | {p50:.1} | {:.1} | {:.1} | {:.2}x | {:.2}x |",
             h["kind"].as_str().unwrap_or("?"),
             h["topic"].as_str().unwrap_or("?"),
             h["publisher"].as_str().unwrap_or("?"),
@@ -109,7 +134,8 @@ pub fn latency(file: &Path, seconds: f64, iterations: u64, sets: &[String]) -> a
             h["count"],
             us(&h["p99_ns"]),
             us(&h["max_ns"]),
-            p50 / half
+            p50 / half,
+            p50 / one50
         );
     }
     println!();

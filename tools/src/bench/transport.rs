@@ -174,7 +174,9 @@ fn human(size: usize) -> String {
 fn measure<T: Message>(case: &str, size: usize, run_id: &str, iters: u64) -> anyhow::Result<Stats> {
     match case {
         "runtime-event" | "runtime-busy" => runtime_ping::<T>(case, size, run_id, iters),
-        "raw-event" | "raw-busy" => raw::ping::<T>(case, size, run_id, iters),
+        "raw-event" | "raw-busy" => {
+            raw::ping::<T>(case, size, run_id, iters, Duration::ZERO).map(|(rtt, _)| rtt)
+        }
         "unix-socket" => socket_ping(size, run_id, iters),
         _ => bail!("unknown case {case}"),
     }
@@ -279,10 +281,10 @@ fn echo_typed<T: Message>(case: &str, run_id: &str) -> anyhow::Result<i32> {
 
 mod raw;
 
-/// The raw iceoryx2 baseline of the latency benchmark: p50 and p99 of the 64 B round trip
-/// with event wakeup (listener wait), µs.
-pub(super) fn raw_event_round_trip_us(iterations: u64) -> anyhow::Result<(f64, f64)> {
-    let run_id = format!("bench-{}-raw-baseline", std::process::id());
-    let s = raw::ping::<Blob64>("raw-event", 64, &run_id, iterations.max(100))?;
-    Ok((s.p50_us, s.p99_us))
+/// The raw iceoryx2 baseline of the latency benchmark, 64 B with event wakeup (listener
+/// wait), `pause` slept between round trips: (round trip p50, p99; one way p50, p99), µs.
+pub(super) fn raw_event_baseline_us(iterations: u64, pause: Duration) -> anyhow::Result<[f64; 4]> {
+    let run_id = format!("bench-{}-raw-{}", std::process::id(), pause.as_millis());
+    let (rtt, one) = raw::ping::<Blob64>("raw-event", 64, &run_id, iterations.max(10), pause)?;
+    Ok([rtt.p50_us, rtt.p99_us, one.p50_us, one.p99_us])
 }

@@ -77,7 +77,10 @@ fn open<T: Message>(run_id: &str, busy: bool, send: &str, recv: &str) -> anyhow:
 }
 
 impl<T: Message> Ends<T> {
-    fn send(&self, tick: u64, from: Option<&T>) -> anyhow::Result<()> {
+    /// Sends `tick` (a copy of `from` if given). A ping is stamped with its publish time; an
+    /// echo (`received_ns`: when its ping arrived) carries the ping's publish stamp in
+    /// `origin_ns` and its arrival in `publish_ns`, so the pinger gets the one-way latency.
+    fn send(&self, tick: u64, from: Option<&T>, received_ns: Option<u64>) -> anyhow::Result<()> {
         let s = self.publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
         // SAFETY: as in the runtime publisher: the chunk is initialised shared memory and any
         // bytes are a valid `T`.
@@ -85,8 +88,16 @@ impl<T: Message> Ends<T> {
         if let Some(m) = from {
             *s.payload_mut() = *m;
         }
-        s.payload_mut().header_mut().tick = tick;
-        s.payload_mut().header_mut().source = mpl_schema::SourceId::Tool as u32;
+        let h = s.payload_mut().header_mut();
+        h.tick = tick;
+        h.source = mpl_schema::SourceId::Tool as u32;
+        match received_ns {
+            Some(at) => {
+                h.origin_ns = h.publish_ns;
+                h.publish_ns = at;
+            }
+            None => h.publish_ns = mpl_runtime::monotonic_ns(),
+        }
         s.send().map_err(|e| anyhow!("{e:?}"))?;
         if !self.busy {
             self.notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
@@ -117,20 +128,22 @@ impl<T: Message> Ends<T> {
     }
 }
 
-/// Ping side of the raw baseline.
+/// Ping side of the raw baseline: round-trip and one-way (ping published to ping received)
+/// times; `pause` is slept after every round trip (zero: back to back).
 pub fn ping<T: Message>(
     case: &str,
     size: usize,
     run_id: &str,
     iters: u64,
-) -> anyhow::Result<Stats> {
+    pause: Duration,
+) -> anyhow::Result<(Stats, Stats)> {
     let busy = case.ends_with("busy");
     let result = (|| {
         let ends = open::<T>(run_id, busy, "bench/ping", "bench/pong")?;
         let mut peer = super::spawn_peer(case, size, run_id)?;
         let mut k = 0;
         loop {
-            ends.send(k, None)?;
+            ends.send(k, None, None)?;
             // Drain stale answers until the one for k arrives or 50 ms pass.
             let t0 = Instant::now();
             let mut answered = false;
@@ -146,23 +159,31 @@ pub fn ping<T: Message>(
             k += 1;
         }
         let mut samples = Vec::with_capacity(iters as usize);
+        let mut one_way = Vec::with_capacity(iters as usize);
         for i in 0..iters {
             let tick = k + 1 + i;
             let t0 = Instant::now();
-            ends.send(tick, None)?;
+            ends.send(tick, None, None)?;
             loop {
                 let s = ends
                     .recv(Duration::from_secs(5))?
                     .ok_or_else(|| anyhow!("the echo peer stopped answering"))?;
-                if s.payload().header().tick == tick {
+                let h = s.payload().header();
+                if h.tick == tick {
+                    one_way.push(Duration::from_nanos(
+                        h.publish_ns.saturating_sub(h.origin_ns),
+                    ));
                     break;
                 }
             }
             samples.push(t0.elapsed());
+            if !pause.is_zero() {
+                std::thread::sleep(pause);
+            }
         }
-        ends.send(STOP, None)?;
+        ends.send(STOP, None, None)?;
         peer.wait()?;
-        anyhow::Ok(stats(samples))
+        anyhow::Ok((stats(samples), stats(one_way)))
     })();
     RunSpec::new(run_id, mpl_runtime::Wakeup::Event)?.remove_resources();
     result
@@ -175,10 +196,11 @@ pub fn echo<T: Message>(case: &str, run_id: &str) -> anyhow::Result<i32> {
         let Some(m) = ends.recv(Duration::from_secs(30))? else {
             return Ok(1);
         };
+        let received_ns = mpl_runtime::monotonic_ns();
         let tick = m.payload().header().tick;
         if tick == STOP {
             return Ok(0);
         }
-        ends.send(tick, Some(m.payload()))?;
+        ends.send(tick, Some(m.payload()), Some(received_ns))?;
     }
 }
