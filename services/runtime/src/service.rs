@@ -39,6 +39,9 @@ pub enum WaitError {
 /// How long an event wait sleeps before it re-checks for a stop request and heartbeats.
 const POLL_SLICE: Duration = Duration::from_millis(50);
 
+/// Busy polling gives up the core (sched_yield) after this many empty polls.
+const SPINS_PER_YIELD: u32 = 64;
+
 /// One service process's connection to a run.
 pub struct Runtime {
     node: Node<ipc::Service>,
@@ -257,6 +260,11 @@ impl Runtime {
                 Wakeup::BusyPoll => {
                     core::hint::spin_loop();
                     spins = spins.wrapping_add(1);
+                    if spins.is_multiple_of(SPINS_PER_YIELD) {
+                        // With more spinning services than cores, the one we wait for may
+                        // need this core; with a core to spare this returns at once.
+                        std::thread::yield_now();
+                    }
                     if spins.is_multiple_of(4096) {
                         self.beat()?;
                     }
