@@ -128,13 +128,17 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
             Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()),
         );
         drop((health, episodes));
+        if let Err(e) = rt.write_latency(&run_dir) {
+            say(&format!("{e}"));
+        }
         drop(rt);
         outcome
     };
     let removed = spec.remove_resources();
     let wall = started.elapsed().as_secs_f64();
     summary::write(&run_dir, &loaded, &spec, &services, &outcome, wall, removed)?;
-    let names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
+    let mut names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
+    names.push("launcher".into());
     latency::write(&run_dir, &loaded, &spec, &names)?;
     match &outcome {
         Outcome::Completed => say(&format!(
