@@ -39,7 +39,11 @@ pub enum WaitError {
 /// How long an event wait sleeps before it re-checks for a stop request and heartbeats.
 const POLL_SLICE: Duration = Duration::from_millis(50);
 
-/// Busy polling gives up the core (sched_yield) after this many empty polls.
+/// How long a busy-polling wait spins before it starts yielding (a running peer answers
+/// within a few µs).
+const SPIN_ONLY: Duration = Duration::from_micros(20);
+
+/// Then it gives up the core (sched_yield) every this many empty polls.
 const SPINS_PER_YIELD: u32 = 64;
 
 /// One service process's connection to a run.
@@ -260,7 +264,7 @@ impl Runtime {
                 Wakeup::BusyPoll => {
                     core::hint::spin_loop();
                     spins = spins.wrapping_add(1);
-                    if spins.is_multiple_of(SPINS_PER_YIELD) {
+                    if spins.is_multiple_of(SPINS_PER_YIELD) && start.elapsed() >= SPIN_ONLY {
                         // With more spinning services than cores, the one we wait for may
                         // need this core; with a core to spare this returns at once.
                         std::thread::yield_now();
