@@ -139,7 +139,9 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
     summary::write(&run_dir, &loaded, &spec, &services, &outcome, wall, removed)?;
     let mut names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
     names.push("launcher".into());
-    latency::write(&run_dir, &loaded, &spec, &names)?;
+    if let Err(e) = latency::write(&run_dir, &loaded, &spec, &names) {
+        say(&format!("latency table not written: {e:#}"));
+    }
     match &outcome {
         Outcome::Completed => say(&format!(
             "run completed in {wall:.2} s; summary in {}",
