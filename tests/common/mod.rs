@@ -199,10 +199,13 @@ impl Background {
         let t0 = Instant::now();
         while t0.elapsed() < limit {
             if let Some(status) = self.child.try_wait().unwrap() {
-                while let Ok(l) = self.lines.try_recv() {
+                let took = t0.elapsed();
+                // The reader thread may still hold the last lines: read until it sees the end
+                // of the pipe.
+                while let Ok(l) = self.lines.recv_timeout(Duration::from_secs(2)) {
                     self.seen.push(l);
                 }
-                return (status.code(), t0.elapsed());
+                return (status.code(), took);
             }
             std::thread::sleep(Duration::from_millis(10));
         }
