@@ -1,6 +1,8 @@
 //! [`Runtime`]: one service's node, ports, lockstep waiting, health and shutdown.
 
 use core::time::Duration;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
 
 use iceoryx2::node::{Node, NodeBuilder};
 use iceoryx2::prelude::*;
@@ -9,6 +11,8 @@ use thiserror::Error;
 
 use crate::error::RuntimeError;
 use crate::health::HealthReporter;
+use crate::latency::file::{self as latency_file, ServiceLatency};
+use crate::latency::TopicLatency;
 use crate::pubsub::{Publisher, Received, Subscriber};
 use crate::run::{RunSpec, Wakeup};
 use crate::shutdown;
@@ -35,6 +39,13 @@ pub enum WaitError {
 /// How long an event wait sleeps before it re-checks for a stop request and heartbeats.
 const POLL_SLICE: Duration = Duration::from_millis(50);
 
+/// How long a busy-polling wait spins before it starts yielding (a running peer answers
+/// within a few µs).
+const SPIN_ONLY: Duration = Duration::from_micros(20);
+
+/// Then it gives up the core (sched_yield) every this many empty polls.
+const SPINS_PER_YIELD: u32 = 64;
+
 /// One service process's connection to a run.
 pub struct Runtime {
     node: Node<ipc::Service>,
@@ -42,6 +53,9 @@ pub struct Runtime {
     source: SourceId,
     health: Option<HealthReporter>,
     ticks: u64,
+    instance: String,
+    latency: Mutex<Vec<Arc<Mutex<TopicLatency>>>>,
+    deadline_misses: u64,
 }
 
 impl Runtime {
@@ -77,6 +91,9 @@ impl Runtime {
             source,
             health: Some(HealthReporter::new(health_pub, instance)),
             ticks: 0,
+            instance: instance.to_string(),
+            latency: Mutex::new(Vec::new()),
+            deadline_misses: 0,
         })
     }
 
@@ -120,7 +137,53 @@ impl Runtime {
 
     /// A pipeline subscriber on `topic` (small buffer, the run's wakeup mode).
     pub fn subscriber<T: Message>(&self, topic: Topic) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(&self.node, topic, self.spec.wakeup, None)
+        Subscriber::open(
+            &self.node,
+            topic,
+            self.spec.wakeup,
+            None,
+            self.recorder(topic),
+        )
+    }
+
+    /// A latency recorder for a new subscriber on `topic`, kept for [`Self::write_latency`].
+    fn recorder(&self, topic: Topic) -> Option<Arc<Mutex<TopicLatency>>> {
+        let r = Arc::new(Mutex::new(TopicLatency::new(topic)));
+        self.latency.lock().ok()?.push(Arc::clone(&r));
+        Some(r)
+    }
+
+    /// Counts `n` ticks whose deadline this service missed (a state it skipped, a period it
+    /// overran); written with the latency histograms.
+    pub fn missed_deadlines(&mut self, n: u64) {
+        self.deadline_misses += n;
+    }
+
+    /// What this process measured so far: every subscriber's histograms, its CPU affinity and
+    /// its deadline misses.
+    pub fn latency(&self) -> ServiceLatency {
+        let mut s = ServiceLatency {
+            service: self.instance.clone(),
+            pids: vec![std::process::id()],
+            wakeup: self.spec.wakeup.name().to_string(),
+            cpu_affinity: latency_file::cpu_affinity(),
+            deadline_misses: self.deadline_misses,
+            hops: Vec::new(),
+        };
+        if let Ok(recorders) = self.latency.lock() {
+            let guards: Vec<_> = recorders.iter().filter_map(|r| r.lock().ok()).collect();
+            s.add_topics(guards.iter().map(|g| &**g));
+        }
+        s
+    }
+
+    /// Writes [`Self::latency`] to `<run_dir>/latency/<service>.json` (atomically, adding to
+    /// what an earlier process of this service wrote there). Call once, at exit.
+    pub fn write_latency(&self, run_dir: &Path) -> Result<(), RuntimeError> {
+        let path = latency_file::path(run_dir, &self.instance);
+        self.latency()
+            .write_merged(&path)
+            .map_err(|source| RuntimeError::LatencyFile { path, source })
     }
 
     /// A subscriber with a chosen buffer depth (logger, tools).
@@ -129,7 +192,13 @@ impl Runtime {
         topic: Topic,
         buffer: usize,
     ) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(&self.node, topic, self.spec.wakeup, Some(buffer))
+        Subscriber::open(
+            &self.node,
+            topic,
+            self.spec.wakeup,
+            Some(buffer),
+            self.recorder(topic),
+        )
     }
 
     /// Announces that every port is open.
@@ -195,6 +264,11 @@ impl Runtime {
                 Wakeup::BusyPoll => {
                     core::hint::spin_loop();
                     spins = spins.wrapping_add(1);
+                    if spins.is_multiple_of(SPINS_PER_YIELD) && start.elapsed() >= SPIN_ONLY {
+                        // With more spinning services than cores, the one we wait for may
+                        // need this core; with a core to spare this returns at once.
+                        std::thread::yield_now();
+                    }
                     if spins.is_multiple_of(4096) {
                         self.beat()?;
                     }

@@ -2,6 +2,7 @@
 //! supervise them with their restart policies, stop them all cleanly, write the run directory.
 
 pub(crate) mod child;
+pub mod latency;
 pub(crate) mod sidecar;
 mod summary;
 
@@ -142,12 +143,20 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
             Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()),
         );
         drop((health, episodes));
+        if let Err(e) = rt.write_latency(&run_dir) {
+            say(&format!("{e}"));
+        }
         drop(rt);
         outcome
     };
     let removed = spec.remove_resources();
     let wall = started.elapsed().as_secs_f64();
     summary::write(&run_dir, &loaded, &spec, &services, &outcome, wall, removed)?;
+    let mut names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
+    names.push("launcher".into());
+    if let Err(e) = latency::write(&run_dir, &loaded, &spec, &names) {
+        say(&format!("latency table not written: {e:#}"));
+    }
     match &outcome {
         Outcome::Completed => say(&format!(
             "run completed in {wall:.2} s; summary in {}",
