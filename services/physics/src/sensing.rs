@@ -1,12 +1,22 @@
 //! Behaviour R and the feature vector I (spec/mpl.md sections 1 and 2), measured from the
-//! true state.
+//! true state and the site.
 
 use nalgebra::Vector3;
 
+use crate::obstacles::ObstacleField;
 use crate::point_mass::PointMass;
 
 /// Physical ranges of the four behaviours: inner distance, height, speed, safety distance.
 pub const BEHAVIOUR_RANGES: [(f64, f64); 4] = [(2.0, 5.0), (0.0, 30.0), (3.0, 8.0), (0.0, 3.0)];
+
+/// Radius around the centroid c in which the building density I[7] is measured, m.
+pub const DENSITY_RADIUS: f64 = 30.0;
+/// Spacing of the ground lattice the density is sampled on, m.
+pub const DENSITY_LATTICE: f64 = 3.0;
+/// Scale of the obstacle entries I[8..=11], m.
+pub const OBSTACLE_SCALE: f64 = 30.0;
+/// Scale of the target entries I[12..=15], m.
+pub const TARGET_SCALE: f64 = 50.0;
 
 /// (physical − low) / (high − low), clipped to [0, 1].
 pub fn normalise(index: usize, physical: f64) -> f64 {
@@ -14,74 +24,133 @@ pub fn normalise(index: usize, physical: f64) -> f64 {
     ((physical - lo) / (hi - lo)).clamp(0.0, 1.0)
 }
 
-/// Mean over robots of the horizontal distance to the nearest other robot (0 for one robot).
-pub fn mean_nearest_neighbour(robots: &[PointMass]) -> f64 {
-    if robots.len() < 2 {
-        return 0.0;
-    }
-    let mut sum = 0.0;
-    for (i, a) in robots.iter().enumerate() {
-        let mut best = f64::INFINITY;
-        for (j, b) in robots.iter().enumerate() {
-            if i != j {
-                best = best.min((a.pos.xy() - b.pos.xy()).norm());
-            }
-        }
-        sum += best;
-    }
-    sum / robots.len() as f64
+/// What the team has around it, for the scene-dependent entries of I.
+#[derive(Debug, Clone, Copy)]
+pub struct Surroundings<'a> {
+    /// The site's obstacle pieces (empty in open terrain).
+    pub field: &'a ObstacleField,
+    /// The nearest unvisited target to the centroid, if any is left, m.
+    pub target: Option<Vector3<f64>>,
 }
 
-/// Measured behaviour R and feature vector I of one tick, sharing the O(N²) nearest-neighbour
-/// pass. `clearance` is the smallest distance of any robot to an obstacle surface (infinite
-/// in open terrain).
-pub fn sense(robots: &[PointMass], clearance: f64) -> ([f64; 4], [f64; 20]) {
-    let spacing = mean_nearest_neighbour(robots);
-    (
-        behaviour(robots, spacing, clearance),
-        features(robots, spacing),
-    )
+/// Team measurements shared by R and I.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeamMeasures {
+    /// Mean horizontal nearest-neighbour distance, m.
+    pub spacing: f64,
+    /// Smallest clearance of any robot's body to an obstacle surface, m (infinite without
+    /// obstacles).
+    pub clearance: f64,
 }
 
-/// Measured behaviour R, normalised, given the mean nearest-neighbour distance `spacing`.
-fn behaviour(robots: &[PointMass], spacing: f64, clearance: f64) -> [f64; 4] {
+/// Measured behaviour R (normalised) and feature vector I of one tick.
+pub fn sense(
+    robots: &[PointMass],
+    m: &TeamMeasures,
+    around: &Surroundings,
+) -> ([f64; 4], [f64; 20]) {
+    (behaviour(robots, m), features(robots, m.spacing, around))
+}
+
+/// Measured behaviour R, normalised: mean nearest-neighbour distance, mean altitude, mean
+/// horizontal speed, min clearance to any obstacle surface.
+pub fn behaviour(robots: &[PointMass], m: &TeamMeasures) -> [f64; 4] {
     let n = robots.len().max(1) as f64;
     let height = robots.iter().map(|r| r.pos.z).sum::<f64>() / n;
     let speed = robots.iter().map(|r| r.vel.xy().norm()).sum::<f64>() / n;
     [
-        normalise(0, spacing),
+        normalise(0, m.spacing),
         normalise(1, height),
         normalise(2, speed),
-        normalise(3, clearance),
+        normalise(3, m.clearance),
     ]
 }
 
-/// The 20-value feature vector I, each entry clipped to [-1, 1]. The scene-dependent entries
-/// (density, obstacle and target geometry) read "nothing near" until the site lands.
-fn features(robots: &[PointMass], spacing: f64) -> [f64; 20] {
+/// Fraction of the ground within [`DENSITY_RADIUS`] of `(x, y)` under an obstacle, sampled on
+/// a lattice of [`DENSITY_LATTICE`].
+pub fn density(field: &ObstacleField, x: f64, y: f64) -> f64 {
+    if field.is_empty() {
+        return 0.0;
+    }
+    let k = (DENSITY_RADIUS / DENSITY_LATTICE) as i32;
+    let (mut inside, mut covered) = (0u32, 0u32);
+    for i in -k..=k {
+        for j in -k..=k {
+            let (dx, dy) = (i as f64 * DENSITY_LATTICE, j as f64 * DENSITY_LATTICE);
+            if dx * dx + dy * dy <= DENSITY_RADIUS * DENSITY_RADIUS {
+                inside += 1;
+                covered += u32::from(field.covers(x + dx, y + dy));
+            }
+        }
+    }
+    f64::from(covered) / f64::from(inside)
+}
+
+/// The 20-value feature vector I of spec/mpl.md section 2, each entry clipped to [-1, 1].
+/// `spacing` is the mean nearest-neighbour distance; the obstacle entries use the surface
+/// nearest to the centroid c, the target entries the nearest unvisited target (horizontal
+/// distance, the same one that marks a target visited).
+pub fn features(robots: &[PointMass], spacing: f64, around: &Surroundings) -> [f64; 20] {
     let n = robots.len().max(1) as f64;
     let mut f = [0.0; 20];
+    let c: Vector3<f64> = robots.iter().map(|r| r.pos).sum::<Vector3<f64>>() / n;
     let mean_vel: Vector3<f64> = robots.iter().map(|r| r.vel).sum::<Vector3<f64>>() / n;
-    let speeds: Vec<f64> = robots.iter().map(|r| r.vel.norm()).collect();
-    let mean_speed = speeds.iter().sum::<f64>() / n;
-    let var = speeds.iter().map(|s| (s - mean_speed).powi(2)).sum::<f64>() / n;
-    f[0] = robots.iter().map(|r| r.pos.z).sum::<f64>() / n / 30.0;
+    let mean_speed = robots.iter().map(|r| r.vel.norm()).sum::<f64>() / n;
+    let var = robots
+        .iter()
+        .map(|r| (r.vel.norm() - mean_speed).powi(2))
+        .sum::<f64>()
+        / n;
+    f[0] = c.z / 30.0;
     f[1] = mean_speed / 8.0;
     f[2] = var.sqrt() / 8.0;
     f[3] = robots.iter().map(|r| r.acc.norm()).sum::<f64>() / n / 6.0;
     f[4] = (spacing - 2.0) / 3.0;
     let heading = mean_vel.xy();
-    if heading.norm() > 1e-9 {
-        f[5] = heading.x / heading.norm();
-        f[6] = heading.y / heading.norm();
+    let dir = if heading.norm() > 1e-9 {
+        heading / heading.norm()
     } else {
-        f[5] = 1.0;
+        nalgebra::Vector2::new(1.0, 0.0)
+    };
+    f[5] = dir.x;
+    f[6] = dir.y;
+    let v = f[1].clamp(-1.0, 1.0);
+    let closing = |rel: &Vector3<f64>| {
+        let xy = rel.xy();
+        if xy.norm() > 1e-9 {
+            v * dir.dot(&(xy / xy.norm()))
+        } else {
+            0.0
+        }
+    };
+    f[7] = density(around.field, c.x, c.y);
+    match around.field.nearest(&c) {
+        Some(o) => {
+            let rel = o.point - c;
+            f[8] = rel.x / OBSTACLE_SCALE;
+            f[9] = rel.y / OBSTACLE_SCALE;
+            f[10] = rel.z / OBSTACLE_SCALE;
+            let d = o.distance.max(0.0);
+            f[11] = (d / OBSTACLE_SCALE).min(1.0);
+            f[16] = f64::from(u8::from(f[11] < 0.3));
+            f[18] = closing(&rel);
+        }
+        None => f[11] = 1.0,
     }
-    // No obstacle or target known: distances read "far" (clipped to 1), flags and closing 0.
-    f[11] = 1.0;
-    f[15] = 1.0;
-    for v in &mut f {
-        *v = v.clamp(-1.0, 1.0);
+    match around.target {
+        Some(t) => {
+            let rel = t - c;
+            f[12] = rel.x / TARGET_SCALE;
+            f[13] = rel.y / TARGET_SCALE;
+            f[14] = rel.z / TARGET_SCALE;
+            f[15] = (rel.xy().norm() / TARGET_SCALE).min(1.0);
+            f[17] = f64::from(u8::from(f[15] < 0.3));
+            f[19] = closing(&rel);
+        }
+        None => f[15] = 1.0,
+    }
+    for x in &mut f {
+        *x = x.clamp(-1.0, 1.0);
     }
     f
 }
@@ -89,6 +158,7 @@ fn features(robots: &[PointMass], spacing: f64) -> [f64; 20] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::site::{Site, SiteBox};
 
     #[test]
     fn normalisation_clips_and_scales() {
@@ -97,12 +167,51 @@ mod tests {
         assert_eq!(normalise(1, -3.0), 0.0);
     }
 
+    fn team(x: f64, vx: f64) -> Vec<PointMass> {
+        (0..3)
+            .map(|k| PointMass {
+                pos: Vector3::new(x, 50.0 + 3.0 * (k as f64 - 1.0), 10.0),
+                vel: Vector3::new(vx, 0.0, 0.0),
+                acc: Vector3::zeros(),
+            })
+            .collect()
+    }
+
     #[test]
-    fn nearest_neighbour_of_a_line() {
-        let r: Vec<PointMass> = [0.0, 2.0, 5.0]
-            .iter()
-            .map(|x| PointMass::at(Vector3::new(*x, 0.0, 1.0)))
-            .collect();
-        assert!((mean_nearest_neighbour(&r) - (2.0 + 2.0 + 3.0) / 3.0).abs() < 1e-12);
+    fn a_team_flying_at_a_wall_reads_near_obstacle_and_closing() {
+        let mut site = Site::open(200.0, [10.0, 10.0, 10.0]);
+        // A wall whose face is at x = 100, taller than the team.
+        site.boxes.push(SiteBox {
+            center: [105.0, 50.0, 10.0],
+            half_extents: [5.0, 40.0, 10.0],
+            yaw: 0.0,
+        });
+        let field = ObstacleField::new(&site);
+        let around = Surroundings {
+            field: &field,
+            target: Some(Vector3::new(94.0, 50.0, 0.0)),
+        };
+        let f = features(&team(94.0, 4.0), 3.0, &around);
+        assert!((f[8] - 6.0 / 30.0).abs() < 1e-12 && f[9].abs() < 1e-12);
+        assert!((f[11] - 0.2).abs() < 1e-12);
+        assert_eq!(f[16], 1.0);
+        assert!((f[18] - 0.5).abs() < 1e-12, "closing at v = 4/8 head-on");
+        // The wall covers x >= 100 of the 30 m disc around x = 94.
+        assert!(f[7] > 0.2 && f[7] < 0.5, "density {}", f[7]);
+        assert_eq!((f[15], f[17]), (0.0, 1.0));
+        assert!((f[14] + 10.0 / 50.0).abs() < 1e-12);
+        // Far in open terrain: "far", no flags.
+        let f = features(
+            &team(20.0, 4.0),
+            3.0,
+            &Surroundings {
+                target: None,
+                ..around
+            },
+        );
+        assert_eq!(
+            (f[7], f[11], f[15], f[16], f[17]),
+            (0.0, 1.0, 1.0, 0.0, 0.0)
+        );
     }
 }

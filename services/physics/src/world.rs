@@ -7,19 +7,32 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::contacts::{CollisionCounts, Contacts};
 use crate::delay::DelayLine;
 use crate::gps::GpsError;
+use crate::mission::Mission;
+use crate::neighbours::NeighbourGrid;
+use crate::obstacles::ObstacleField;
 use crate::point_mass::PointMass;
 use crate::preset::FlawPreset;
-use crate::sensing;
+use crate::sensing::{self, Surroundings, TeamMeasures};
+use crate::site::{Domain, Site};
 
 /// Contact flag bits (same values as the `state` message's robot flags).
 pub mod flags {
     /// Within r_coll of another robot.
     pub const ROBOT_CONTACT: u32 = 1;
+    /// The body (radius r_body) touches an obstacle piece.
+    pub const OBSTACLE_CONTACT: u32 = 2;
     /// On the ground.
     pub const GROUND_CONTACT: u32 = 4;
+    /// Outside the site's domain.
+    pub const OUTSIDE_SITE: u32 = 8;
 }
+
+/// Body radius r_body of a robot (spec/flocking.md section 3.5), m: an obstacle contact is a
+/// body within this distance of a surface, and the clearance R[3] is measured from the body.
+pub const R_BODY: f64 = 0.5;
 
 /// Why a world cannot be built.
 #[derive(Debug, Error, PartialEq)]
@@ -85,9 +98,12 @@ pub struct World {
     robots: Vec<PointMass>,
     gps: Vec<GpsError>,
     shared: DelayLine<Vec<Measured>>,
-    contact: Vec<bool>,
-    flags: Vec<u32>,
-    collision_events: u64,
+    contacts: Contacts,
+    field: ObstacleField,
+    domain: Option<Domain>,
+    mission: Mission,
+    grid: NeighbourGrid,
+    measures: TeamMeasures,
     rng: ChaCha8Rng,
     tick: u64,
 }
@@ -97,10 +113,29 @@ fn to3(v: &Vector3<f64>) -> [f64; 3] {
 }
 
 impl World {
-    /// A world at tick 0: robots at rest on a square grid around `start`.
+    /// A world at tick 0 in open terrain (no obstacles, no targets, no bounds): robots at
+    /// rest on a square grid around `start`.
     pub fn new(cfg: WorldConfig) -> Result<Self, WorldError> {
         let positions = grid(cfg.robots, cfg.start, cfg.spacing);
-        Self::with_robots(cfg, positions.into_iter().map(PointMass::at).collect(), 0)
+        Self::with_robots(
+            cfg,
+            positions.into_iter().map(PointMass::at).collect(),
+            0,
+            None,
+        )
+    }
+
+    /// A world at tick 0 over `site`: robots at rest on a square grid around `cfg.start`
+    /// (normally the site's start area), contacts with its obstacles and ground, its
+    /// targets to visit.
+    pub fn on_site(cfg: WorldConfig, site: &Site) -> Result<Self, WorldError> {
+        let positions = grid(cfg.robots, cfg.start, cfg.spacing);
+        Self::with_robots(
+            cfg,
+            positions.into_iter().map(PointMass::at).collect(),
+            0,
+            Some(site),
+        )
     }
 
     /// A world resumed at `tick` from known true states (a restarted physics process). The
@@ -126,6 +161,7 @@ impl World {
             },
             robots,
             tick,
+            None,
         )
     }
 
@@ -133,6 +169,7 @@ impl World {
         cfg: WorldConfig,
         robots: Vec<PointMass>,
         tick: u64,
+        site: Option<&Site>,
     ) -> Result<Self, WorldError> {
         let check = |field: &'static str, value: f64, ok: bool, allowed: &'static str| {
             if ok && value.is_finite() {
@@ -169,9 +206,18 @@ impl World {
             robots,
             gps: vec![GpsError::default(); n],
             shared: DelayLine::new(delay_ticks, Vec::new()),
-            contact: vec![false; n * n],
-            flags: vec![0; n],
-            collision_events: 0,
+            contacts: Contacts::new(n),
+            field: site.map_or_else(
+                || ObstacleField::new(&Site::open(1.0, [0.0; 3])),
+                ObstacleField::new,
+            ),
+            domain: site.map(|s| s.domain),
+            mission: Mission::new(site.map_or(&[][..], |s| &s.targets[..])),
+            grid: NeighbourGrid::new(),
+            measures: TeamMeasures {
+                spacing: 0.0,
+                clearance: f64::INFINITY,
+            },
             rng,
             tick,
             cfg,
@@ -179,7 +225,7 @@ impl World {
         let now = w.measure();
         w.shared = DelayLine::new(delay_ticks, now.clone());
         w.shared.push(now);
-        w.update_contacts();
+        w.observe();
         Ok(w)
     }
 
@@ -220,32 +266,30 @@ impl World {
         let now = self.measure();
         self.shared.push(now);
         self.tick += 1;
-        self.update_contacts();
+        self.observe();
     }
 
-    fn update_contacts(&mut self) {
-        let n = self.robots.len();
-        let r_coll = self.cfg.flaws.r_coll;
-        for f in &mut self.flags {
-            *f = 0;
-        }
-        for i in 0..n {
-            if self.robots[i].pos.z <= 0.0 {
-                self.flags[i] |= flags::GROUND_CONTACT;
-            }
-            for j in (i + 1)..n {
-                let touching = (self.robots[i].pos - self.robots[j].pos).norm() < r_coll;
-                let was = self.contact[i * n + j];
-                if touching && !was {
-                    self.collision_events += 1;
-                }
-                self.contact[i * n + j] = touching;
-                if touching {
-                    self.flags[i] |= flags::ROBOT_CONTACT;
-                    self.flags[j] |= flags::ROBOT_CONTACT;
-                }
-            }
-        }
+    /// Contacts, the team measures and the mission bookkeeping of the current state.
+    fn observe(&mut self) {
+        self.grid
+            .rebuild(self.robots.iter().map(|r| [r.pos.x, r.pos.y]));
+        self.measures.spacing = self.grid.mean_nearest();
+        let field = &self.field;
+        let clearances = self.robots.iter().map(|r| {
+            field
+                .nearest(&r.pos)
+                .map_or(f64::INFINITY, |o| o.distance - R_BODY)
+        });
+        self.measures.clearance = self.contacts.update(
+            &self.robots,
+            &self.grid,
+            self.cfg.flaws.r_coll,
+            clearances,
+            self.domain.as_ref(),
+        );
+        let n = self.robots.len().max(1) as f64;
+        let c = self.robots.iter().map(|r| r.pos).sum::<Vector3<f64>>() / n;
+        self.mission.update(&c, self.tick as f64 * self.cfg.tick_s);
     }
 
     /// The current tick k.
@@ -268,9 +312,29 @@ impl World {
         self.robots.is_empty()
     }
 
-    /// Robot-robot contact events so far (a pair entering contact).
+    /// Contact events so far, all kinds together (a pair or a robot entering contact).
     pub fn collision_events(&self) -> u64 {
-        self.collision_events
+        self.contacts.counts().total()
+    }
+
+    /// Contact events so far by kind.
+    pub fn collisions(&self) -> CollisionCounts {
+        self.contacts.counts()
+    }
+
+    /// Targets visited so far and when.
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+
+    /// Mean nearest-neighbour distance and smallest clearance of the current state.
+    pub fn measures(&self) -> TeamMeasures {
+        self.measures
+    }
+
+    /// The robots' true states.
+    pub fn robots(&self) -> &[PointMass] {
+        &self.robots
     }
 
     /// Per-robot report of the current tick.
@@ -286,15 +350,20 @@ impl World {
                 meas_vel: to3(&now[i].vel),
                 shared_pos: to3(&s.pos),
                 shared_vel: to3(&s.vel),
-                flags: self.flags[i],
+                flags: self.contacts.flags()[i],
             }
         })
     }
 
-    /// Behaviour R (normalised) and feature vector I of the current tick (open terrain: the
-    /// clearance reads as far).
+    /// Behaviour R (normalised) and feature vector I of the current tick.
     pub fn sensed(&self) -> ([f64; 4], [f64; 20]) {
-        sensing::sense(&self.robots, f64::INFINITY)
+        let n = self.robots.len().max(1) as f64;
+        let c = self.robots.iter().map(|r| r.pos).sum::<Vector3<f64>>() / n;
+        let around = Surroundings {
+            field: &self.field,
+            target: self.mission.nearest_unvisited(&c),
+        };
+        sensing::sense(&self.robots, &self.measures, &around)
     }
 }
 
