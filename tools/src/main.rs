@@ -8,6 +8,7 @@ mod launcher;
 mod learn;
 mod pipeline;
 mod run_dir;
+mod scene;
 mod service;
 mod users;
 
@@ -105,6 +106,11 @@ enum Cmd {
         #[command(subcommand)]
         what: EvalCmd,
     },
+    /// Earthquake sites: generate a scene file, check and draw one.
+    Scene {
+        #[command(subcommand)]
+        what: scene::SceneCmd,
+    },
     /// Simulated users: sample a user file, check a hand-written one.
     Users {
         #[command(subcommand)]
@@ -189,6 +195,7 @@ fn main() -> ExitCode {
             run,
         } => introspect::hz(&topic, seconds, run.as_deref()),
         Cmd::Simulate { file, sets } => simulate(&file, &sets),
+        Cmd::Scene { what } => scene::run(what),
         Cmd::Users { what } => users::run(what),
         Cmd::Train(a) => learn::train_cmd(&a),
         Cmd::Golden => learn::golden_cmd(),
@@ -219,7 +226,7 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
     let oracle = sim.supervisor.as_ref().map(pipeline::oracle_report);
     println!(
         "{}",
-        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "oracle": oracle})
+        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "mission": pipeline::mission_json(&sim.world), "oracle": oracle})
     );
     Ok(0)
 }

@@ -35,12 +35,23 @@ pub fn flocking_step(
         .collect()
 }
 
-/// The world a launch file describes.
+/// The world a launch file describes: its team over its site.
+pub fn world(loaded: &Loaded) -> anyhow::Result<World> {
+    Ok(World::on_site(world_config(loaded), &loaded.site)?)
+}
+
+/// The route the flock follows (the launch file's waypoints, or the site's targets nearest
+/// first).
+pub fn route(loaded: &Loaded) -> Route {
+    Route::new(loaded.file.scenario.route(&loaded.site))
+}
+
+/// The configuration of the world a launch file describes.
 pub fn world_config(loaded: &Loaded) -> WorldConfig {
     let f = &loaded.file;
     WorldConfig {
         robots: *f.scenario.robots.get_ref() as usize,
-        start: f.scenario.start,
+        start: f.scenario.start_of(&loaded.site),
         spacing: *f.scenario.spacing.get_ref(),
         tick_s: *f.run.tick_s.get_ref(),
         flaws: FlawPreset::named(f.physics.preset),
@@ -93,10 +104,10 @@ pub struct Simulated {
 /// order the services compute: state k, then command k (flocking) and truth/instruction k
 /// (oracle), then physics advances.
 pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
-    let mut world = World::new(world_config(loaded))?;
+    let mut world = world(loaded)?;
     let fixed = fixed_preference(loaded)?;
     let params = Params::default();
-    let mut route = Route::new(loaded.file.scenario.waypoints.clone());
+    let mut route = route(loaded);
     let commander = loaded.has("flocking");
     let mut supervisor = loaded
         .has("oracle")
@@ -147,6 +158,21 @@ pub fn final_state_json(world: &World) -> serde_json::Value {
             .map(|r| serde_json::json!({"pos": r.pos, "vel": r.vel}))
             .collect(),
     )
+}
+
+/// Mission bookkeeping as the physics report and `summary.json` write it: targets visited
+/// (with the time of each visit), contact events by kind, mission time.
+pub fn mission_json(world: &World) -> serde_json::Value {
+    let m = world.mission();
+    serde_json::json!({
+        "targets_total": m.targets.len(),
+        "targets_visited": m.visited(),
+        "targets": m.targets,
+        "collisions": world.collisions(),
+        "collision_events": world.collision_events(),
+        "completed_at_s": m.completed_at(),
+        "mission_time_s": m.completed_at().unwrap_or(world.sim_time()),
+    })
 }
 
 /// The supervisor's report: the user, the counts and the intervention log (as the oracle

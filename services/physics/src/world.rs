@@ -138,13 +138,14 @@ impl World {
         )
     }
 
-    /// A world resumed at `tick` from known true states (a restarted physics process). The
-    /// random streams restart from (seed, tick); the delay line starts full of the current
-    /// measurement.
+    /// A world resumed at `tick` from known true states (a restarted physics process), over
+    /// `site` or in open terrain. The random streams restart from (seed, tick); the delay
+    /// line starts full of the current measurement.
     pub fn resume(
         cfg: WorldConfig,
         tick: u64,
         states: &[([f64; 3], [f64; 3])],
+        site: Option<&Site>,
     ) -> Result<Self, WorldError> {
         let robots = states
             .iter()
@@ -161,7 +162,7 @@ impl World {
             },
             robots,
             tick,
-            None,
+            site,
         )
     }
 

@@ -7,6 +7,7 @@ mod learner;
 mod oracle;
 mod order;
 mod overrides;
+mod scenario;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -19,6 +20,7 @@ pub use diagnostic::ConfigError;
 pub use learner::LearnerSection;
 pub use oracle::OracleSection;
 pub use order::start_order;
+pub use scenario::ScenarioSection;
 
 /// Services this build knows, in their natural start order.
 pub const KNOWN_SERVICES: [&str; 6] = [
@@ -162,45 +164,6 @@ impl WakeupName {
     }
 }
 
-/// `[scenario]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ScenarioSection {
-    /// Team size N (1..=1024).
-    #[serde(default = "default_robots")]
-    pub robots: Spanned<u32>,
-    /// Centre of the start formation `[x, y, z]`, m.
-    #[serde(default = "default_start")]
-    pub start: [f64; 3],
-    /// Start grid spacing, m.
-    #[serde(default = "default_spacing")]
-    pub spacing: Spanned<f64>,
-    /// Waypoints `[[x, y, z], ...]`, m (until the planner provides them).
-    #[serde(default)]
-    pub waypoints: Vec<[f64; 3]>,
-}
-
-impl Default for ScenarioSection {
-    fn default() -> Self {
-        Self {
-            robots: default_robots(),
-            start: default_start(),
-            spacing: default_spacing(),
-            waypoints: Vec::new(),
-        }
-    }
-}
-
-fn default_robots() -> Spanned<u32> {
-    Spanned::new(0..0, 5)
-}
-fn default_start() -> [f64; 3] {
-    [20.0, 20.0, 10.0]
-}
-fn default_spacing() -> Spanned<f64> {
-    Spanned::new(0..0, 4.0)
-}
-
 /// `[physics]`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -293,6 +256,8 @@ pub struct Loaded {
     pub base_dir: PathBuf,
     /// The supervisor `[oracle]` names (sampled test user 0 when the section is absent).
     pub user: mpl_oracle::User,
+    /// The site `[scenario]` names (generated, loaded or open terrain).
+    pub site: std::sync::Arc<mpl_physics::Site>,
 }
 
 impl Loaded {
@@ -349,12 +314,14 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     file.learner.validate(path, text)?;
     let order = start_order(path, text, &file)?;
     let user = oracle::resolve_user(path, text, &file.oracle, base)?;
+    let site = scenario::resolve_site(path, text, &file.scenario, base)?;
     Ok(Loaded {
         file,
         text: text.to_string(),
         order,
         base_dir: base.to_path_buf(),
         user,
+        site,
     })
 }
 

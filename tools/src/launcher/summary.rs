@@ -79,6 +79,9 @@ pub fn write(
         "services": per_service,
     });
     let mut summary = summary;
+    if !physics["mission"].is_null() {
+        summary["mission"] = physics["mission"].clone();
+    }
     let oracle = read_report(run_dir, "oracle");
     if !oracle.is_null() {
         summary["interventions"] = json!({

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use mpl_flocking::{HumanPreference, Params, Route};
+use mpl_flocking::{HumanPreference, Params};
 use mpl_runtime::{Runtime, WaitError};
 use mpl_schema::{Command, Preference, SourceId, State, Topic};
 use serde_json::json;
@@ -14,7 +14,7 @@ use crate::pipeline::flocking_step;
 pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
     let mut pref = crate::pipeline::fixed_preference(loaded)?;
-    let mut route = Route::new(f.scenario.waypoints.clone());
+    let mut route = crate::pipeline::route(loaded);
     // A restarted flocking process resumes the route where its predecessor was.
     route.skip_to(checkpoint::load(run_dir));
     let params = Params::default();

@@ -5,8 +5,12 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use mpl_physics::World;
+use mpl_physics::{Site, TargetKind};
 use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
-use mpl_schema::{Command, Episode, EpisodeKind, RobotState, SourceId, State, Topic, Truth};
+use mpl_schema::{
+    Command, Episode, EpisodeKind, Obstacle, ObstacleShape, RobotState, Scene, SourceId, State,
+    Topic, Truth,
+};
 use serde_json::json;
 
 use crate::launch_file::{Loaded, Mode};
@@ -38,6 +42,40 @@ fn publish_state(publisher: &mut Publisher<State>, world: &World) -> anyhow::Res
     Ok(ns)
 }
 
+// Every site the physics accepts fits the `scene` message.
+const _: () = assert!(mpl_physics::site::MAX_BOXES <= mpl_schema::MAX_OBSTACLES);
+const _: () = assert!(mpl_physics::site::MAX_TARGETS <= mpl_schema::MAX_TARGETS);
+
+/// Fills the `scene` message from the site (unused slots zeroed).
+pub fn fill_scene(site: &Site, s: &mut Scene) {
+    let d = &site.domain;
+    s.bounds = [d.lower[0], d.lower[1], d.upper[0], d.upper[1]];
+    s.start = site.start.center;
+    s.n_obstacles = site.boxes.len() as u32;
+    s.n_targets = site.targets.len() as u32;
+    s.obstacles.fill(Obstacle::default());
+    for (dst, b) in s.obstacles.iter_mut().zip(&site.boxes) {
+        *dst = Obstacle {
+            center: b.center,
+            half_extents: b.half_extents,
+            yaw: b.yaw,
+            shape: ObstacleShape::Box as u32,
+            reserved: 0,
+        };
+    }
+    s.targets.fill(mpl_schema::Target::default());
+    for (dst, t) in s.targets.iter_mut().zip(&site.targets) {
+        *dst = mpl_schema::Target {
+            pos: t.pos,
+            kind: match t.kind {
+                TargetKind::Victim => mpl_schema::TargetKind::Victim as u32,
+                TargetKind::Fire => mpl_schema::TargetKind::Fire as u32,
+            },
+            reserved: 0,
+        };
+    }
+}
+
 /// Copies a command's desired velocities into the held set (robots it does not mention keep
 /// their last command).
 fn hold(v_d: &mut [[f64; 3]], command: &[[f64; 3]]) {
@@ -58,10 +96,13 @@ struct Counters {
 /// Runs the episode, then writes the physics report.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
-    let mut world = World::new(crate::pipeline::world_config(loaded))?;
+    let mut world = crate::pipeline::world(loaded)?;
     let ticks = *f.run.ticks.get_ref();
     let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
     let mut states = rt.publisher::<State>(Topic::State)?;
+    // The site, once, before ready: the topic keeps it as history for late joiners.
+    let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
+    scene.publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
     let mut peers = LockstepPeers {
         commands: rt.subscriber::<Command>(Topic::Command)?,
         commander: loaded.has("flocking"),
@@ -110,6 +151,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "command_invalid_dropped": peers.commands.stats().invalid,
             "states_resent": c.resent,
             "deadline_misses": c.deadline_misses,
+            "mission": crate::pipeline::mission_json(&world),
             "final_state": final_state,
         }),
     )?;

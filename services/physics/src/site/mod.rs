@@ -327,6 +327,24 @@ impl Site {
     }
 }
 
+/// The target positions in nearest-first order from `from` (horizontal distance; ties: the
+/// first in `targets`), a simple tour until the planner orders them.
+pub fn nearest_first(targets: &[Target], from: [f64; 3]) -> Vec<[f64; 3]> {
+    let mut left: Vec<[f64; 3]> = targets.iter().map(|t| t.pos).collect();
+    let mut at = from;
+    let mut tour = Vec::with_capacity(left.len());
+    while !left.is_empty() {
+        let (i, _) = left
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i, (p[0] - at[0]).hypot(p[1] - at[1])))
+            .fold((0, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b });
+        at = left.remove(i);
+        tour.push(at);
+    }
+    tour
+}
+
 /// True when `p` lies inside (or on) box `b`.
 pub fn inside_box(b: &SiteBox, p: [f64; 3]) -> bool {
     (p[2] - b.center[2]).abs() <= b.half_extents[2] && b.footprint().contains([p[0], p[1]])
