@@ -62,16 +62,15 @@ impl Contacts {
         &self.pairs
     }
 
-    /// Re-evaluates every contact from the robots (bucketed in `grid`), the body clearance of
-    /// each robot to the nearest obstacle surface and the site bounds; returns the smallest
-    /// clearance.
+    /// Re-evaluates every contact from the robots, the body clearance of each robot to the
+    /// nearest obstacle surface, the site bounds and the pairs closer than r_coll that
+    /// `close_pairs` writes (any order); returns the smallest clearance.
     pub fn update(
         &mut self,
         robots: &[PointMass],
-        grid: &NeighbourGrid,
-        r_coll: f64,
         clearances: impl Iterator<Item = f64>,
         domain: Option<&Domain>,
+        close_pairs: impl FnOnce(&mut Vec<(u32, u32)>),
     ) -> f64 {
         let mut min_clearance = f64::INFINITY;
         for ((f, r), clearance) in self.flags.iter_mut().zip(robots).zip(clearances) {
@@ -93,11 +92,7 @@ impl Contacts {
             *f = now;
         }
         self.next.clear();
-        grid.pairs_within(r_coll, |i, j| {
-            if (robots[i].pos - robots[j].pos).norm() < r_coll {
-                self.next.push((i as u32, j as u32));
-            }
-        });
+        close_pairs(&mut self.next);
         self.next.sort_unstable();
         // Pairs in `next` but not in the previous tick's sorted list are new contacts.
         let mut old = self.pairs.iter().peekable();
@@ -116,10 +111,24 @@ impl Contacts {
     }
 }
 
-/// Pairs of robots whose centres are closer than `r_coll`, checking every pair (the O(N²)
-/// reference).
-pub fn pairs_brute(robots: &[PointMass], r_coll: f64) -> Vec<(u32, u32)> {
-    let mut out = Vec::new();
+/// Appends the pairs i < j of robots whose centres are closer than `r_coll`, visiting only
+/// the candidates the grid (built over the same robots) offers.
+pub fn pairs_grid(
+    robots: &[PointMass],
+    grid: &NeighbourGrid,
+    r_coll: f64,
+    out: &mut Vec<(u32, u32)>,
+) {
+    grid.pairs_within(r_coll, |i, j| {
+        if (robots[i].pos - robots[j].pos).norm() < r_coll {
+            out.push((i as u32, j as u32));
+        }
+    });
+}
+
+/// Appends the pairs i < j of robots whose centres are closer than `r_coll`, checking every
+/// pair (the O(N²) reference).
+pub fn pairs_brute(robots: &[PointMass], r_coll: f64, out: &mut Vec<(u32, u32)>) {
     for i in 0..robots.len() {
         for j in (i + 1)..robots.len() {
             if (robots[i].pos - robots[j].pos).norm() < r_coll {
@@ -127,5 +136,4 @@ pub fn pairs_brute(robots: &[PointMass], r_coll: f64) -> Vec<(u32, u32)> {
             }
         }
     }
-    out
 }

@@ -131,6 +131,14 @@ impl ObstacleField {
             return None;
         }
         let (c0, r0) = self.cell_of(p.x, p.y);
+        let (x1, y1) = (
+            self.origin[0] + self.cols as f64 * CELL,
+            self.origin[1] + self.rows as f64 * CELL,
+        );
+        let outside = (self.origin[0] - p.x)
+            .max(p.x - x1)
+            .max(0.0)
+            .hypot((self.origin[1] - p.y).max(p.y - y1).max(0.0));
         let mut best: Option<Nearest> = None;
         let max_ring = self.cols.max(self.rows);
         for ring in 0..=max_ring {
@@ -160,8 +168,11 @@ impl ObstacleField {
                     c += step;
                 }
             }
-            // Pieces not seen yet lie in rings beyond this one: at least ring * CELL away.
-            if best.is_some_and(|b| b.distance <= ring as f64 * CELL) {
+            // Pieces not seen yet lie in rings beyond this one: at least ring * CELL from the
+            // projection of p onto the grid, and p is `outside` beyond that projection
+            // (|p - s|² >= |p - proj p|² + |proj p - s|² for s in the grid's rectangle).
+            let bound = (ring as f64 * CELL).hypot(outside);
+            if best.is_some_and(|b| b.distance <= bound) {
                 break;
             }
         }
@@ -202,9 +213,15 @@ mod tests {
         let field = ObstacleField::new(&site);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for _ in 0..3000 {
+            // Mostly on the site, some far outside it.
+            let (lo, hi) = if rng.random_bool(0.7) {
+                (-50.0, 450.0)
+            } else {
+                (-900.0, 1300.0)
+            };
             let p = Vector3::new(
-                rng.random_range(-50.0..450.0),
-                rng.random_range(-50.0..450.0),
+                rng.random_range(lo..hi),
+                rng.random_range(lo..hi),
                 rng.random_range(0.0..45.0),
             );
             let a = field.nearest(&p).unwrap();

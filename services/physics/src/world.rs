@@ -104,6 +104,7 @@ pub struct World {
     mission: Mission,
     grid: NeighbourGrid,
     measures: TeamMeasures,
+    brute_force: bool,
     rng: ChaCha8Rng,
     tick: u64,
 }
@@ -219,6 +220,7 @@ impl World {
                 spacing: 0.0,
                 clearance: f64::INFINITY,
             },
+            brute_force: false,
             rng,
             tick,
             cfg,
@@ -270,24 +272,45 @@ impl World {
         self.observe();
     }
 
+    /// Measures neighbours, clearances and contacts by checking every pair and every obstacle
+    /// (O(N²), the reference for tests and benchmarks) instead of through the grids, from the
+    /// next tick on. The results are the same.
+    pub fn use_brute_force(&mut self, on: bool) {
+        self.brute_force = on;
+    }
+
     /// Contacts, the team measures and the mission bookkeeping of the current state.
     fn observe(&mut self) {
-        self.grid
-            .rebuild(self.robots.iter().map(|r| [r.pos.x, r.pos.y]));
-        self.measures.spacing = self.grid.mean_nearest();
-        let field = &self.field;
-        let clearances = self.robots.iter().map(|r| {
-            field
-                .nearest(&r.pos)
-                .map_or(f64::INFINITY, |o| o.distance - R_BODY)
-        });
-        self.measures.clearance = self.contacts.update(
-            &self.robots,
-            &self.grid,
-            self.cfg.flaws.r_coll,
-            clearances,
-            self.domain.as_ref(),
-        );
+        let r_coll = self.cfg.flaws.r_coll;
+        let (robots, field) = (&self.robots, &self.field);
+        if self.brute_force {
+            let xy: Vec<[f64; 2]> = robots.iter().map(|r| [r.pos.x, r.pos.y]).collect();
+            self.measures.spacing = crate::neighbours::mean_nearest_brute(&xy);
+            let clearances = robots.iter().map(|r| {
+                field
+                    .nearest_brute(&r.pos)
+                    .map_or(f64::INFINITY, |o| o.distance - R_BODY)
+            });
+            self.measures.clearance =
+                self.contacts
+                    .update(robots, clearances, self.domain.as_ref(), |out| {
+                        crate::contacts::pairs_brute(robots, r_coll, out)
+                    });
+        } else {
+            self.grid.rebuild(robots.iter().map(|r| [r.pos.x, r.pos.y]));
+            self.measures.spacing = self.grid.mean_nearest();
+            let clearances = robots.iter().map(|r| {
+                field
+                    .nearest(&r.pos)
+                    .map_or(f64::INFINITY, |o| o.distance - R_BODY)
+            });
+            let grid = &self.grid;
+            self.measures.clearance =
+                self.contacts
+                    .update(robots, clearances, self.domain.as_ref(), |out| {
+                        crate::contacts::pairs_grid(robots, grid, r_coll, out)
+                    });
+        }
         let n = self.robots.len().max(1) as f64;
         let c = self.robots.iter().map(|r| r.pos).sum::<Vector3<f64>>() / n;
         self.mission.update(&c, self.tick as f64 * self.cfg.tick_s);

@@ -244,3 +244,44 @@ fn neighbours_receive_exactly_the_measurement_of_t_minus_t_del() {
         w.advance(&cmd);
     }
 }
+
+#[test]
+fn a_flight_with_brute_force_sensing_equals_the_grid_flight_bit_for_bit() {
+    let site = generate(2);
+    let c = WorldConfig {
+        robots: 60,
+        start: site.start.center,
+        ..cfg(60)
+    };
+    let mut fast = World::on_site(c.clone(), &site).unwrap();
+    let mut slow = World::on_site(c, &site).unwrap();
+    slow.use_brute_force(true);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    for k in 0..400 {
+        // A drift toward the site's centre with per-robot jitter: the team spreads into the
+        // streets and buildings.
+        let cmd: Vec<[f64; 3]> = (0..60)
+            .map(|_| {
+                [
+                    (200.0 - site.start.center[0]).signum() * 4.0 + rng.random_range(-2.0..2.0),
+                    (200.0 - site.start.center[1]).signum() * 4.0 + rng.random_range(-2.0..2.0),
+                    rng.random_range(-0.5..0.5),
+                ]
+            })
+            .collect();
+        fast.advance(&cmd);
+        slow.advance(&cmd);
+        assert_eq!(fast.sensed(), slow.sensed(), "tick {k}");
+        assert_eq!(fast.measures(), slow.measures(), "tick {k}");
+        assert_eq!(
+            fast.snapshots().collect::<Vec<_>>(),
+            slow.snapshots().collect::<Vec<_>>(),
+            "tick {k}"
+        );
+    }
+    assert_eq!(fast.collisions(), slow.collisions());
+    assert!(
+        fast.collisions().total() > 0,
+        "the flight must touch something"
+    );
+}

@@ -3,6 +3,7 @@
 use clap::Subcommand;
 
 mod learner;
+mod physics;
 mod transport;
 
 /// Benchmarks.
@@ -29,6 +30,16 @@ pub enum BenchCmd {
         #[arg(long)]
         peer_python: Option<std::path::PathBuf>,
     },
+    /// Point-mass physics + sensing on a generated site, agent-steps per CPU second for N = 5,
+    /// 100, 1000 on one thread, grids against O(N²) brute-force sensing.
+    Physics {
+        /// Multiplies the ticks of every case.
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+        /// Seed of the generated site.
+        #[arg(long, default_value_t = 0)]
+        site_seed: u64,
+    },
     /// The echo side of the transport benchmark (started by `mpl bench transport`).
     #[command(hide = true)]
     EchoPeer {
@@ -51,6 +62,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
             steps,
             peer_python,
         } => learner::run(&data, reps, steps, peer_python),
+        BenchCmd::Physics { scale, site_seed } => physics::run(scale, site_seed),
         BenchCmd::EchoPeer { case, size, run_id } => transport::echo_peer(&case, size, &run_id),
     }
 }

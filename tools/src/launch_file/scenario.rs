@@ -76,50 +76,51 @@ pub fn resolve_site(
     let err = |span: std::ops::Range<usize>, field: &str, msg: String| {
         ConfigError::at(path, text, span, field, msg)
     };
-    let site =
-        match &s.site {
-            None => mpl_physics::site::generate(DEFAULT_SITE_SEED),
-            Some(v) => {
-                let span = v.span();
-                match v.get_ref() {
-                    toml::Value::String(file) => Site::load(&base.join(file))
-                        .map_err(|e| err(span, "scenario.site", e.to_string()))?,
-                    toml::Value::Table(t) => {
-                        if let Some(k) = t.keys().find(|k| *k != "seed" && *k != "open") {
-                            return Err(err(
-                                span,
-                                "scenario.site",
-                                format!("unknown key `{k}`; {ALLOWED}"),
-                            ));
+    let site = match &s.site {
+        None => mpl_physics::site::generate(DEFAULT_SITE_SEED),
+        Some(v) => {
+            let span = v.span();
+            match v.get_ref() {
+                toml::Value::String(file) => Site::load(&base.join(file))
+                    .map_err(|e| err(span, "scenario.site", e.to_string()))?,
+                toml::Value::Table(t) => {
+                    if let Some(k) = t.keys().find(|k| *k != "seed" && *k != "open") {
+                        return Err(err(
+                            span,
+                            "scenario.site",
+                            format!("unknown key `{k}`; {ALLOWED}"),
+                        ));
+                    }
+                    match (t.get("seed"), t.get("open")) {
+                        (Some(toml::Value::Integer(n)), None) if *n >= 0 => {
+                            mpl_physics::site::generate(*n as u64)
                         }
-                        match (t.get("seed"), t.get("open")) {
-                            (Some(toml::Value::Integer(n)), None) if *n >= 0 => {
-                                mpl_physics::site::generate(*n as u64)
-                            }
-                            (None, Some(toml::Value::Boolean(true))) => {
-                                let start = s.start.as_ref().map_or(OPEN_START, |p| *p.get_ref());
-                                Site::open(400.0, start)
-                            }
-                            _ => return Err(err(
+                        (None, Some(toml::Value::Boolean(true))) => {
+                            let start = s.start.as_ref().map_or(OPEN_START, |p| *p.get_ref());
+                            Site::open(400.0, start)
+                        }
+                        _ => {
+                            return Err(err(
                                 span,
                                 "scenario.site",
                                 format!(
                                     "{} is not allowed; {ALLOWED} (seed a non-negative integer)",
                                     v.get_ref()
                                 ),
-                            )),
+                            ))
                         }
                     }
-                    other => {
-                        return Err(err(
-                            span,
-                            "scenario.site",
-                            format!("{other} is not allowed; {ALLOWED}"),
-                        ))
-                    }
+                }
+                other => {
+                    return Err(err(
+                        span,
+                        "scenario.site",
+                        format!("{other} is not allowed; {ALLOWED}"),
+                    ))
                 }
             }
-        };
+        }
+    };
     if let Some(start) = &s.start {
         let p = *start.get_ref();
         if !p.iter().all(|v| v.is_finite()) || !site.domain.contains(p) {
