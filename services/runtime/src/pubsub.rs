@@ -217,6 +217,16 @@ impl<T: Message> Publisher<T> {
     pub fn sent(&self) -> u64 {
         self.seq
     }
+
+    /// Connects subscribers that joined since the last publish and hands them the topic's
+    /// history (iceoryx2 does this on every publish; a topic published once, like `scene`,
+    /// calls this to serve late joiners).
+    pub fn update_connections(&self) -> Result<(), RuntimeError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.inner
+            .update_connections()
+            .map_err(|e| RuntimeError::transport("update connections", self.topic.name(), e))
+    }
 }
 
 /// A received, validated message, still in shared memory (zero copy).

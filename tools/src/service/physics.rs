@@ -19,9 +19,17 @@ use crate::launch_file::{Loaded, Mode};
 /// restarted commander then picks it up).
 const RESEND_AFTER: Duration = Duration::from_millis(250);
 
-fn publish_state(publisher: &mut Publisher<State>, world: &World) -> anyhow::Result<u64> {
+/// What physics publishes: `state` every tick, `scene` once (kept as history).
+struct Outputs {
+    state: Publisher<State>,
+    scene: Publisher<Scene>,
+}
+
+fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
+    // The scene was published once; subscribers that joined since get it as history now.
+    out.scene.update_connections()?;
     let tick = world.tick();
-    let ns = publisher.publish(tick, 0, |s| {
+    let ns = out.state.publish(tick, 0, |s| {
         s.sim_time = world.sim_time();
         s.n_robots = world.len() as u32;
         s.collision_events = world.collision_events().min(u64::from(u32::MAX)) as u32;
@@ -99,10 +107,13 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut world = crate::pipeline::world(loaded)?;
     let ticks = *f.run.ticks.get_ref();
     let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
-    let mut states = rt.publisher::<State>(Topic::State)?;
     // The site, once, before ready: the topic keeps it as history for late joiners.
     let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
     scene.publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
+    let mut states = Outputs {
+        state: rt.publisher::<State>(Topic::State)?,
+        scene,
+    };
     let mut peers = LockstepPeers {
         commands: rt.subscriber::<Command>(Topic::Command)?,
         commander: loaded.has("flocking"),
@@ -164,7 +175,7 @@ fn await_tick<T: mpl_schema::Message>(
     rt: &mut Runtime,
     sub: &mut Subscriber<T>,
     k: u64,
-    states: &mut Publisher<State>,
+    states: &mut Outputs,
     world: &World,
     c: &mut Counters,
 ) -> anyhow::Result<Option<mpl_runtime::Received<T>>> {
@@ -191,7 +202,7 @@ struct LockstepPeers {
 fn lockstep(
     rt: &mut Runtime,
     world: &mut World,
-    states: &mut Publisher<State>,
+    states: &mut Outputs,
     peers: &mut LockstepPeers,
     ticks: u64,
     c: &mut Counters,
@@ -225,7 +236,7 @@ fn lockstep(
 fn realtime(
     rt: &mut Runtime,
     world: &mut World,
-    states: &mut Publisher<State>,
+    states: &mut Outputs,
     commands: &mut Subscriber<Command>,
     ticks: u64,
     period_s: f64,
