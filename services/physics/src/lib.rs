@@ -3,7 +3,7 @@
 //! sensing the oracle and learner read (spec/mpl.md sections 1 and 2).
 //!
 //! Knows nothing of iceoryx2: the physics service shell feeds it commands and publishes what
-//! [`World::state`] reports.
+//! [`World::snapshots`] and [`World::sensed`] report.
 
 pub mod contacts;
 pub mod delay;

@@ -23,11 +23,16 @@ const RESEND_AFTER: Duration = Duration::from_millis(250);
 struct Outputs {
     state: Publisher<State>,
     scene: Publisher<Scene>,
+    /// Ticks on which connecting a new `scene` subscriber failed (reported, not fatal: the
+    /// next tick tries again).
+    scene_connection_errors: u64,
 }
 
 fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
     // The scene was published once; subscribers that joined since get it as history now.
-    out.scene.update_connections()?;
+    if out.scene.update_connections().is_err() {
+        out.scene_connection_errors += 1;
+    }
     let tick = world.tick();
     let ns = out.state.publish(tick, 0, |s| {
         s.sim_time = world.sim_time();
@@ -113,6 +118,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut states = Outputs {
         state: rt.publisher::<State>(Topic::State)?,
         scene,
+        scene_connection_errors: 0,
     };
     let mut peers = LockstepPeers {
         commands: rt.subscriber::<Command>(Topic::Command)?,
@@ -162,6 +168,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "command_invalid_dropped": peers.commands.stats().invalid,
             "states_resent": c.resent,
             "deadline_misses": c.deadline_misses,
+            "scene_connection_errors": states.scene_connection_errors,
             "mission": crate::pipeline::mission_json(&world),
             "final_state": final_state,
         }),

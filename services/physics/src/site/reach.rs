@@ -113,13 +113,18 @@ impl ReachGrid {
     }
 }
 
-/// Indices of the targets that cannot be reached from the start area (empty: all reachable),
-/// or `Err(())` when the start itself is blocked.
-pub fn unreachable_targets(site: &Site) -> Result<Vec<usize>, ()> {
+/// The centre of the start area lies within [`CLEARANCE`] of an obstacle: nothing can be
+/// reached from it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the start area's centre is within {CLEARANCE} m of an obstacle")]
+pub struct StartBlocked;
+
+/// Indices of the targets that cannot be reached from the start area (empty: all reachable).
+pub fn unreachable_targets(site: &Site) -> Result<Vec<usize>, StartBlocked> {
     let g = ReachGrid::new(site, CLEARANCE);
     let start = [site.start.center[0], site.start.center[1]];
     if !g.is_reached(start) {
-        return Err(());
+        return Err(StartBlocked);
     }
     Ok(site
         .targets
