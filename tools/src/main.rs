@@ -12,6 +12,7 @@ mod pipeline;
 mod record;
 mod replay;
 mod run_dir;
+mod scene;
 mod service;
 mod users;
 
@@ -135,6 +136,11 @@ enum Cmd {
         #[command(subcommand)]
         what: EvalCmd,
     },
+    /// Earthquake sites: generate a scene file, check and draw one.
+    Scene {
+        #[command(subcommand)]
+        what: scene::SceneCmd,
+    },
     /// Simulated users: sample a user file, check a hand-written one.
     Users {
         #[command(subcommand)]
@@ -239,6 +245,7 @@ fn main() -> ExitCode {
             run,
         } => introspect::hz(&topic, seconds, run.as_deref()),
         Cmd::Simulate { file, sets } => simulate(&file, &sets),
+        Cmd::Scene { what } => scene::run(what),
         Cmd::Users { what } => users::run(what),
         Cmd::Train(a) => learn::train_cmd(&a),
         Cmd::Golden => learn::golden_cmd(),
@@ -271,7 +278,7 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
     let order = sim.flocking.as_ref().map(pipeline::Flocking::order);
     println!(
         "{}",
-        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "oracle": oracle, "flocking": order})
+        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "mission": pipeline::mission_json(&sim.world), "oracle": oracle, "flocking": order})
     );
     Ok(0)
 }

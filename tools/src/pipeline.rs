@@ -80,7 +80,7 @@ impl Flocking {
             ..Params::default()
         };
         Self {
-            route: Route::new(f.scenario.waypoints.clone()),
+            route: route(loaded),
             hold: ZeroOrderHold::new(flaws.t_upd, tick_s),
             params,
             site: Site::open(),
@@ -93,6 +93,17 @@ impl Flocking {
             metric_every: (0.1 / tick_s).round().max(1.0) as u64,
             last_pref: HumanPreference::default(),
         }
+    }
+
+    /// The flocking of a launch file over its site, converted exactly as the service converts
+    /// the `scene` message physics publishes (the in-process run must equal the services).
+    pub fn on_site(loaded: &Loaded) -> anyhow::Result<Self> {
+        // SAFETY: every `Message` is valid when all-zero (plain numbers only).
+        let mut scene: Box<mpl_schema::Scene> = unsafe { Box::new_zeroed().assume_init() };
+        crate::service::physics::fill_scene(&loaded.site, &mut scene);
+        let mut f = Self::new(loaded);
+        f.set_site(crate::service::flocking::site_of_scene(&scene)?);
+        Ok(f)
     }
 
     /// The site the law avoids (from the `scene` message).
@@ -149,12 +160,23 @@ impl Flocking {
     }
 }
 
-/// The world a launch file describes.
+/// The world a launch file describes: its team over its site.
+pub fn world(loaded: &Loaded) -> anyhow::Result<World> {
+    Ok(World::on_site(world_config(loaded), &loaded.site)?)
+}
+
+/// The route the flock follows (the launch file's waypoints, or the site's targets nearest
+/// first).
+pub fn route(loaded: &Loaded) -> Route {
+    Route::new(loaded.file.scenario.route(&loaded.site))
+}
+
+/// The configuration of the world a launch file describes.
 pub fn world_config(loaded: &Loaded) -> WorldConfig {
     let f = &loaded.file;
     WorldConfig {
         robots: *f.scenario.robots.get_ref() as usize,
-        start: f.scenario.start,
+        start: f.scenario.start_of(&loaded.site),
         spacing: *f.scenario.spacing.get_ref(),
         tick_s: *f.run.tick_s.get_ref(),
         flaws: FlawPreset::named(f.physics.preset),
@@ -209,9 +231,12 @@ pub struct Simulated {
 /// order the services compute: state k, then command k (flocking) and truth/instruction k
 /// (oracle), then physics advances.
 pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
-    let mut world = World::new(world_config(loaded))?;
+    let mut world = world(loaded)?;
     let fixed = fixed_preference(loaded)?;
-    let mut flocking = loaded.has("flocking").then(|| Flocking::new(loaded));
+    let mut flocking = match loaded.has("flocking") {
+        true => Some(Flocking::on_site(loaded)?),
+        false => None,
+    };
     let mut supervisor = loaded
         .has("oracle")
         .then(|| Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()));
@@ -263,6 +288,21 @@ pub fn final_state_json(world: &World) -> serde_json::Value {
             .map(|r| serde_json::json!({"pos": r.pos, "vel": r.vel}))
             .collect(),
     )
+}
+
+/// Mission bookkeeping as the physics report and `summary.json` write it: targets visited
+/// (with the time of each visit), contact events by kind, mission time.
+pub fn mission_json(world: &World) -> serde_json::Value {
+    let m = world.mission();
+    serde_json::json!({
+        "targets_total": m.targets.len(),
+        "targets_visited": m.visited(),
+        "targets": m.targets,
+        "collisions": world.collisions(),
+        "collision_events": world.collision_events(),
+        "completed_at_s": m.completed_at(),
+        "mission_time_s": m.completed_at().unwrap_or(world.sim_time()),
+    })
 }
 
 /// The supervisor's report: the user, the counts and the intervention log (as the oracle

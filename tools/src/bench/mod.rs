@@ -5,6 +5,7 @@ use clap::Subcommand;
 mod all;
 mod flocking;
 mod learner;
+mod physics;
 mod pipeline;
 mod quadrotor;
 mod transport;
@@ -91,6 +92,16 @@ pub enum BenchCmd {
         #[arg(long)]
         dry_run: bool,
     },
+    /// Point-mass physics + sensing on a generated site, agent-steps per CPU second for N = 5,
+    /// 100, 1000 on one thread, grids against O(N²) brute-force sensing.
+    Physics {
+        /// Multiplies the ticks of every case.
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+        /// Seed of the generated site.
+        #[arg(long, default_value_t = 0)]
+        site_seed: u64,
+    },
     /// The echo side of the transport benchmark (started by `mpl bench transport`).
     #[command(hide = true)]
     EchoPeer {
@@ -132,6 +143,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
             only,
             dry_run,
         } => all::run(&file, &only, dry_run),
+        BenchCmd::Physics { scale, site_seed } => physics::run(scale, site_seed),
         BenchCmd::EchoPeer { case, size, run_id } => transport::echo_peer(&case, size, &run_id),
     }
 }

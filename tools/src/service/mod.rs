@@ -1,10 +1,10 @@
 //! `mpl service NAME`: one pipeline service as its own process (started by `mpl launch`).
 
-mod flocking;
+pub(crate) mod flocking;
 mod learner;
 mod logger;
 mod oracle;
-mod physics;
+pub(crate) mod physics;
 pub(crate) mod recorder;
 
 use std::path::{Path, PathBuf};
