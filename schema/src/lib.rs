@@ -33,3 +33,19 @@ pub unsafe trait Message:
     /// Mutable access to the header, filled by the runtime on publish.
     fn header_mut(&mut self) -> &mut Header;
 }
+
+/// A message of type `T` with every byte zero, on the heap (messages reach a few hundred KiB,
+/// too big for a thread's stack); the all-zero value is valid for every [`Message`].
+pub fn zeroed_box<T: Message>() -> Box<T> {
+    let layout = std::alloc::Layout::new::<T>();
+    // SAFETY: `Message` types are non-zero-sized plain data (numbers and arrays of numbers)
+    // for which all-zero is a valid value; the pointer comes from the global allocator with
+    // T's layout, as `Box` requires.
+    unsafe {
+        let ptr = std::alloc::alloc_zeroed(layout) as *mut T;
+        if ptr.is_null() {
+            std::alloc::handle_alloc_error(layout);
+        }
+        Box::from_raw(ptr)
+    }
+}

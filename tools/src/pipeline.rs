@@ -98,8 +98,7 @@ impl Flocking {
     /// The flocking of a launch file over its site, converted exactly as the service converts
     /// the `scene` message physics publishes (the in-process run must equal the services).
     pub fn on_site(loaded: &Loaded) -> anyhow::Result<Self> {
-        // SAFETY: every `Message` is valid when all-zero (plain numbers only).
-        let mut scene: Box<mpl_schema::Scene> = unsafe { Box::new_zeroed().assume_init() };
+        let mut scene = mpl_schema::zeroed_box::<mpl_schema::Scene>();
         crate::service::physics::fill_scene(&loaded.site, &mut scene);
         let mut f = Self::new(loaded);
         f.set_site(crate::service::flocking::site_of_scene(&scene)?);
