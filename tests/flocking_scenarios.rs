@@ -17,7 +17,7 @@ use nalgebra::Vector3;
 
 fn scenario(fixed: &str) -> String {
     format!(
-        "name = \"flock-scenario\"\nseed = 3\n[run]\nticks = 4400\n[scenario]\nrobots = 5\n\
+        "name = \"flock-scenario\"\nseed = 3\n[run]\nticks = 4400\n[scenario]\nsite = {{ open = true }}\nrobots = 5\n\
          start = [20.0, 20.0, 10.0]\nspacing = 3.5\n\
          waypoints = [[330.0, 20.0, 0.0], [330.0, 330.0, 0.0], [20.0, 330.0, 0.0]]\n\
          [physics]\npreset = \"airsim\"\n[preference]\nfixed = {fixed}\n\

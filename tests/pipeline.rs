@@ -144,3 +144,44 @@ fn a_run_of_physics_alone_completes_and_hovers() {
         );
     }
 }
+
+/// `physics.model = "quadrotor"`: rigid-body vehicles with real gravity fly the same mission
+/// through the pipeline, bit for bit as in process, and not as the point masses fly it.
+#[test]
+fn the_quadrotor_model_flies_the_mission_and_matches_in_process() {
+    let quad = ["--ticks", "600", "--set", "physics.model=\"quadrotor\""];
+    let (q, summary) = run_ok("quadrotor", &quad);
+    assert_eq!(summary["ticks"], 600);
+    let fq = final_state(&q);
+    let sim = simulate(
+        &default_launch(),
+        &[
+            "--set",
+            "run.ticks=600",
+            "--set",
+            "physics.model=\"quadrotor\"",
+        ],
+    );
+    assert_eq!(sim["final_state"], fq, "multi-process equals in-process");
+    let (p, _) = run_ok("point-mass", &["--ticks", "600"]);
+    assert_ne!(final_state(&p), fq, "another agent model, another flight");
+    // It flew (left the start area) and stayed airborne.
+    for r in fq.as_array().unwrap() {
+        assert!(r["pos"][2].as_f64().unwrap() > 0.5, "{r}");
+    }
+    assert_eq!(summary["mission"]["collisions"]["robot_ground"], 0);
+
+    // A step that is not a whole number of quadrotor steps is refused up front.
+    let bad = launch(
+        &default_launch(),
+        &temp_dir("quad-bad").join("run"),
+        &[
+            "--set",
+            "physics.model=\"quadrotor\"",
+            "--set",
+            "run.tick_s=0.0505",
+        ],
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("run.tick_s"));
+}

@@ -161,7 +161,11 @@ impl Flocking {
 
 /// The world a launch file describes: its team over its site.
 pub fn world(loaded: &Loaded) -> anyhow::Result<World> {
-    Ok(World::on_site(world_config(loaded), &loaded.site)?)
+    let mut world = World::on_site(world_config(loaded), &loaded.site)?;
+    if *loaded.file.physics.model.get_ref() == crate::launch_file::AgentModel::Quadrotor {
+        world.use_quadrotors(&loaded.file.physics.quadrotor_params())?;
+    }
+    Ok(world)
 }
 
 /// The route the flock follows (the launch file's waypoints, or the site's targets nearest

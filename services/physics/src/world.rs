@@ -15,6 +15,7 @@ use crate::neighbours::NeighbourGrid;
 use crate::obstacles::ObstacleField;
 use crate::point_mass::PointMass;
 use crate::preset::FlawPreset;
+use crate::quadrotor::{QuadrotorError, QuadrotorFleet, QuadrotorParams};
 use crate::sensing::{self, Surroundings, TeamMeasures};
 use crate::site::{Domain, Site};
 
@@ -105,6 +106,8 @@ pub struct World {
     grid: NeighbourGrid,
     measures: TeamMeasures,
     brute_force: bool,
+    /// Rigid-body quadrotors in place of the point-mass model, when chosen.
+    fleet: Option<QuadrotorFleet>,
     rng: ChaCha8Rng,
     tick: u64,
 }
@@ -221,6 +224,7 @@ impl World {
                 clearance: f64::INFINITY,
             },
             brute_force: false,
+            fleet: None,
             rng,
             tick,
             cfg,
@@ -248,7 +252,16 @@ impl World {
     pub fn advance(&mut self, v_d: &[[f64; 3]]) {
         let p = self.cfg.flaws;
         let steps = p.substeps(self.cfg.tick_s);
-        for _ in 0..steps {
+        if let Some(fleet) = &mut self.fleet {
+            // The controller sees v + the GPS velocity error, as the point mass's v̂.
+            let errors: Vec<[f64; 3]> =
+                self.gps.iter().map(|g| [g.vel[0], g.vel[1], 0.0]).collect();
+            fleet.advance_measured(v_d, &errors, self.cfg.tick_s);
+            for (r, q) in self.robots.iter_mut().zip(fleet.point_masses()) {
+                *r = q;
+            }
+        }
+        for _ in 0..steps * usize::from(self.fleet.is_none()) {
             for (i, r) in self.robots.iter_mut().enumerate() {
                 let cmd = v_d
                     .get(i)
@@ -270,6 +283,16 @@ impl World {
         self.shared.push(now);
         self.tick += 1;
         self.observe();
+    }
+
+    /// Flies rigid-body quadrotors (spec/flocking.md section 5) from the robots' current
+    /// positions on, in place of the point-mass model; the flaws' GPS error and delay line
+    /// still apply, the point mass's outer noise does not (wind is the quadrotor's
+    /// disturbance).
+    pub fn use_quadrotors(&mut self, params: &QuadrotorParams) -> Result<(), QuadrotorError> {
+        let starts: Vec<[f64; 3]> = self.robots.iter().map(|r| to3(&r.pos)).collect();
+        self.fleet = Some(QuadrotorFleet::new(&starts, params)?);
+        Ok(())
     }
 
     /// Measures neighbours, clearances and contacts by checking every pair and every obstacle

@@ -195,12 +195,55 @@ impl WakeupName {
 }
 
 /// `[physics]`.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhysicsSection {
     /// Flaw preset: `airsim` (default) or `paper`.
     #[serde(default)]
     pub preset: PresetName,
+    /// Agent model: `point-mass` (default; hovers by assumption) or `quadrotor` (rigid body
+    /// with real gravity, spec/flocking.md section 5).
+    #[serde(default = "default_model")]
+    pub model: Spanned<AgentModel>,
+    /// `[physics.quadrotor]`: the airframe, rotors and controller gains (defaults: a 1 kg
+    /// class quadrotor; every key optional).
+    #[serde(default)]
+    pub quadrotor: Option<Spanned<mpl_physics::QuadrotorParams>>,
+}
+
+fn default_model() -> Spanned<AgentModel> {
+    Spanned::new(0..0, AgentModel::PointMass)
+}
+
+/// `physics.model`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AgentModel {
+    /// The point mass with realistic flaws (spec/flocking.md section 4).
+    #[default]
+    PointMass,
+    /// The rigid-body quadrotor.
+    Quadrotor,
+}
+
+impl Default for PhysicsSection {
+    fn default() -> Self {
+        Self {
+            preset: PresetName::default(),
+            model: default_model(),
+            quadrotor: None,
+        }
+    }
+}
+
+impl PhysicsSection {
+    /// The quadrotor parameters in use (the defaults when the table is absent).
+    pub fn quadrotor_params(&self) -> mpl_physics::QuadrotorParams {
+        self.quadrotor
+            .as_ref()
+            .map(|q| *q.get_ref())
+            .unwrap_or_default()
+    }
 }
 
 /// `[services.NAME]`.
@@ -347,6 +390,31 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
     let err = |span: std::ops::Range<usize>, field: &str, msg: String| {
         ConfigError::at(path, text, span, field, msg)
     };
+    if *f.physics.model.get_ref() == AgentModel::Quadrotor {
+        let span = f
+            .physics
+            .quadrotor
+            .as_ref()
+            .map_or(f.physics.model.span(), |q| q.span());
+        let q = f.physics.quadrotor_params();
+        if let Err(e) = q.validate() {
+            return Err(err(span, "physics.quadrotor", e.to_string()));
+        }
+        let steps = *f.run.tick_s.get_ref() * f64::from(q.physics_hz);
+        if (steps - steps.round()).abs() > 1e-9 || steps.round() < 1.0 {
+            return Err(err(
+                f.run.tick_s.span(),
+                "run.tick_s",
+                format!(
+                    "{} s is not a whole number of quadrotor steps at physics_hz = {}: \
+                     use a multiple of {} s",
+                    f.run.tick_s.get_ref(),
+                    q.physics_hz,
+                    1.0 / f64::from(q.physics_hz)
+                ),
+            ));
+        }
+    }
     let name = f.name.get_ref();
     if name.is_empty()
         || name.len() > 32
