@@ -315,3 +315,44 @@ fn a_killed_learner_resumes_its_user_and_the_run_is_unchanged() {
         reference["interventions"]["user"]
     );
 }
+
+/// `--states flights`: users sampled over a bank of states recorded from simulated flights
+/// over generated sites; an unknown source is refused with the allowed ones.
+#[test]
+fn training_over_recorded_flights() {
+    let dir = temp_dir("flights");
+    let out = dir.join("m.safetensors");
+    let o = mpl()
+        .args([
+            "train",
+            "--users",
+            "300",
+            "--states",
+            "flights",
+            "--flights",
+            "2",
+        ])
+        .args(["--steps", "300", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("recorded 480 states from 2 flights"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(
+        v["data"].as_str().unwrap().contains("recorded flights"),
+        "{v}"
+    );
+    let after = v["test_loss_after_steps"]["2"].as_f64().unwrap();
+    assert!(after.is_finite() && after < v["test_loss_after_steps"]["0"].as_f64().unwrap());
+    assert!(out.exists());
+
+    let bad = mpl()
+        .args(["train", "--users", "30", "--states", "bogus", "--out"])
+        .arg(dir.join("x.safetensors"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("allowed: synth, flights"));
+}

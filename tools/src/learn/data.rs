@@ -11,6 +11,37 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+/// Where the states of sampled users come from.
+#[derive(Debug, Clone)]
+pub enum States {
+    /// The `mpl-synth-1` sampler.
+    Synth,
+    /// A bank recorded from simulated flights.
+    Flights(super::flights::StateBank),
+}
+
+impl States {
+    /// One state of situation `s`.
+    fn draw(&self, rng: &mut ChaCha8Rng, s: Situation) -> [f64; 20] {
+        match self {
+            States::Synth => sample_state(rng, s),
+            States::Flights(bank) => bank.pick(rng, s),
+        }
+    }
+
+    /// What the states are, for the task set's description.
+    fn describe(&self) -> String {
+        match self {
+            States::Synth => "mpl-synth-1 states".into(),
+            States::Flights(b) => format!(
+                "{} states of {} recorded flights over generated sites",
+                b.len(),
+                b.flights
+            ),
+        }
+    }
+}
+
 /// Label noise of `mpl-synth-1`.
 const NOISE_SD: f64 = 0.02;
 
@@ -84,6 +115,7 @@ fn draw(
     user: &mpl_oracle::User,
     n: usize,
     situation: Option<Situation>,
+    states: &States,
 ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let noise = Normal::new(0.0, NOISE_SD).expect("valid sd");
     let (mut x, mut y, mut h) = (
@@ -93,7 +125,7 @@ fn draw(
     );
     for _ in 0..n {
         let s = situation.unwrap_or_else(|| sample_situation(rng));
-        let state = sample_state(rng, s);
+        let state = states.draw(rng, s);
         let hs = h_star(family, user, &state);
         x.extend_from_slice(&state);
         h.extend_from_slice(&hs);
@@ -103,6 +135,7 @@ fn draw(
 }
 
 /// Tasks of `people`: K support and Q query states each (and K single-situation ones).
+#[allow(clippy::too_many_arguments)]
 fn tasks_of(
     people: &[mpl_oracle::User],
     seed: u64,
@@ -111,6 +144,7 @@ fn tasks_of(
     k: usize,
     q: usize,
     single: bool,
+    states: &States,
 ) -> Tasks {
     let users = people.len();
     let mut rng =
@@ -122,17 +156,17 @@ fn tasks_of(
         ..Default::default()
     };
     for u in people {
-        let (x, y, h) = draw(&mut rng, family, u, k, None);
+        let (x, y, h) = draw(&mut rng, family, u, k, None, states);
         t.xs.extend(x);
         t.ys.extend(y);
         t.hs.extend(h);
-        let (x, y, h) = draw(&mut rng, family, u, q, None);
+        let (x, y, h) = draw(&mut rng, family, u, q, None, states);
         t.xq.extend(x);
         t.yq.extend(y);
         t.hq.extend(h);
         if single {
             let s = sample_situation(&mut rng);
-            let (x, y, h) = draw(&mut rng, family, u, k, Some(s));
+            let (x, y, h) = draw(&mut rng, family, u, k, Some(s), states);
             t.xs1.extend(x);
             t.ys1.extend(y);
             t.hs1.extend(h);
@@ -149,6 +183,7 @@ pub fn sample(
     train_users: usize,
     val_users: usize,
     test_users: usize,
+    states: &States,
 ) -> TaskSet {
     TaskSet {
         d_in: 20,
@@ -161,6 +196,7 @@ pub fn sample(
             10,
             10,
             false,
+            states,
         ),
         val: tasks_of(
             &sample_users(seed, Split::Val, family, val_users),
@@ -170,6 +206,7 @@ pub fn sample(
             10,
             200,
             true,
+            states,
         ),
         test: tasks_of(
             &sample_users(seed, Split::Test, family, test_users),
@@ -179,9 +216,11 @@ pub fn sample(
             10,
             200,
             true,
+            states,
         ),
         source: format!(
-            "sampled: mpl-synth-1 {family:?} seed {seed}, {train_users} training users"
+            "sampled: mpl-synth-1 {family:?} users, seed {seed}, {train_users} training users, {}",
+            states.describe()
         ),
     }
 }
@@ -193,8 +232,9 @@ pub fn with_test_users(
     people: &[mpl_oracle::User],
     seed: u64,
     family: Family,
+    states: &States,
 ) -> TaskSet {
-    set.test = tasks_of(people, seed, Split::Test, family, 10, 200, true);
+    set.test = tasks_of(people, seed, Split::Test, family, 10, 200, true, states);
     set.source = format!(
         "{}; test users from a user file ({})",
         set.source,

@@ -2,6 +2,7 @@
 //! where the oracle's user model and the learner meet (the learner knows no users).
 
 pub mod data;
+pub mod flights;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -25,9 +26,13 @@ pub struct DataArgs {
     /// Sample this many training users from the oracle's user model instead.
     #[arg(long)]
     pub users: Option<usize>,
-    /// States for sampled users: `synth` (the mpl-synth-1 sampler).
+    /// States for sampled users: `synth` (the mpl-synth-1 sampler) or `flights` (a bank
+    /// recorded from simulated flights over generated sites).
     #[arg(long, default_value = "synth")]
     pub states: String,
+    /// Flights to record for `--states flights` (60 s each, a state every 0.25 s).
+    #[arg(long, default_value_t = 40)]
+    pub flights: usize,
     /// Task family of sampled users: v1 or v0.
     #[arg(long, default_value = "v1")]
     pub family: String,
@@ -79,27 +84,52 @@ pub fn task_set(d: &DataArgs) -> anyhow::Result<TaskSet> {
         .as_ref()
         .map(|f| mpl_oracle::load_users(f))
         .transpose()?;
+    let states = states(d)?;
     let set = match &d.data {
         Some(path) => data::load_npz(path)?,
-        None => sampled(d, family)?,
+        None => sampled(d, family, &states),
     };
     Ok(match users {
-        Some(users) => data::with_test_users(set, &users, d.data_seed, family),
+        Some(users) => data::with_test_users(set, &users, d.data_seed, family, &states),
         None => set,
     })
 }
 
-fn sampled(d: &DataArgs, family: Family) -> anyhow::Result<TaskSet> {
-    if d.states != "synth" {
-        bail!("--states {:?} is not available: allowed synth (a bank of recorded flights needs the world issue)", d.states);
+/// The states a sampled task set is built over.
+fn states(d: &DataArgs) -> anyhow::Result<data::States> {
+    match d.states.as_str() {
+        "synth" => Ok(data::States::Synth),
+        "flights" => {
+            if d.flights == 0 {
+                bail!("--flights 0: record at least one flight");
+            }
+            let bank = flights::record(d.flights, d.data_seed)?;
+            if bank.is_empty() {
+                bail!("the flights recorded no state");
+            }
+            eprintln!(
+                "[mpl] recorded {} states from {} flights (open {}, near obstacles {}, near targets {})",
+                bank.len(),
+                bank.flights,
+                bank.by_situation[0].len(),
+                bank.by_situation[1].len(),
+                bank.by_situation[2].len()
+            );
+            Ok(data::States::Flights(bank))
+        }
+        other => bail!("--states {other:?} is not allowed; allowed: synth, flights"),
     }
-    Ok(data::sample(
+}
+
+fn sampled(d: &DataArgs, family: Family, states: &data::States) -> TaskSet {
+    data::sample(
         d.data_seed,
         family,
         d.users.unwrap_or(20_000),
         200,
         30,
-    ))
+        states,
+    )
 }
 
 fn algo(name: &str) -> anyhow::Result<Algo> {
@@ -387,7 +417,14 @@ pub fn ensure_model(loaded: &crate::launch_file::Loaded) -> anyhow::Result<()> {
         path.display(),
         algo.name()
     );
-    let set = data::sample(l.train_seed, loaded.file.oracle.family, users, 200, 30);
+    let set = data::sample(
+        l.train_seed,
+        loaded.file.oracle.family,
+        users,
+        200,
+        30,
+        &data::States::Synth,
+    );
     let alpha = l.alpha.as_ref().map(|a| *a.get_ref()).unwrap_or(0.5);
     let cfg = TrainConfig {
         algo,
