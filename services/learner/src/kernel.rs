@@ -252,9 +252,25 @@ dispatch!(
     pub fn back_transposed => back_kernel(d: &[R], wt: &[R], n: usize, din: usize, dout: usize, out: &mut [R])
 );
 
-/// Wᵀ (dout × din) of a row-major din × dout matrix, through 8 × 8 tiles in registers.
+/// Wᵀ (dout × din) of a row-major din × dout matrix, through 8 × 8 tiles in registers
+/// (in f32 with AVX: the shuffle network of [`crate::transpose`]).
 pub fn transpose<R: Real>(w: &[R], din: usize, dout: usize) -> Vec<R> {
     let mut wt = vec![R::default(); din * dout];
+    #[cfg(target_arch = "x86_64")]
+    if std::any::TypeId::of::<R>() == std::any::TypeId::of::<f32>()
+        && std::is_x86_feature_detected!("avx")
+    {
+        // SAFETY: R is f32 itself, so both slices are f32 slices of the same length.
+        let (w32, wt32) = unsafe {
+            (
+                std::slice::from_raw_parts(w.as_ptr() as *const f32, w.len()),
+                std::slice::from_raw_parts_mut(wt.as_mut_ptr() as *mut f32, wt.len()),
+            )
+        };
+        // SAFETY: the CPU has AVX.
+        unsafe { crate::transpose::transpose_f32_avx(w32, din, dout, wt32) };
+        return wt;
+    }
     transpose_into(w, din, dout, &mut wt);
     wt
 }
@@ -313,6 +329,19 @@ mod tests {
             return a.mul_add(b, s);
         }
         s + a * b
+    }
+
+    #[test]
+    fn transpose_moves_every_element_in_f32_too() {
+        for (din, dout) in [(64, 64), (20, 64), (64, 4), (13, 9), (17, 24)] {
+            let w: Vec<f32> = matrix(din, dout, 0.9).iter().map(|v| *v as f32).collect();
+            let wt = transpose(&w, din, dout);
+            for k in 0..din {
+                for j in 0..dout {
+                    assert_eq!(wt[j * din + k], w[k * dout + j], "{din}x{dout} ({k},{j})");
+                }
+            }
+        }
     }
 
     #[test]

@@ -22,6 +22,7 @@ pub mod mlp;
 pub mod online;
 pub mod real;
 pub mod train;
+mod transpose;
 pub mod weights;
 
 pub use dataset::{Split, TaskSet};
