@@ -12,15 +12,7 @@ use mpl_runtime::{RunSpec, Wakeup};
 fn a_crashed_launchers_files_are_reported_and_swept_by_the_next_launch() {
     let (run_dir, mut bg) =
         Background::ready("crashed", &["--mode", "realtime", "--ticks", "100000"]);
-    let run_id = bg
-        .seen
-        .iter()
-        .find_map(|l| {
-            l.strip_prefix("[mpl] run ")
-                .and_then(|r| r.split(' ').next())
-        })
-        .expect("the launcher names its run")
-        .to_string();
+    let run_id = bg.run_id();
     let spec = RunSpec::new(&run_id, Wakeup::Event).unwrap();
     // Kill the launcher and every service at once: nobody gets to clean up.
     for pid in processes_mentioning(&run_dir.display().to_string()) {

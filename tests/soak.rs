@@ -41,15 +41,7 @@ fn a_real_time_run_keeps_memory_and_shared_memory_flat() {
         .unwrap_or(120);
     let (run_dir, mut bg) =
         Background::ready("soak", &["--mode", "realtime", "--ticks", "100000000"]);
-    let run_id = bg
-        .seen
-        .iter()
-        .find_map(|l| {
-            l.strip_prefix("[mpl] run ")
-                .and_then(|r| r.split(' ').next())
-        })
-        .expect("the launcher names its run")
-        .to_string();
+    let run_id = bg.run_id();
     let prefix = mpl_runtime::RunSpec::new(&run_id, mpl_runtime::Wakeup::Event)
         .unwrap()
         .prefix();

@@ -240,10 +240,5 @@ fn topics_echo_and_hz_work_on_a_live_run() {
 
 /// The run id the launcher announced on its first line ("[mpl] run <id> -> <dir>").
 fn announced_run_id(bg: &Background) -> String {
-    bg.seen
-        .iter()
-        .find_map(|l| l.strip_prefix("[mpl] run "))
-        .and_then(|l| l.split_whitespace().next())
-        .map(str::to_string)
-        .expect("the launcher announces its run id")
+    bg.run_id()
 }

@@ -168,6 +168,16 @@ impl Background {
         (run_dir, bg)
     }
 
+    /// The run id the launcher announced ("[mpl] run ID -> DIR").
+    pub fn run_id(&self) -> String {
+        self.seen
+            .iter()
+            .find_map(|l| l.strip_prefix("[mpl] run "))
+            .and_then(|l| l.split_whitespace().next())
+            .map(str::to_string)
+            .expect("the launcher announces its run id")
+    }
+
     /// Waits until a stderr line contains `needle`.
     pub fn wait_for_line(&mut self, needle: &str, limit: Duration) -> bool {
         let t0 = Instant::now();

@@ -103,15 +103,7 @@ impl Mlp {
 
 #[cfg(test)]
 mod tests {
-    use crate::mlp::{Batch, Mlp};
-
-    fn data(n: usize, din: usize, dout: usize) -> (Vec<f64>, Vec<f64>) {
-        let x = (0..n * din).map(|i| (0.37 * i as f64).sin()).collect();
-        let y = (0..n * dout)
-            .map(|i| 0.5 + 0.4 * (0.91 * i as f64).cos())
-            .collect();
-        (x, y)
-    }
+    use crate::mlp::{test_data as data, Batch, Mlp};
 
     #[test]
     fn hvp_matches_finite_differences_of_gradients() {

@@ -226,16 +226,22 @@ impl Mlp {
     }
 }
 
+/// Deterministic inputs and labels for the finite-difference tests of this crate.
+#[cfg(test)]
+pub(crate) fn test_data(n: usize, din: usize, dout: usize) -> (Vec<f64>, Vec<f64>) {
+    let x = (0..n * din).map(|i| (0.37 * i as f64).sin()).collect();
+    let y = (0..n * dout)
+        .map(|i| 0.5 + 0.4 * (0.91 * i as f64).cos())
+        .collect();
+    (x, y)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn data(n: usize, din: usize, dout: usize) -> (Vec<f64>, Vec<f64>) {
-        let x = (0..n * din).map(|i| (0.37 * i as f64).sin()).collect();
-        let y = (0..n * dout)
-            .map(|i| 0.5 + 0.4 * (0.91 * i as f64).cos())
-            .collect();
-        (x, y)
+        test_data(n, din, dout)
     }
 
     #[test]
