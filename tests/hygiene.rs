@@ -1,5 +1,6 @@
 //! Shared-memory hygiene: what a launcher killed with SIGKILL leaves behind is reported by
-//! `mpl doctor` and swept by the next `mpl launch`, which says so.
+//! `mpl doctor` and swept by the next `mpl launch`, which says so. The sweep is machine-wide,
+//! so `.config/nextest.toml` runs this test alone.
 
 mod common;
 
