@@ -1,6 +1,6 @@
 //! Meta-gradients of one task (a user): exact second-order MAML, first-order MAML and Reptile.
 
-use crate::mlp::{Batch, Mlp};
+use crate::mlp::{Batch, Mlp, Tape};
 use crate::real::Real;
 
 /// One user's task: a support set to adapt on and a query set to evaluate the adaptation.
@@ -21,14 +21,27 @@ pub fn adapt<R: Real>(
     alpha: f64,
     steps: usize,
 ) -> Vec<Vec<R>> {
+    adapt_taped(m, params, batch, alpha, steps).0
+}
+
+/// As [`adapt`], also keeping the tape of the gradient taken at each θ_j (j < steps).
+fn adapt_taped<R: Real>(
+    m: &Mlp,
+    params: &[R],
+    batch: &Batch<R>,
+    alpha: f64,
+    steps: usize,
+) -> (Vec<Vec<R>>, Vec<Tape<R>>) {
     let alpha = R::from_f64(alpha);
     let mut iterates = vec![params.to_vec()];
+    let mut tapes = Vec::with_capacity(steps);
     for _ in 0..steps {
         let cur = iterates.last().expect("at least θ_0");
-        let g = m.grad(cur, batch);
+        let (_, g, tape) = m.loss_grad_tape(cur, batch);
         iterates.push(cur.iter().zip(&g).map(|(p, d)| *p - alpha * *d).collect());
+        tapes.push(tape);
     }
-    iterates
+    (iterates, tapes)
 }
 
 /// Exact MAML: the gradient of L_q(θ') with θ' the result of `steps` SGD steps on the support
@@ -42,16 +55,9 @@ pub fn maml_gradient<R: Real>(
     alpha: f64,
     steps: usize,
 ) -> (f64, Vec<R>) {
-    let a = R::from_f64(alpha);
-    let mut iterates = vec![params.to_vec()];
-    let mut tapes = Vec::with_capacity(steps);
-    for _ in 0..steps {
-        let cur = iterates.last().expect("at least θ_0");
-        let (_, g, tape) = m.loss_grad_tape(cur, &task.support);
-        iterates.push(cur.iter().zip(&g).map(|(p, d)| *p - a * *d).collect());
-        tapes.push(tape);
-    }
+    let (iterates, tapes) = adapt_taped(m, params, &task.support, alpha, steps);
     let (loss, mut v) = m.loss_grad(iterates.last().expect("θ'"), &task.query);
+    let a = R::from_f64(alpha);
     for (theta_j, tape) in iterates[..steps].iter().zip(&tapes).rev() {
         let hv = m.hvp_on_tape(theta_j, &task.support, tape, &v);
         for (vi, h) in v.iter_mut().zip(&hv) {
