@@ -31,12 +31,7 @@ fn each_named_type_flies_the_route_and_realises_its_preference() {
         let dir = temp_dir(&format!("flock-{name}"));
         let file = write_launch(&dir, "launch.toml", &scenario(&format!("\"{name}\"")));
         let out = launch(&file, &dir.join("run"), &[]);
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_exit(&out, 0);
         // The service's own report (summary.json holds a re-serialised copy).
         let report = &json(&dir.join("run").join("services").join("flocking.json"));
         let order = &report["order"];

@@ -55,12 +55,7 @@ fn the_good_file_is_accepted() {
     let dir = temp_dir("good");
     let file = write_launch(&dir, "launch.toml", GOOD);
     let out = launch(&file, &dir.join("run"), &[]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_exit(&out, 0);
 }
 
 #[test]

@@ -35,12 +35,7 @@ fn the_oracle_judges_every_period_and_matches_the_in_process_run() {
     let file = launch_with_users(&dir, "users = \"volunteers.toml\"\nuser = \"volunteer-08\"");
     let run_dir = dir.join("run");
     let out = launch(&file, &run_dir, &["--ticks", "1000"]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_exit(&out, 0);
     let report = json(&run_dir.join("services").join("oracle.json"));
     assert_eq!(report["user"]["id"], "volunteer-08");
     assert_eq!(report["user"]["type"], "medium");
@@ -83,12 +78,7 @@ fn an_aggressive_user_keeps_correcting_a_fixed_reserved_preference() {
     );
     let file = write_launch(&dir, "launch.toml", &text);
     let out = launch(&file, &dir.join("run"), &["--ticks", "600"]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_exit(&out, 0);
     let report = json(&dir.join("run").join("services").join("oracle.json"));
     assert_eq!(
         report["user"]["type"], "aggressive",

@@ -99,12 +99,7 @@ fn two_runs_started_together_do_not_interfere() {
         .collect();
     for (i, (run_dir, h)) in runs.into_iter().enumerate() {
         let out = h.join().unwrap();
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_exit(&out, 0);
         let seed = format!("seed={}", 100 + i);
         let sim = simulate(
             &default_launch(),
@@ -127,12 +122,7 @@ fn a_run_of_physics_alone_completes_and_hovers() {
         "name = \"alone\"\n[run]\nticks = 300\n[physics]\npreset = \"airsim\"\n[services.physics]\n",
     );
     let out = launch(&file, &dir.join("run"), &[]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_exit(&out, 0);
     let report = json(&dir.join("run").join("services").join("physics.json"));
     assert_eq!(report["ticks"], 300);
     assert_eq!(report["commands_received"], 0);

@@ -162,12 +162,7 @@ fn replaying_physics_in_lockstep_reproduces_the_summary_of_the_recorded_run() {
         .arg(&rep)
         .output()
         .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_exit(&out, 0);
     let replayed = json(&rep.join("summary.json"));
     assert_ne!(replayed["run_id"], summary["run_id"], "a fresh run");
     assert_eq!(replayed["ticks"], summary["ticks"]);
@@ -375,12 +370,7 @@ fn logger_enabled_false_runs_without_python() {
         .env("MPL_LOGGER_VENV", temp_dir("no-venv").join("absent"))
         .output()
         .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_exit(&out, 0);
     let summary = json(&run_dir.join("summary.json"));
     assert!(summary["services"].get("logger").is_none(), "{summary}");
     assert!(!run_dir.join("recording.rrd").exists());

@@ -170,12 +170,7 @@ fn a_run_over_a_scene_file_starts_in_its_start_area_and_books_the_mission() {
     );
     let run_dir = dir.join("run");
     let out = launch(&file, &run_dir, &["--ticks", "1200"]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_exit(&out, 0);
     let m = mission(&run_dir);
     assert_eq!(m["targets_total"], 2);
     for key in ["robot_robot", "robot_obstacle", "robot_ground"] {

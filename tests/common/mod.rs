@@ -225,6 +225,17 @@ impl Background {
     }
 }
 
+/// Asserts that a finished `mpl` command exited with `code`, showing its stderr otherwise.
+#[track_caller]
+pub fn assert_exit(out: &Output, code: i32) {
+    assert_eq!(
+        out.status.code(),
+        Some(code),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// Writes a launch file into `dir` and returns its path.
 pub fn write_launch(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
