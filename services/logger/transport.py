@@ -82,8 +82,9 @@ class Tap:
             sample.delete()
             h = msg.header
             last = self.last_seq.get(h.source)
-            if last is not None and h.seq > last + 1:
-                self.lost += h.seq - last - 1
+            # From each source's sequence 0: a first (or restarted) source's earlier
+            # messages were never seen either.
+            self.lost += h.seq - last - 1 if last is not None and h.seq > last else h.seq
             self.last_seq[h.source] = h.seq
             self.received += 1
             out.append(msg)

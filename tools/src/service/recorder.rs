@@ -36,7 +36,7 @@ struct TopicTap<T: Message> {
     sub: Subscriber<T>,
     /// Last sequence number seen per publishing source.
     last_seq: BTreeMap<u32, u64>,
-    /// Messages lost between two recorded ones (sequence gaps).
+    /// Messages never recorded: sequence gaps, counted from each source's sequence 0.
     dropped: u64,
     /// The subscriber's buffer depth.
     depth: usize,
@@ -50,11 +50,13 @@ impl<T: Message> Tap for TopicTap<T> {
                 break;
             };
             let h = *m.header();
-            match self.last_seq.insert(h.source, h.seq) {
-                // A restarted publisher starts again at 0: not a loss.
-                Some(last) if h.seq > last + 1 => self.dropped += h.seq - last - 1,
-                _ => {}
-            }
+            self.dropped += match self.last_seq.insert(h.source, h.seq) {
+                Some(last) if h.seq > last => h.seq - last - 1,
+                // The first message of a source, or of a restarted one (its sequence starts
+                // again at 0): the ones before it were never seen. A recorder starved while
+                // the run starts loses its oldest samples before it records any.
+                _ => h.seq,
+            };
             out.write(
                 self.sub.topic(),
                 m.bytes(),
