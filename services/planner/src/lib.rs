@@ -4,6 +4,13 @@
 // Links the system OpenBLAS that clarabel's PSD cone calls for LAPACK.
 extern crate openblas_src;
 
+pub mod astar;
+pub mod occupancy;
+pub mod passage;
+pub mod route;
+pub mod shortcut;
+pub mod tour;
+
 #[cfg(test)]
 mod link_check {
     use clarabel::algebra::CscMatrix;
