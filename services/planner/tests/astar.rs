@@ -63,13 +63,10 @@ fn brute_force(g: &Occupancy, start: Cell, goal: Cell, z: f64) -> Option<f64> {
     let mut dist = vec![f64::INFINITY; n];
     let mut done = vec![false; n];
     dist[start.row * cols + start.col] = 0.0;
-    loop {
-        let Some(i) = (0..n)
-            .filter(|&i| !done[i] && dist[i].is_finite())
-            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
-        else {
-            break;
-        };
+    while let Some(i) = (0..n)
+        .filter(|&i| !done[i] && dist[i].is_finite())
+        .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+    {
         done[i] = true;
         let (c, r) = ((i % cols) as i64, (i / cols) as i64);
         for dc in -1i64..=1 {
@@ -454,6 +451,14 @@ fn the_tour_visits_every_target_once_and_is_deterministic() {
     sorted.sort();
     assert_eq!(sorted, (0..targets.len()).collect::<Vec<_>>());
     assert_eq!(tour(&g, from, &targets, 10.0), order);
+    let path = tour_with(&g, from, &targets, 10.0, TourMetric::Path, true);
+    let mut sorted = path.clone();
+    sorted.sort();
+    assert_eq!(sorted, (0..targets.len()).collect::<Vec<_>>());
+    assert_eq!(
+        tour_with(&g, from, &targets, 10.0, TourMetric::Path, true),
+        path
+    );
     // 2-opt never lengthens the nearest-first tour.
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for _ in 0..50 {
@@ -467,15 +472,14 @@ fn the_tour_visits_every_target_once_and_is_deterministic() {
         let mut s = better.clone();
         s.sort();
         assert_eq!(s, (0..t.len()).collect::<Vec<_>>());
-        let straight = tour_with(&g, from, &t, 10.0, TourMetric::Straight, true);
-        assert_eq!(straight, better);
+        assert_eq!(tour(&g, from, &t, 10.0), better);
     }
     assert!(tour(&g, from, &[], 10.0).is_empty());
 }
 
 #[test]
 fn every_target_of_generated_sites_is_reached_or_the_error_says_why() {
-    let (mut ok, mut failed) = (0, 0);
+    let (mut ok, mut failed, mut routed) = (0, 0, 0);
     for seed in 0..3 {
         let site = generate(seed);
         let g = Occupancy::from_site(&site, OccupancyConfig::default());
@@ -495,6 +499,13 @@ fn every_target_of_generated_sites_is_reached_or_the_error_says_why() {
                     let at = format!("({:.1}, {:.1})", t.pos[0], t.pos[1]);
                     assert!(msg.contains(&at), "{msg} does not name {at}");
                     eprintln!("seed {seed}: {msg}");
+                    // plan_route aims at a free cell within the visit radius instead.
+                    if let Ok(r) = plan_route(&g, s, &[t.pos], 10.0) {
+                        let aim = r.aim.unwrap();
+                        let d = (aim[0] - t.pos[0]).hypot(aim[1] - t.pos[1]);
+                        assert!(d < mpl_physics::mission::VISIT_RADIUS);
+                        routed += 1;
+                    }
                 }
             }
         }
@@ -507,7 +518,10 @@ fn every_target_of_generated_sites_is_reached_or_the_error_says_why() {
             assert!(seg.passage.clearance >= g.margin() - 1e-9, "{seg:?}");
         }
     }
-    eprintln!("generated sites: {ok} targets reached, {failed} with an error");
+    eprintln!(
+        "generated sites: {ok} targets reached, {failed} with an error, {routed} of those \
+         routed to a free cell within the visit radius"
+    );
     assert!(ok > failed);
 }
 
@@ -517,13 +531,13 @@ fn plan_route_handles_no_targets_and_bad_input() {
     let r = plan_route(&g, [5.0, 5.0, 5.0], &[], 10.0).unwrap();
     assert_eq!((r.target, r.waypoints.len()), (None, 0));
     assert!(plan_route(&g, [f64::NAN, 5.0, 5.0], &[[20.0, 20.0, 0.0]], 10.0).is_err());
-    // The walled-in target goes last in the tour (its legs are unreachable).
+    // The walled-in target is farther in a straight line: second in the tour.
     let targets = [[45.0, 45.0, 0.0], [20.0, 50.0, 0.0]];
     let r = plan_route(&g, [30.0, 42.0, 5.0], &targets, 10.0).unwrap();
     assert_eq!((r.target, &r.tour[..]), (Some(1), &[1, 0][..]), "{r:?}");
     assert!(r.skipped.is_empty());
     // A target off the site comes first in the tour, is skipped and the reason kept.
-    let off = [[-30.0, 6.0, 0.0], [20.0, 30.0, 0.0]];
+    let off = [[-10.0, 6.0, 0.0], [40.0, 30.0, 0.0]];
     let r = plan_route(&g, [5.0, 5.0, 5.0], &off, 10.0).unwrap();
     assert_eq!((r.target, &r.tour[..]), (Some(1), &[0, 1][..]), "{r:?}");
     assert!(
@@ -540,47 +554,54 @@ fn plan_route_handles_no_targets_and_bad_input() {
     assert!(aim != [45.0, 36.5] && g.is_free_at(aim, 10.0));
 }
 
-/// Timing only (printed with --nocapture, not asserted).
+/// Timing only (printed with --nocapture, not asserted): plan_route on generated sites, with
+/// every target (the usual call) and with the farthest target alone (the longest leg).
 #[test]
-fn plan_route_cost_on_a_generated_site() {
-    let site = generate(2);
-    let t0 = Instant::now();
-    let g = Occupancy::from_site(&site, OccupancyConfig::default());
-    let build = t0.elapsed();
-    let targets: Vec<[f64; 3]> = site.targets.iter().map(|t| t.pos).collect();
-    let from = site.start.center;
-    let mut times = Vec::new();
-    let mut route = None;
-    for _ in 0..5 {
+fn plan_route_cost_on_generated_sites() {
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
+    for seed in 0..3 {
+        let site = generate(seed);
         let t = Instant::now();
-        route = Some(plan_route(&g, from, &targets, 10.0).unwrap());
-        times.push(t.elapsed().as_secs_f64() * 1e3);
+        let g = Occupancy::from_site(&site, OccupancyConfig::default());
+        let build = ms(t);
+        let targets: Vec<[f64; 3]> = site.targets.iter().map(|t| t.pos).collect();
+        let from = site.start.center;
+        let far = *targets
+            .iter()
+            .max_by(|a, b| {
+                let d = |p: &[f64; 3]| (p[0] - from[0]).hypot(p[1] - from[1]);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        let mut line = format!(
+            "site {seed} ({} boxes, {} targets, {:?} cells): grid {build:.1} ms",
+            site.boxes.len(),
+            targets.len(),
+            g.dims()
+        );
+        for (name, set) in [("all targets", &targets[..]), ("farthest", &[far][..])] {
+            let mut times = Vec::new();
+            let mut route = None;
+            for _ in 0..5 {
+                let t = Instant::now();
+                route = Some(plan_route(&g, from, set, 10.0));
+                times.push(ms(t));
+            }
+            times.sort_by(f64::total_cmp);
+            let desc = match route.unwrap() {
+                Ok(r) => format!("{} waypoints, {:.0} m", r.waypoints.len(), r.length),
+                Err(e) => format!("error: {e}"),
+            };
+            line += &format!(
+                "; plan_route {name}: min {:.2} / median {:.2} ms ({desc})",
+                times[0], times[2]
+            );
+        }
+        let t = Instant::now();
+        tour_with(&g, from, &targets, 10.0, TourMetric::Path, true);
+        line += &format!("; path-metric tour {:.1} ms", ms(t));
+        println!("{line}");
     }
-    times.sort_by(f64::total_cmp);
-    let r = route.unwrap();
-    let t = Instant::now();
-    let order = tour_with(&g, from, &targets, 10.0, TourMetric::Path, true);
-    let tour_ms = t.elapsed().as_secs_f64() * 1e3;
-    let t = Instant::now();
-    let last = targets[*order.last().unwrap()];
-    let far = find_path(&g, [from[0], from[1]], [last[0], last[1]], 10.0);
-    let astar_ms = t.elapsed().as_secs_f64() * 1e3;
-    println!(
-        "generated site 2 ({} boxes, {} targets, {:?} cells): grid {:.1} ms; plan_route min {:.1} \
-         / median {:.1} ms ({} waypoints, {:.0} m); path tour {:.1} ms; one A* to the last \
-         target {:.2} ms ({} expanded)",
-        site.boxes.len(),
-        targets.len(),
-        g.dims(),
-        build.as_secs_f64() * 1e3,
-        times[0],
-        times[times.len() / 2],
-        r.waypoints.len(),
-        r.length,
-        tour_ms,
-        astar_ms,
-        far.map(|p| p.expanded).unwrap_or(0),
-    );
 }
 
 /// Measurement behind the tour's default (run with `--ignored --nocapture`): tours on each
