@@ -162,6 +162,23 @@ pub fn octile(a: Cell, b: Cell) -> f64 {
     dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy)
 }
 
+/// The cells at Chebyshev distance `ring` from `c` that lie within `cols` x `rows`.
+fn ring_cells(c: Cell, ring: usize, cols: usize, rows: usize) -> impl Iterator<Item = Cell> {
+    let (c0, r0) = (c.col as i64 - ring as i64, c.row as i64 - ring as i64);
+    let (c1, r1) = (c.col as i64 + ring as i64, c.row as i64 + ring as i64);
+    let rows_tb = (c0..=c1).flat_map(move |col| [(col, r0), (col, r1)]);
+    let cols_lr = (r0 + 1..r1).flat_map(move |row| [(c0, row), (c1, row)]);
+    rows_tb
+        .chain(cols_lr)
+        .filter(move |&(col, row)| {
+            col >= 0 && row >= 0 && (col as usize) < cols && (row as usize) < rows
+        })
+        .map(|(col, row)| Cell {
+            col: col as usize,
+            row: row as usize,
+        })
+}
+
 /// The free cell whose centre is nearest to `xy` (ties: lowest row, then column); None when no
 /// cell is free at `altitude`.
 pub fn nearest_free(g: &Occupancy, xy: [f64; 2], altitude: f64) -> Option<Cell> {
@@ -180,17 +197,11 @@ pub fn nearest_free(g: &Occupancy, xy: [f64; 2], altitude: f64) -> Option<Cell> 
         if best.is_some_and(|(d, _)| d < (ring as f64 - 1.0) * g.cell_size()) {
             break;
         }
-        let (c0, c1) = (c.col.saturating_sub(ring), (c.col + ring).min(cols - 1));
-        let (r0, r1) = (c.row.saturating_sub(ring), (c.row + ring).min(rows - 1));
-        for row in r0..=r1 {
-            for col in c0..=c1 {
-                let on_ring = col.abs_diff(c.col) == ring || row.abs_diff(c.row) == ring;
-                let n = Cell { col, row };
-                if on_ring && g.is_free(n, altitude) {
-                    let d = dist(n);
-                    if best.is_none_or(|(b, bc)| d < b || (d == b && n < bc)) {
-                        best = Some((d, n));
-                    }
+        for n in ring_cells(c, ring, cols, rows) {
+            if g.is_free(n, altitude) {
+                let d = dist(n);
+                if best.is_none_or(|(b, bc)| d < b || (d == b && n < bc)) {
+                    best = Some((d, n));
                 }
             }
         }

@@ -13,6 +13,8 @@ pub const DEFAULT_CELL: f64 = 2.0;
 pub const DEFAULT_SAFETY: f64 = 1.5;
 /// Smallest cell side accepted, m (finer grids are clamped to it).
 pub const MIN_CELL: f64 = 0.1;
+/// Most cells a grid holds: a domain that would need more gets larger cells.
+pub const MAX_CELLS: usize = 1 << 24;
 /// Relative tolerance of the segment walk: crossings closer than this (in segment parameter)
 /// count as passing through a corner, and both cells beside the corner are checked.
 const CORNER_EPS: f64 = 1e-9;
@@ -121,7 +123,8 @@ impl Occupancy {
     /// `margin` horizontally, overlaps the cell's square and the piece's top + margin > z, and at
     /// every altitude when the square reaches closer than `margin` to the domain's side. A
     /// non-finite or non-positive cell falls back to [`DEFAULT_CELL`]; a negative or non-finite
-    /// margin counts as 0.
+    /// margin counts as 0; a domain needing more than [`MAX_CELLS`] cells gets larger ones.
+    /// Every piece counts from the ground up to its top (2.5-D).
     pub fn from_site(site: &Site, config: OccupancyConfig) -> Self {
         let cell = if config.cell.is_finite() && config.cell > 0.0 {
             config.cell.max(MIN_CELL)
@@ -135,9 +138,18 @@ impl Occupancy {
         };
         let d = site.domain;
         let origin = [d.lower[0], d.lower[1]];
-        let span = |k: usize| ((d.upper[k] - d.lower[k]) / cell).ceil();
-        let cols = span(0).clamp(1.0, 1e5) as usize;
-        let rows = span(1).clamp(1.0, 1e5) as usize;
+        let extent = |k: usize| {
+            let e = d.upper[k] - d.lower[k];
+            if e.is_finite() && e > 0.0 {
+                e
+            } else {
+                cell
+            }
+        };
+        // A huge domain coarsens the grid rather than exhausting memory.
+        let cell = cell.max((extent(0) * extent(1) / MAX_CELLS as f64).sqrt());
+        let span = |k: usize| (extent(k) / cell).ceil().clamp(1.0, MAX_CELLS as f64) as usize;
+        let (cols, rows) = (span(0), span(1));
         let obstacles: Vec<Obstacle> = site
             .boxes
             .iter()
@@ -388,7 +400,8 @@ impl Occupancy {
                 return false;
             }
         }
-        true
+        // Only rounding could exhaust the walk: say "not free" rather than guess.
+        false
     }
 }
 
@@ -435,5 +448,28 @@ mod tests {
             seen,
             vec![(0, 0), (1, 0), (0, 1), (1, 1), (2, 1), (1, 2), (2, 2)]
         );
+    }
+
+    #[test]
+    fn odd_sites_and_segments_do_not_panic() {
+        let mut site = Site::open(10.0, [5.0, 5.0, 5.0]);
+        site.domain.upper[0] = f64::NAN;
+        let g = Occupancy::from_site(&site, OccupancyConfig::default());
+        assert!(g.dims().0 >= 1 && g.dims().1 >= 1);
+        site.domain.upper = [1e7, 1e7, 50.0];
+        let g = Occupancy::from_site(&site, OccupancyConfig::default());
+        assert!(g.dims().0 * g.dims().1 <= MAX_CELLS && g.cell_size() > DEFAULT_CELL);
+        let g = Occupancy::from_site(
+            &Site::open(10.0, [5.0, 5.0, 5.0]),
+            OccupancyConfig {
+                cell: f64::NAN,
+                margin: -1.0,
+            },
+        );
+        assert_eq!((g.cell_size(), g.margin()), (DEFAULT_CELL, 0.0));
+        assert!(g.segment_free([1.0, 1.0], [9.0, 9.0], 5.0));
+        assert!(!g.segment_free([1.0, 1.0], [11.0, 9.0], 5.0));
+        assert!(!g.segment_free([1.0, f64::NAN], [9.0, 9.0], 5.0));
+        assert_eq!(g.cell_of([f64::NAN, 1.0]), None);
     }
 }
