@@ -34,8 +34,12 @@ pub struct Legs {
 }
 
 impl Legs {
-    /// Leg length between nodes `i` and `j` (0: the team, k: target k - 1), m.
+    /// Leg length between nodes `i` and `j` (0: the team, k: target k - 1), m
+    /// ([`UNREACHABLE`] for a node that does not exist).
     pub fn get(&self, i: usize, j: usize) -> f64 {
+        if i > self.n || j > self.n {
+            return UNREACHABLE;
+        }
         self.d[i * (self.n + 1) + j]
     }
 
