@@ -4,6 +4,8 @@
 // Links the system OpenBLAS that clarabel's PSD cone calls for LAPACK.
 extern crate openblas_src;
 
+pub mod iris;
+
 #[cfg(test)]
 mod link_check {
     use clarabel::algebra::CscMatrix;
