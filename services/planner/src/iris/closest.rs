@@ -148,4 +148,81 @@ mod tests {
         assert!((t.point[0] - 2f64.sqrt()).abs() < 1e-12, "{t:?}");
         assert!(t.point[1].abs() < 1e-12);
     }
+
+    /// The exact minimum is below every sample of the box and within the grid's reach of the
+    /// best one, for random ellipsoids (C = L L^T + I/4) and rotated boxes.
+    #[test]
+    fn matches_dense_sampling() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for case in 0..40 {
+            let dim = 2 + case % 2;
+            let mut l = [[0.0; 3]; 3];
+            for row in l.iter_mut().take(dim) {
+                for v in row.iter_mut().take(dim) {
+                    *v = rng.random_range(-1.0..1.0);
+                }
+            }
+            let c = nalgebra::DMatrix::from_fn(dim, dim, |j, k| {
+                (0..dim).map(|q| l[j][q] * l[k][q]).sum::<f64>() + if j == k { 0.25 } else { 0.0 }
+            });
+            let inv = c.try_inverse().unwrap();
+            let mut c_inv = [[0.0; 3]; 3];
+            for j in 0..dim {
+                for k in 0..dim {
+                    c_inv[j][k] = inv[(j, k)];
+                }
+            }
+            let d = [
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-3.0..3.0),
+            ];
+            let b = BoxObstacle {
+                center: (0..dim).map(|_| rng.random_range(-6.0..6.0)).collect(),
+                half_extents: (0..dim).map(|_| rng.random_range(0.2..2.0)).collect(),
+                yaw: rng.random_range(-3.0..3.0),
+            };
+            if b.contains(&d[..dim]) {
+                continue;
+            }
+            let t = closest(dim, &c_inv, &d, &b);
+            assert!(
+                b.contains(&t.point[..dim])
+                    || b.local(&t.point).iter().all(|w| w.abs() <= 1.0 + 1e-9)
+            );
+            let r = b.rotation();
+            let steps = if dim == 2 { 400 } else { 60 };
+            let mut best = f64::INFINITY;
+            let grid = |i: usize| -1.0 + 2.0 * i as f64 / steps as f64;
+            let n3 = if dim == 3 { steps + 1 } else { 1 };
+            for i in 0..=steps {
+                for j in 0..=steps {
+                    for k in 0..n3 {
+                        let w = [grid(i), grid(j), if dim == 3 { grid(k) } else { 0.0 }];
+                        let mut x = [0.0; 3];
+                        for a in 0..dim {
+                            x[a] = b.center[a]
+                                + (0..dim)
+                                    .map(|q| r[a][q] * b.half_extents[q] * w[q])
+                                    .sum::<f64>()
+                                - d[a];
+                        }
+                        let y = mul(dim, &c_inv, &x);
+                        best = best.min(dot(dim, &y, &y).sqrt());
+                    }
+                }
+            }
+            assert!(
+                t.scale <= best + 1e-9,
+                "case {case}: exact {} above sampled {best}",
+                t.scale
+            );
+            assert!(
+                best - t.scale < 0.05 * best.max(1.0),
+                "case {case}: exact {} far below sampled {best}",
+                t.scale
+            );
+        }
+    }
 }

@@ -74,14 +74,13 @@ fn feasible_corner(dim: usize, cuts: &[Cut]) -> bool {
 }
 
 /// The constraint with index `i` among [cuts..., w_0 <= 1, -w_0 <= 1, w_1 <= 1, ...].
-fn constraint(dim: usize, cuts: &[Cut], i: usize) -> (V3, f64) {
+fn constraint(cuts: &[Cut], i: usize) -> (V3, f64) {
     if i < cuts.len() {
         (cuts[i].g, cuts[i].e)
     } else {
         let j = i - cuts.len();
         let mut g = [0.0; 3];
-        g[j / 2] = if j % 2 == 0 { 1.0 } else { -1.0 };
-        let _ = dim;
+        g[j / 2] = if j.is_multiple_of(2) { 1.0 } else { -1.0 };
         (g, 1.0)
     }
 }
@@ -95,7 +94,7 @@ fn has_vertex(dim: usize, cuts: &[Cut]) -> bool {
         let mut g: M3 = [[0.0; 3]; 3];
         let mut e = [0.0; 3];
         for (row, &i) in set.iter().enumerate() {
-            let (gi, ei) = constraint(dim, cuts, i);
+            let (gi, ei) = constraint(cuts, i);
             g[row] = gi;
             e[row] = ei;
         }
@@ -161,5 +160,141 @@ mod tests {
         // misses it: x + y >= 1.9 and x - y >= 1.2 (meet only beyond x = 1).
         let rows = [([-s, -s, 0.0], -1.9 * s), ([-s, s, 0.0], -1.2 * s)];
         assert_eq!(intersects(2, &rows, &b), Verdict::Separated);
+    }
+
+    /// Clarabel LP: max t s.t. a_i x + t <= b_i, x in the box; the sets meet when t >= 0.
+    fn lp_margin(dim: usize, rows: &[(V3, f64)], b: &BoxObstacle) -> f64 {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
+        let r = b.rotation();
+        // Variables (w, t), x = c + R diag(h) w.
+        let (mut ri, mut ci, mut vi, mut h) = (vec![], vec![], vec![], vec![]);
+        let mut row = 0;
+        for (a, bi) in rows {
+            for (k, hk) in b.half_extents.iter().enumerate() {
+                let g: f64 = (0..dim).map(|j| a[j] * r[j][k]).sum::<f64>() * hk;
+                ri.push(row);
+                ci.push(k);
+                vi.push(g);
+            }
+            ri.push(row);
+            ci.push(dim);
+            vi.push(1.0);
+            h.push(bi - (0..dim).map(|j| a[j] * b.center[j]).sum::<f64>());
+            row += 1;
+        }
+        for k in 0..dim {
+            for sign in [1.0, -1.0] {
+                ri.push(row);
+                ci.push(k);
+                vi.push(sign);
+                h.push(1.0);
+                row += 1;
+            }
+        }
+        let g = CscMatrix::new_from_triplets(row, dim + 1, ri, ci, vi);
+        let p = CscMatrix::zeros((dim + 1, dim + 1));
+        let mut q = vec![0.0; dim + 1];
+        q[dim] = -1.0;
+        let settings = DefaultSettings {
+            verbose: false,
+            ..Default::default()
+        };
+        let mut s = DefaultSolver::new(
+            &p,
+            &q,
+            &g,
+            &h,
+            &[SupportedConeT::NonnegativeConeT(row)],
+            settings,
+        )
+        .unwrap();
+        s.solve();
+        s.solution.x[dim]
+    }
+
+    fn random_case(rng: &mut rand_chacha::ChaCha8Rng, dim: usize) -> (Vec<(V3, f64)>, BoxObstacle) {
+        use rand::Rng;
+        let b = BoxObstacle {
+            center: (0..dim).map(|_| rng.random_range(-2.0..2.0)).collect(),
+            half_extents: (0..dim).map(|_| rng.random_range(0.3..2.0)).collect(),
+            yaw: rng.random_range(-3.0..3.0),
+        };
+        let rows = (0..rng.random_range(1..8))
+            .map(|_| {
+                let mut a = [0.0; 3];
+                for v in a.iter_mut().take(dim) {
+                    *v = rng.random_range(-1.0..1.0);
+                }
+                let n = dot(dim, &a, &a).sqrt();
+                for v in a.iter_mut().take(dim) {
+                    *v /= n;
+                }
+                (a, rng.random_range(-1.5..1.5))
+            })
+            .collect();
+        (rows, b)
+    }
+
+    /// The exact test agrees with an LP on random planes and boxes (cases within 1e-6 of
+    /// touching are skipped: there the LP's own tolerance decides).
+    #[test]
+    fn agrees_with_an_lp() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut meet, mut miss) = (0, 0);
+        for case in 0..3000 {
+            let dim = 2 + case % 2;
+            let (rows, b) = random_case(&mut rng, dim);
+            let margin = lp_margin(dim, &rows, &b);
+            if margin.abs() < 1e-6 {
+                continue;
+            }
+            let want = if margin > 0.0 {
+                Verdict::Intersects
+            } else {
+                Verdict::Separated
+            };
+            assert_eq!(
+                intersects(dim, &rows, &b),
+                want,
+                "case {case}: margin {margin}"
+            );
+            if margin > 0.0 {
+                meet += 1;
+            } else {
+                miss += 1;
+            }
+        }
+        assert!(meet > 300 && miss > 300, "{meet} {miss}");
+    }
+
+    /// Times the exact test against the clarabel LP on the same cases (run with --ignored
+    /// --nocapture; not part of the suite since it measures time).
+    #[test]
+    #[ignore]
+    fn speed_against_an_lp() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let cases: Vec<_> = (0..4000)
+            .map(|i| random_case(&mut rng, 2 + i % 2))
+            .collect();
+        let t = std::time::Instant::now();
+        let mut n = 0;
+        for (i, (rows, b)) in cases.iter().enumerate() {
+            n += (intersects(2 + i % 2, rows, b) == Verdict::Intersects) as usize;
+        }
+        let exact = t.elapsed().as_secs_f64() / cases.len() as f64;
+        let t = std::time::Instant::now();
+        let mut m = 0;
+        for (i, (rows, b)) in cases.iter().enumerate() {
+            m += (lp_margin(2 + i % 2, rows, b) >= 0.0) as usize;
+        }
+        let lp = t.elapsed().as_secs_f64() / cases.len() as f64;
+        eprintln!(
+            "exact test {:.3} us, clarabel LP {:.3} us per case ({n} / {m} meet)",
+            exact * 1e6,
+            lp * 1e6
+        );
     }
 }

@@ -175,10 +175,9 @@ fn unit_rows(
 }
 
 /// Index of the symmetric variable C_jk.
-fn c_index(n: usize, j: usize, k: usize) -> usize {
+fn c_index(j: usize, k: usize) -> usize {
     let (lo, hi) = if j <= k { (j, k) } else { (k, j) };
     // Upper triangle, column by column: column hi holds rows 0..=hi.
-    let _ = n;
     hi * (hi + 1) / 2 + lo
 }
 
@@ -206,18 +205,18 @@ fn solve_scaled(
     let mut row = 0;
     for (a, s) in rows {
         // s0 = b' - a . d
-        for k in 0..n {
+        for (k, ak) in a.iter().enumerate() {
             ri.push(row);
             ci.push(d0 + k);
-            vi.push(a[k]);
+            vi.push(*ak);
         }
         h.push(s / scale);
         // s_{1+j} = (C a)_j
         for j in 0..n {
-            for k in 0..n {
+            for (k, ak) in a.iter().enumerate() {
                 ri.push(row + 1 + j);
-                ci.push(c0 + c_index(n, j, k));
-                vi.push(-a[k]);
+                ci.push(c0 + c_index(j, k));
+                vi.push(-ak);
             }
             h.push(0.0);
         }
@@ -234,7 +233,7 @@ fn solve_scaled(
                 std::f64::consts::SQRT_2
             };
             let var = if qcol < n {
-                Some(c0 + c_index(n, prow, qcol))
+                Some(c0 + c_index(prow, qcol))
             } else if prow < n {
                 let k = qcol - n;
                 (prow >= k).then(|| z_index(prow, k))
@@ -272,7 +271,7 @@ fn solve_scaled(
         *qi = -1.0;
     }
     let x = solve_conic(&p, &q, &g, &h, &cones, "ellipsoid")?;
-    let cmat = DMatrix::from_fn(n, n, |j, k| x[c0 + c_index(n, j, k)]);
+    let cmat = DMatrix::from_fn(n, n, |j, k| x[c0 + c_index(j, k)]);
     let dvec = DVector::from_fn(n, |k, _| x[d0 + k]);
     let logdet = x[t0..t0 + n].iter().sum();
     Ok((cmat, dvec, logdet))

@@ -13,20 +13,17 @@ pub struct Ellipsoid {
 
 /// Natural log of the volume of the unit ball in dimension `dim`.
 pub(crate) fn log_unit_ball(dim: usize) -> f64 {
-    // V_n = pi^(n/2) / Gamma(n/2 + 1); Gamma(n/2 + 1) by the recursion from Gamma(1) or
-    // Gamma(3/2) = sqrt(pi)/2.
-    let n = dim as f64;
-    let mut log_gamma = if dim % 2 == 0 {
-        0.0
+    // V_0 = 1, V_1 = 2, V_n = 2 pi / n V_(n-2).
+    let (mut n, mut v) = if dim.is_multiple_of(2) {
+        (0, 1.0)
     } else {
-        (std::f64::consts::PI.sqrt() / 2.0).ln()
+        (1, 2.0)
     };
-    let mut x = if dim % 2 == 0 { 1.0 } else { 1.5 };
-    while x < n / 2.0 + 1.0 - 1e-9 {
-        log_gamma += x.ln();
-        x += 1.0;
+    while n < dim {
+        n += 2;
+        v *= 2.0 * std::f64::consts::PI / n as f64;
     }
-    n / 2.0 * std::f64::consts::PI.ln() - log_gamma
+    v.ln()
 }
 
 impl Ellipsoid {

@@ -40,8 +40,9 @@ pub(crate) fn solve(k: usize, mut g: M3, mut r: V3) -> Option<V3> {
         r.swap(col, piv);
         for row in col + 1..k {
             let f = g[row][col] / g[col][col];
-            for j in col..k {
-                g[row][j] -= f * g[col][j];
+            let pivot_row = g[col];
+            for (gj, pj) in g[row][col..k].iter_mut().zip(&pivot_row[col..k]) {
+                *gj -= f * pj;
             }
             r[row] -= f * r[col];
         }
