@@ -5,10 +5,13 @@
 extern crate openblas_src;
 
 pub mod astar;
+pub mod feasibility;
+pub mod iris;
 pub mod occupancy;
 pub mod passage;
 pub mod route;
 pub mod shortcut;
+pub mod team;
 pub mod tour;
 
 #[cfg(test)]
