@@ -66,6 +66,35 @@ pub struct Flocking {
     tick_s: f64,
     metric_every: u64,
     last_pref: HumanPreference,
+    bounds: Option<PlanBounds>,
+}
+
+/// The preference bounds of the plan in use (spec/flocking.md section 3.5: a narrow passage
+/// lowers the speed; the region and the clearance bound inner and safety distance).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanBounds {
+    /// Speed limit of the segment ending at each waypoint, m/s (0 = none).
+    pub speed_limit: Vec<f64>,
+    /// Largest inner distance, m (0 = none).
+    pub max_inner: f64,
+    /// Largest safety distance, m.
+    pub max_safety: f64,
+}
+
+impl PlanBounds {
+    /// `pref` within the bounds, with the speed limit of route waypoint `segment`. Inner and
+    /// safety distance stay within their ranges; a speed limit may go below the speed range.
+    pub fn apply(&self, pref: &HumanPreference, segment: usize) -> HumanPreference {
+        let mut p = *pref;
+        if self.max_inner > 0.0 {
+            p.inner = p.inner.min(self.max_inner.max(mpl_flocking::preference::RANGES[0].0));
+        }
+        p.safety = p.safety.min(self.max_safety.max(0.0));
+        if let Some(&v) = self.speed_limit.get(segment).filter(|v| **v > 0.0) {
+            p.speed = p.speed.min(v);
+        }
+        p
+    }
 }
 
 impl Flocking {
@@ -92,7 +121,20 @@ impl Flocking {
             // The metric step of spec/flocking.md section 6: 0.1 s.
             metric_every: (0.1 / tick_s).round().max(1.0) as u64,
             last_pref: HumanPreference::default(),
+            bounds: None,
         }
+    }
+
+    /// Follows a `plan` from now on: its waypoints become the route, its bounds cap the
+    /// preference.
+    pub fn use_plan(&mut self, plan: &mpl_schema::Plan) {
+        let w = (plan.n_waypoints as usize).min(plan.waypoints.len());
+        self.route = Route::new(plan.waypoints[..w].to_vec());
+        self.bounds = Some(PlanBounds {
+            speed_limit: plan.speed_limit[..w].to_vec(),
+            max_inner: plan.max_inner,
+            max_safety: plan.max_safety,
+        });
     }
 
     /// The flocking of a launch file over its site, converted exactly as the service converts
@@ -127,6 +169,14 @@ impl Flocking {
         let n = robots.len();
         let centroid = robots.iter().map(|r| r.own.pos).sum::<Vector3<f64>>() / n.max(1) as f64;
         let waypoint = self.route.update(&centroid);
+        let bounded;
+        let pref = match &self.bounds {
+            Some(b) => {
+                bounded = b.apply(pref, self.route.index());
+                &bounded
+            }
+            None => pref,
+        };
         let brake = self.route.at_last();
         let waypoint = waypoint.map(|point| Goal { point, brake });
         let t = tick as f64 * self.tick_s;
@@ -248,6 +298,10 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
     } else {
         None
     };
+    let mut planner = match loaded.has("planner") {
+        true => Some(Planning::new(loaded)?),
+        false => None,
+    };
     let mut pending: Option<(u64, [i32; 4], [f64; 20])> = None;
     let mut v_d = vec![[0.0; 3]; world.len()];
     while world.tick() < *loaded.file.run.ticks.get_ref() {
@@ -270,7 +324,13 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
                 pending = Some((tick, r.judgement.ins, features));
             }
         }
+        if let Some(p) = &mut planner {
+            p.observe(&world, &pref);
+        }
         if let Some(f) = &mut flocking {
+            if let Some(plan) = planner.as_mut().and_then(|p| p.due(tick)) {
+                f.use_plan(&plan);
+            }
             let robots: Vec<RobotView> = world.snapshots().map(|s| RobotView::from(&s)).collect();
             v_d = f.step(tick, &robots, &pref);
         }
@@ -281,6 +341,53 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
         supervisor,
         flocking,
     })
+}
+
+/// The planner service's computation in process: a plan from every state of a planning
+/// tick, handed over L ticks later, through the same `scene` and `plan` messages.
+struct Planning {
+    planner: mpl_planner::team::TeamPlanner,
+    period: u64,
+    lead: u64,
+    queued: std::collections::VecDeque<Box<mpl_schema::Plan>>,
+}
+
+impl Planning {
+    fn new(loaded: &Loaded) -> anyhow::Result<Self> {
+        let mut scene = mpl_schema::zeroed_box::<mpl_schema::Scene>();
+        crate::service::physics::fill_scene(&loaded.site, &mut scene);
+        let site = crate::service::planner::site_of_scene(&scene);
+        let tick_s = *loaded.file.run.tick_s.get_ref();
+        Ok(Self {
+            planner: crate::service::planner::team_planner(loaded, site),
+            period: loaded.file.planner.period_ticks(tick_s),
+            lead: loaded.file.planner.lead_ticks(tick_s),
+            queued: Default::default(),
+        })
+    }
+
+    /// Plans from the world's state when its tick is a planning tick.
+    fn observe(&mut self, world: &World, pref: &HumanPreference) {
+        let k = world.tick();
+        if !k.is_multiple_of(self.period) {
+            return;
+        }
+        let team: Vec<[f64; 3]> = world.snapshots().map(|r| r.meas_pos).collect();
+        let plan = self
+            .planner
+            .plan(&team, world.mission().visited_mask(), pref);
+        let mut m = mpl_schema::zeroed_box::<mpl_schema::Plan>();
+        crate::service::planner::fill_plan(&plan, k + self.lead, &mut m);
+        self.queued.push_back(m);
+    }
+
+    /// The plan whose first tick is `tick`, if one is.
+    fn due(&mut self, tick: u64) -> Option<Box<mpl_schema::Plan>> {
+        match self.queued.front() {
+            Some(p) if p.valid_from == tick => self.queued.pop_front(),
+            _ => None,
+        }
+    }
 }
 
 /// The final state as the physics report writes it.

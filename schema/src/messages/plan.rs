@@ -32,11 +32,21 @@ pub struct Plan {
     pub ellipsoid_center: [f64; 3],
     /// Matrix C of the inscribed ellipsoid, row-major.
     pub ellipsoid_c: [[f64; 3]; 3],
+    /// Largest inner distance h_in for which the formation fits the region's ellipsoid, m
+    /// (0 = no region, no bound).
+    pub max_inner: f64,
+    /// Largest safety distance h_s the clearance along the path allows, m (the top of its
+    /// range, 3 m, when nothing narrower lies ahead).
+    pub max_safety: f64,
+    /// Index of the scene target the waypoints lead to (u32::MAX: none left).
+    pub target: u32,
+    /// Explicit padding, always 0.
+    pub reserved: u32,
 }
 
 describe!(Plan as "mpl::Plan" {
     header, valid_from, n_waypoints, n_faces, waypoints, speed_limit, region_a, region_b,
-    ellipsoid_center, ellipsoid_c
+    ellipsoid_center, ellipsoid_c, max_inner, max_safety, target, reserved
 });
 message!(Plan);
 
@@ -53,6 +63,8 @@ impl Validate for Plan {
         finite3(M, "region_a", &self.region_a[..f])?;
         finite(M, "region_b", &self.region_b[..f])?;
         finite(M, "ellipsoid_center", &self.ellipsoid_center)?;
-        finite3(M, "ellipsoid_c", &self.ellipsoid_c)
+        finite3(M, "ellipsoid_c", &self.ellipsoid_c)?;
+        finite(M, "max_inner", &[self.max_inner])?;
+        finite(M, "max_safety", &[self.max_safety])
     }
 }

@@ -60,6 +60,9 @@ pub struct State {
     pub n_robots: u32,
     /// Collision events (a pair or robot entering contact) so far in the run.
     pub collision_events: u32,
+    /// Mission targets visited so far: bit j is the scene's target j (the planner routes to
+    /// the others).
+    pub targets_visited: u64,
     /// The robots; only the first `n_robots` are meaningful.
     pub robots: [RobotState; MAX_ROBOTS],
     /// Measured behaviour R, normalised to [0, 1] (spec/mpl.md section 1).
@@ -68,7 +71,7 @@ pub struct State {
     pub features: [f64; N_FEATURES],
 }
 
-describe!(State as "mpl::State" { header, sim_time, n_robots, collision_events, robots, behaviour, features });
+describe!(State as "mpl::State" { header, sim_time, n_robots, collision_events, targets_visited, robots, behaviour, features });
 message!(State);
 
 impl State {

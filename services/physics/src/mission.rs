@@ -51,6 +51,16 @@ impl Mission {
         }
     }
 
+    /// The visited targets as a bit set (bit j: target j; the first 64 targets).
+    pub fn visited_mask(&self) -> u64 {
+        self.targets
+            .iter()
+            .take(64)
+            .enumerate()
+            .filter(|(_, t)| t.visited_at.is_some())
+            .fold(0, |m, (j, _)| m | 1 << j)
+    }
+
     /// Number of targets visited.
     pub fn visited(&self) -> usize {
         self.targets

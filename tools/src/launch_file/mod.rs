@@ -10,6 +10,7 @@ mod learner;
 mod oracle;
 mod order;
 mod overrides;
+mod planner;
 mod preference;
 mod recording;
 mod scenario;
@@ -25,17 +26,14 @@ pub use diagnostic::ConfigError;
 pub use learner::LearnerSection;
 pub use oracle::OracleSection;
 pub use order::start_order;
+pub use planner::PlannerSection;
 pub use preference::PreferenceSection;
 pub use recording::{LoggerSection, RecorderSection, ReplaySection};
 pub use scenario::ScenarioSection;
 
-/// Services this build knows, in their natural start order.
+/// The services, in their natural start order.
 pub const KNOWN_SERVICES: [&str; 7] = [
     "physics", "planner", "flocking", "learner", "oracle", "logger", "recorder",
-];
-/// Services this build can start.
-pub const AVAILABLE_SERVICES: [&str; 6] = [
-    "physics", "flocking", "learner", "oracle", "logger", "recorder",
 ];
 
 /// The whole launch file.
@@ -60,6 +58,9 @@ pub struct LaunchFile {
     /// The preference when no learner runs.
     #[serde(default)]
     pub preference: PreferenceSection,
+    /// The planner (A* waypoints, IRIS region, feasibility).
+    #[serde(default)]
+    pub planner: PlannerSection,
     /// The simulated supervisor.
     #[serde(default)]
     pub oracle: OracleSection,
@@ -371,6 +372,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     validate(path, text, &file)?;
     cpu::validate(path, text, &file)?;
     file.learner.validate(path, text)?;
+    file.planner.validate(path, text, *file.run.tick_s.get_ref())?;
     let mut order = start_order(path, text, &file)?;
     order.retain(|n| file.enabled(n));
     recording::observers_first(&mut order, &file);
@@ -488,16 +490,6 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
                 format!(
                     "unknown service '{n}'; allowed: {}",
                     KNOWN_SERVICES.join(", ")
-                ),
-            ));
-        }
-        if !AVAILABLE_SERVICES.contains(&n) {
-            return Err(err(
-                svc.span(),
-                "services",
-                format!(
-                    "service '{n}' is not available in this build yet; available: {}",
-                    AVAILABLE_SERVICES.join(", ")
                 ),
             ));
         }

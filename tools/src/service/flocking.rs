@@ -5,7 +5,7 @@ use std::path::Path;
 
 use mpl_flocking::{ConvexObstacle, HumanPreference, PieceShape, Site};
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Command, ObstacleShape, Preference, Scene, SourceId, State, Topic};
+use mpl_schema::{Command, ObstacleShape, Plan, Preference, Scene, SourceId, State, Topic};
 use serde_json::json;
 
 use crate::launch_file::Loaded;
@@ -51,6 +51,10 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     } else {
         None
     };
+    let mut plans = match loaded.has("planner") {
+        true => Some(PlanFeed::new(&rt, loaded)?),
+        false => None,
+    };
     rt.ready()?;
     let mut last_tick: Option<u64> = None;
     let mut scenes_used = 0u64;
@@ -80,9 +84,17 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
                 Err(e) => break Err(e.into()),
             }
         }
+        let tick = st.header.tick;
+        if let Some(feed) = &mut plans {
+            match feed.for_tick(&mut rt, tick, f.run.mode) {
+                Ok(Some(plan)) => flocking.use_plan(&plan),
+                Ok(None) => {}
+                Err(WaitError::Shutdown) => break Ok(()),
+                Err(e) => break Err(e.into()),
+            }
+        }
         let robots: Vec<RobotView> = st.active().iter().map(RobotView::from).collect();
         let before = flocking.route.index();
-        let tick = st.header.tick;
         let v = flocking.step(tick, &robots, &pref);
         if flocking.route.index() != before {
             checkpoint::save(run_dir, flocking.route.index())?;
@@ -108,12 +120,68 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             "state_received": states.stats().received,
             "state_invalid_dropped": states.stats().invalid,
             "scenes_used": scenes_used,
+            "plans_used": plans.as_ref().map(|p| p.used),
             "obstacles": flocking.site().obstacles().count(),
             "commands_sent": commands.sent(),
             "order": flocking.order(),
         }),
     )?;
     outcome
+}
+
+/// The planner's plans, each used from its `valid_from` tick on.
+struct PlanFeed {
+    sub: mpl_runtime::Subscriber<Plan>,
+    period: u64,
+    lead: u64,
+    /// A plan received before its tick (real time).
+    pending: Option<Box<Plan>>,
+    /// Plans taken into use.
+    used: u64,
+}
+
+impl PlanFeed {
+    fn new(rt: &Runtime, loaded: &Loaded) -> anyhow::Result<Self> {
+        let tick_s = *loaded.file.run.tick_s.get_ref();
+        Ok(Self {
+            sub: rt.subscriber::<Plan>(Topic::Plan)?,
+            period: loaded.file.planner.period_ticks(tick_s),
+            lead: loaded.file.planner.lead_ticks(tick_s),
+            pending: None,
+            used: 0,
+        })
+    }
+
+    /// The plan to take into use at `tick`: in lockstep exactly the one computed from state
+    /// `tick - L` on planning ticks (waiting for it), in real time the newest one due by now.
+    fn for_tick(
+        &mut self,
+        rt: &mut Runtime,
+        tick: u64,
+        mode: crate::launch_file::Mode,
+    ) -> Result<Option<Box<Plan>>, WaitError> {
+        let plan = match mode {
+            crate::launch_file::Mode::Lockstep => {
+                let due = tick >= self.lead && (tick - self.lead).is_multiple_of(self.period);
+                if !due {
+                    return Ok(None);
+                }
+                let m = rt.wait_tick(&mut self.sub, tick - self.lead, None)?;
+                Some(Box::new(*m))
+            }
+            crate::launch_file::Mode::Realtime => {
+                while let Some(m) = self.sub.try_recv()? {
+                    self.pending = Some(Box::new(*m));
+                }
+                match &self.pending {
+                    Some(p) if p.valid_from <= tick => self.pending.take(),
+                    _ => None,
+                }
+            }
+        };
+        self.used += u64::from(plan.is_some());
+        Ok(plan)
+    }
 }
 
 /// The route position of the flocking process, kept in the run directory so that a restarted

@@ -5,6 +5,7 @@ mod learner;
 mod logger;
 mod oracle;
 pub(crate) mod physics;
+pub(crate) mod planner;
 pub(crate) mod recorder;
 
 use std::path::{Path, PathBuf};
@@ -48,6 +49,7 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
             crate::replay::standin::run(&loaded, &spec, &args.run_dir)
         }
         "physics" => physics::run(&loaded, &spec, &args.run_dir),
+        "planner" => planner::run(&loaded, &spec, &args.run_dir),
         "flocking" => flocking::run(&loaded, &spec, &args.run_dir),
         "oracle" => oracle::run(&loaded, &spec, &args.run_dir),
         "learner" => learner::run(&loaded, &spec, &args.run_dir),
@@ -55,7 +57,7 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
         "logger" => logger::run(&loaded, &spec, &args.run_dir),
         other => bail!(
             "unknown service '{other}'; available: {}",
-            launch_file::AVAILABLE_SERVICES.join(", ")
+            launch_file::KNOWN_SERVICES.join(", ")
         ),
     }
 }

@@ -38,6 +38,7 @@ fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
         s.sim_time = world.sim_time();
         s.n_robots = world.len() as u32;
         s.collision_events = world.collision_events().min(u64::from(u32::MAX)) as u32;
+        s.targets_visited = world.mission().visited_mask();
         for (dst, r) in s.robots.iter_mut().zip(world.snapshots()) {
             *dst = RobotState {
                 pos: r.pos,

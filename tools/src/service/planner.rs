@@ -1,0 +1,256 @@
+//! The planner process: every planning period, from state k (and, with a learner, the
+//! preference of k), the A* waypoints to the mission's next target, the IRIS region around
+//! the team and the preference bounds, published on `plan` as valid from tick k + L.
+
+use std::path::Path;
+
+use anyhow::Context;
+use mpl_flocking::HumanPreference;
+use mpl_physics::site::{Site, SiteBox, StartArea, Target, TargetKind};
+use mpl_planner::team::{TeamPlan, TeamPlanner};
+use mpl_runtime::{Runtime, WaitError};
+use mpl_schema::{Plan, Preference, Scene, SourceId, State, Topic, MAX_FACES, MAX_WAYPOINTS};
+use serde_json::json;
+
+use crate::launch_file::{Loaded, Mode};
+
+/// Altitude of the planning domain's ceiling when every building is lower, m.
+const CEILING: f64 = 40.0;
+
+/// The site of a `scene` message as the planner sees it: the boxes and targets inside the
+/// site's walls, from the ground to above the highest top.
+pub fn site_of_scene(scene: &Scene) -> Site {
+    let n = (scene.n_obstacles as usize).min(scene.obstacles.len());
+    let boxes: Vec<SiteBox> = scene.obstacles[..n]
+        .iter()
+        .map(|o| SiteBox {
+            center: o.center,
+            half_extents: o.half_extents,
+            yaw: o.yaw,
+        })
+        .collect();
+    let top = boxes
+        .iter()
+        .map(|b| b.center[2] + b.half_extents[2])
+        .fold(CEILING, f64::max);
+    let nt = (scene.n_targets as usize).min(scene.targets.len());
+    let targets = scene.targets[..nt]
+        .iter()
+        .map(|t| Target {
+            pos: t.pos,
+            kind: if t.kind == mpl_schema::TargetKind::Fire as u32 {
+                TargetKind::Fire
+            } else {
+                TargetKind::Victim
+            },
+        })
+        .collect();
+    let b = scene.bounds;
+    let mut site = Site::open(400.0, scene.start);
+    if b[0] < b[2] && b[1] < b[3] {
+        site.domain.lower = [b[0], b[1], 0.0];
+        site.domain.upper = [b[2], b[3], top];
+    }
+    site.boxes = boxes;
+    site.targets = targets;
+    site.start = StartArea {
+        center: scene.start,
+        half_extents: site.start.half_extents,
+    };
+    site
+}
+
+/// Writes a computed plan into a `plan` message (everything but the header).
+pub fn fill_plan(p: &TeamPlan, valid_from: u64, m: &mut Plan) {
+    m.valid_from = valid_from;
+    let w = p.waypoints.len().min(MAX_WAYPOINTS);
+    m.n_waypoints = w as u32;
+    m.waypoints = [[0.0; 3]; MAX_WAYPOINTS];
+    m.speed_limit = [0.0; MAX_WAYPOINTS];
+    m.waypoints[..w].copy_from_slice(&p.waypoints[..w]);
+    m.speed_limit[..w].copy_from_slice(&p.speed_limit[..w]);
+    m.region_a = [[0.0; 3]; MAX_FACES];
+    m.region_b = [0.0; MAX_FACES];
+    m.ellipsoid_center = [0.0; 3];
+    m.ellipsoid_c = [[0.0; 3]; 3];
+    m.n_faces = 0;
+    if let Some(r) = &p.region {
+        let f = r.faces.len().min(MAX_FACES);
+        m.n_faces = f as u32;
+        for (i, (a, b)) in r.faces.iter().take(f).enumerate() {
+            m.region_a[i] = *a;
+            m.region_b[i] = *b;
+        }
+        m.ellipsoid_center = r.center;
+        m.ellipsoid_c = r.c;
+    }
+    m.max_inner = p.max_inner;
+    m.max_safety = p.max_safety;
+    m.target = p.target.map_or(u32::MAX, |t| t as u32);
+    m.reserved = 0;
+}
+
+/// The team planner of a launch file over `site`.
+pub fn team_planner(loaded: &Loaded, site: Site) -> TeamPlanner {
+    let p = &loaded.file.planner;
+    TeamPlanner::new(
+        site,
+        mpl_planner::team::Config {
+            cell: *p.cell_m.get_ref(),
+            region_radius: *p.region_radius_m.get_ref(),
+            ..Default::default()
+        },
+    )
+}
+
+/// Runs until stopped.
+pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
+    let f = &loaded.file;
+    let tick_s = *f.run.tick_s.get_ref();
+    let period = f.planner.period_ticks(tick_s);
+    let lead = f.planner.lead_ticks(tick_s);
+    let mut pref = crate::pipeline::fixed_preference(loaded)?;
+    let mut rt = Runtime::new(spec, SourceId::Planner, "planner")?;
+    // Deep buffers: in lockstep physics runs up to L ticks ahead of the state being planned.
+    let depth = mpl_runtime::settings(Topic::State).max_buffer;
+    let mut states = rt.subscriber_with_buffer::<State>(Topic::State, depth)?;
+    let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
+    let mut plans = rt.publisher::<Plan>(Topic::Plan)?;
+    let mut learned = if loaded.has("learner") {
+        let depth = mpl_runtime::settings(Topic::Preference).max_buffer;
+        Some(rt.subscriber_with_buffer::<Preference>(Topic::Preference, depth)?)
+    } else {
+        None
+    };
+    rt.ready()?;
+    let mut planner: Option<TeamPlanner> = None;
+    let mut report = Report::default();
+    let mut next = 0u64;
+    let outcome = loop {
+        // The state of the next planning tick (lockstep), or the newest at or after it.
+        let st = match rt.wait_for(&mut states, None, |s| match f.run.mode {
+            Mode::Lockstep => s.header.tick == next,
+            Mode::Realtime => s.header.tick >= next,
+        }) {
+            Ok(s) => s,
+            Err(WaitError::Shutdown) => break Ok(()),
+            Err(e) => break Err(e.into()),
+        };
+        let st = match f.run.mode {
+            Mode::Lockstep => st,
+            Mode::Realtime => match states.latest() {
+                Ok(newer) => newer.unwrap_or(st),
+                Err(e) => break Err(e.into()),
+            },
+        };
+        let k = st.header.tick;
+        match scenes.latest() {
+            Ok(Some(scene)) => planner = Some(team_planner(loaded, site_of_scene(&scene))),
+            Ok(None) => {}
+            Err(e) => break Err(e.into()),
+        }
+        if let Some(sub) = &mut learned {
+            match preference_of_tick(&mut rt, sub, k, f.run.mode) {
+                Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),
+                Ok(None) => {}
+                Err(e) => break Err(e),
+            }
+        }
+        let Some(p) = planner.as_mut() else {
+            // No scene yet (physics publishes it before the first state): try the next one.
+            next = k + 1;
+            continue;
+        };
+        let team: Vec<[f64; 3]> = st.active().iter().map(|r| r.meas_pos).collect();
+        let t0 = std::time::Instant::now();
+        let plan = p.plan(&team, st.targets_visited, &pref);
+        report.add(&plan, t0.elapsed());
+        let origin = st.header.publish_ns;
+        drop(st);
+        if let Err(e) = plans.publish(k, origin, |m| fill_plan(&plan, k + lead, m)) {
+            break Err(e.into());
+        }
+        next = (k / period + 1) * period;
+        if let Err(e) = rt.tick_done() {
+            break Err(e.into());
+        }
+    };
+    rt.write_latency(run_dir)?;
+    crate::run_dir::write_json(
+        &crate::run_dir::service_report(run_dir, "planner"),
+        &json!({
+            "service": "planner",
+            "period_ticks": period,
+            "lead_ticks": lead,
+            "plans": plans.sent(),
+            "state_received": states.stats().received,
+            "report": report.json(),
+        }),
+    )
+    .context("writing the planner report")?;
+    outcome
+}
+
+/// The learner's Ĥ for the state of `tick`: in lockstep exactly that tick's (an error, not a
+/// deadlock, if it was overwritten before it was read), in real time the newest.
+fn preference_of_tick(
+    rt: &mut Runtime,
+    sub: &mut mpl_runtime::Subscriber<Preference>,
+    tick: u64,
+    mode: Mode,
+) -> anyhow::Result<Option<[f64; 4]>> {
+    match mode {
+        Mode::Lockstep => match rt.wait_for(sub, None, |p| p.header.tick >= tick) {
+            Ok(p) if p.header.tick == tick => Ok(Some(p.h)),
+            Ok(p) => anyhow::bail!(
+                "the preference of tick {tick} was overwritten before the planner read it \
+                 (got tick {}): planner.lead_s is too long for the subscriber buffer",
+                p.header.tick
+            ),
+            Err(WaitError::Shutdown) => Ok(None),
+            Err(e) => Err(e.into()),
+        },
+        Mode::Realtime => Ok(sub.latest()?.map(|p| p.h)),
+    }
+}
+
+/// What the planner report sums up.
+#[derive(Debug, Default)]
+struct Report {
+    plans: u64,
+    without_path: u64,
+    without_region: u64,
+    seconds: Vec<f64>,
+    last: Option<serde_json::Value>,
+}
+
+impl Report {
+    fn add(&mut self, p: &TeamPlan, took: std::time::Duration) {
+        self.plans += 1;
+        self.without_path += u64::from(p.waypoints.is_empty() && p.target.is_some());
+        self.without_region += u64::from(p.region.is_none());
+        self.seconds.push(took.as_secs_f64());
+        self.last = Some(json!({
+            "target": p.target,
+            "waypoints": p.waypoints.len(),
+            "faces": p.region.as_ref().map(|r| r.faces.len()),
+            "max_inner": p.max_inner,
+            "max_safety": p.max_safety,
+            "notes": p.notes,
+        }));
+    }
+
+    fn json(&self) -> serde_json::Value {
+        let mut s = self.seconds.clone();
+        s.sort_by(f64::total_cmp);
+        let q = |f: f64| s.get(((s.len() as f64 - 1.0) * f).round() as usize).copied();
+        json!({
+            "plans": self.plans,
+            "plans_without_path": self.without_path,
+            "plans_without_region": self.without_region,
+            "compute_s_p50": q(0.5),
+            "compute_s_max": s.last(),
+            "last": self.last,
+        })
+    }
+}
