@@ -8,21 +8,6 @@ use std::time::Duration;
 
 use common::*;
 
-fn service_pid(run_dir: &std::path::Path, service: &str) -> Option<u32> {
-    let needle = format!("service {service} --run-dir {}", run_dir.display());
-    processes_mentioning(&needle).first().copied()
-}
-
-fn wait_for_pid(run_dir: &std::path::Path, service: &str) -> u32 {
-    for _ in 0..500 {
-        if let Some(p) = service_pid(run_dir, service) {
-            return p;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    panic!("service {service} never appeared");
-}
-
 #[test]
 fn sigint_in_realtime_stops_everything_within_the_grace_period() {
     let (run_dir, mut bg) = Background::ready(

@@ -253,3 +253,20 @@ pub fn simulate(file: &Path, args: &[&str]) -> serde_json::Value {
     );
     serde_json::from_slice(&out.stdout).unwrap()
 }
+
+/// The pid of `service` of the run in `run_dir`, if it runs.
+pub fn service_pid(run_dir: &std::path::Path, service: &str) -> Option<u32> {
+    let needle = format!("service {service} --run-dir {}", run_dir.display());
+    processes_mentioning(&needle).first().copied()
+}
+
+/// Waits (up to 5 s) for `service` of the run in `run_dir` to run; its pid.
+pub fn wait_for_pid(run_dir: &std::path::Path, service: &str) -> u32 {
+    for _ in 0..500 {
+        if let Some(p) = service_pid(run_dir, service) {
+            return p;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    panic!("service {service} never appeared");
+}

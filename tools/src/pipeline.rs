@@ -87,7 +87,9 @@ impl PlanBounds {
     pub fn apply(&self, pref: &HumanPreference, segment: usize) -> HumanPreference {
         let mut p = *pref;
         if self.max_inner > 0.0 {
-            p.inner = p.inner.min(self.max_inner.max(mpl_flocking::preference::RANGES[0].0));
+            p.inner = p
+                .inner
+                .min(self.max_inner.max(mpl_flocking::preference::RANGES[0].0));
         }
         p.safety = p.safety.min(self.max_safety.max(0.0));
         if let Some(&v) = self.speed_limit.get(segment).filter(|v| **v > 0.0) {

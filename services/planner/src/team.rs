@@ -150,7 +150,10 @@ impl TeamPlanner {
         let remaining: Vec<usize> = (0..self.site.targets.len().min(64))
             .filter(|j| visited & (1 << j) == 0)
             .collect();
-        let points: Vec<[f64; 3]> = remaining.iter().map(|&j| self.site.targets[j].pos).collect();
+        let points: Vec<[f64; 3]> = remaining
+            .iter()
+            .map(|&j| self.site.targets[j].pos)
+            .collect();
         if points.is_empty() {
             // Every target visited: hold the position.
             plan.waypoints.push([c[0], c[1], pref.height]);
@@ -163,7 +166,8 @@ impl TeamPlanner {
                 // No target reachable even without a margin: straight on, the shills avoid.
                 plan.notes.push(format!("no path at {altitude:.1} m: {e}"));
                 plan.target = Some(remaining[0]);
-                plan.waypoints.push([points[0][0], points[0][1], pref.height]);
+                plan.waypoints
+                    .push([points[0][0], points[0][1], pref.height]);
                 plan.speed_limit.push(0.0);
                 return plan;
             }
@@ -192,13 +196,15 @@ impl TeamPlanner {
                     plan.speed_limit.extend(&leg.speed_limit);
                 }
                 Err(_) => {
-                    plan.waypoints.push([points[after][0], points[after][1], pref.height]);
+                    plan.waypoints
+                        .push([points[after][0], points[after][1], pref.height]);
                     plan.speed_limit.push(0.0);
                 }
             }
         }
         for &i in tour_after.iter().skip(1) {
-            plan.waypoints.push([points[i][0], points[i][1], pref.height]);
+            plan.waypoints
+                .push([points[i][0], points[i][1], pref.height]);
             plan.speed_limit.push(0.0);
         }
         plan.waypoints.truncate(MAX_WAYPOINTS);
@@ -260,8 +266,16 @@ impl TeamPlanner {
     fn region(&self, c: [f64; 3], n: usize) -> Result<(RegionView, f64), iris::IrisError> {
         let r = self.config.region_radius;
         let d = &self.site.domain;
-        let lower = vec![(c[0] - r).max(d.lower[0]), (c[1] - r).max(d.lower[1]), d.lower[2]];
-        let upper = vec![(c[0] + r).min(d.upper[0]), (c[1] + r).min(d.upper[1]), d.upper[2]];
+        let lower = vec![
+            (c[0] - r).max(d.lower[0]),
+            (c[1] - r).max(d.lower[1]),
+            d.lower[2],
+        ];
+        let upper = vec![
+            (c[0] + r).min(d.upper[0]),
+            (c[1] + r).min(d.upper[1]),
+            d.upper[2],
+        ];
         let boxes = self
             .site
             .boxes

@@ -372,7 +372,8 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     validate(path, text, &file)?;
     cpu::validate(path, text, &file)?;
     file.learner.validate(path, text)?;
-    file.planner.validate(path, text, *file.run.tick_s.get_ref())?;
+    file.planner
+        .validate(path, text, *file.run.tick_s.get_ref())?;
     let mut order = start_order(path, text, &file)?;
     order.retain(|n| file.enabled(n));
     recording::observers_first(&mut order, &file);

@@ -71,7 +71,12 @@ impl PlannerSection {
             (&self.period_s, "planner.period_s", tick_s, 60.0),
             (&self.lead_s, "planner.lead_s", tick_s, 60.0),
             (&self.cell_m, "planner.cell_m", 0.5, 10.0),
-            (&self.region_radius_m, "planner.region_radius_m", 5.0, 1000.0),
+            (
+                &self.region_radius_m,
+                "planner.region_radius_m",
+                5.0,
+                1000.0,
+            ),
         ] {
             let x = *v.get_ref();
             if !(x.is_finite() && (lo..=hi).contains(&x)) {

@@ -123,12 +123,21 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         None
     };
     rt.ready()?;
-    let mut planner: Option<TeamPlanner> = None;
+    // Physics publishes the site once, before its first state (kept as history).
+    let limit = std::time::Duration::from_secs_f64(*f.run.ready_timeout_s.get_ref());
+    let mut planner = match rt.wait_for(&mut scenes, Some(limit), |_| true) {
+        Ok(scene) => team_planner(loaded, site_of_scene(&scene)),
+        Err(WaitError::Shutdown) => return Ok(()),
+        Err(e) => return Err(anyhow::Error::from(e).context("waiting for the scene from physics")),
+    };
     let mut report = Report::default();
     let mut next = 0u64;
+    let mut first = true;
     let outcome = loop {
-        // The state of the next planning tick (lockstep), or the newest at or after it.
+        // The state of the next planning tick (lockstep), or the newest at or after it. The
+        // first one is taken whatever its tick: a restarted planner joins a running pipeline.
         let st = match rt.wait_for(&mut states, None, |s| match f.run.mode {
+            _ if first => true,
             Mode::Lockstep => s.header.tick == next,
             Mode::Realtime => s.header.tick >= next,
         }) {
@@ -143,9 +152,20 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
                 Err(e) => break Err(e.into()),
             },
         };
-        let k = st.header.tick;
+        // A planner restarted mid-run in lockstep missed the state of the planning tick that
+        // flocking now waits for (at most L ticks back): it plans from the newest state and
+        // stamps the plan with that tick, so the pipeline goes on.
+        let k = match (first, f.run.mode) {
+            (true, Mode::Lockstep) if st.header.tick % period != 0 => {
+                report.recovered += 1;
+                st.header.tick / period * period
+            }
+            _ => st.header.tick,
+        };
+        first = false;
+        // A newer site replaces the first.
         match scenes.latest() {
-            Ok(Some(scene)) => planner = Some(team_planner(loaded, site_of_scene(&scene))),
+            Ok(Some(scene)) => planner = team_planner(loaded, site_of_scene(&scene)),
             Ok(None) => {}
             Err(e) => break Err(e.into()),
         }
@@ -156,14 +176,9 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
                 Err(e) => break Err(e),
             }
         }
-        let Some(p) = planner.as_mut() else {
-            // No scene yet (physics publishes it before the first state): try the next one.
-            next = k + 1;
-            continue;
-        };
         let team: Vec<[f64; 3]> = st.active().iter().map(|r| r.meas_pos).collect();
         let t0 = std::time::Instant::now();
-        let plan = p.plan(&team, st.targets_visited, &pref);
+        let plan = planner.plan(&team, st.targets_visited, &pref);
         report.add(&plan, t0.elapsed());
         let origin = st.header.publish_ns;
         drop(st);
@@ -218,6 +233,8 @@ fn preference_of_tick(
 #[derive(Debug, Default)]
 struct Report {
     plans: u64,
+    /// Plans stamped with a missed planning tick after a restart.
+    recovered: u64,
     without_path: u64,
     without_region: u64,
     seconds: Vec<f64>,
@@ -243,9 +260,13 @@ impl Report {
     fn json(&self) -> serde_json::Value {
         let mut s = self.seconds.clone();
         s.sort_by(f64::total_cmp);
-        let q = |f: f64| s.get(((s.len() as f64 - 1.0) * f).round() as usize).copied();
+        let q = |f: f64| {
+            s.get(((s.len() as f64 - 1.0) * f).round() as usize)
+                .copied()
+        };
         json!({
             "plans": self.plans,
+            "plans_recovered": self.recovered,
             "plans_without_path": self.without_path,
             "plans_without_region": self.without_region,
             "compute_s_p50": q(0.5),
