@@ -333,6 +333,17 @@ impl Loaded {
     pub fn has(&self, name: &str) -> bool {
         self.service(name).is_some()
     }
+
+    /// True when the output of service `name` reaches the others: it runs, or a replay
+    /// publishes its topics in its place.
+    pub fn has_output_of(&self, name: &str) -> bool {
+        self.has(name)
+            || self.file.replay.as_ref().is_some_and(|r| {
+                crate::replay::outputs(name)
+                    .iter()
+                    .any(|t| r.topics.iter().any(|n| n.get_ref() == t.name()))
+            })
+    }
 }
 
 /// Reads, overrides (`--set section.key=value`), parses and validates a launch file; relative

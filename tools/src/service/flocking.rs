@@ -46,12 +46,12 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut commands = rt.publisher::<Command>(Topic::Command)?;
     // With a learner the preference is its Ĥ; without one, the launch file's fixed H.
-    let mut learned = if loaded.has("learner") {
+    let mut learned = if loaded.has_output_of("learner") {
         Some(rt.subscriber::<Preference>(Topic::Preference)?)
     } else {
         None
     };
-    let mut plans = match loaded.has("planner") {
+    let mut plans = match loaded.has_output_of("planner") {
         true => Some(PlanFeed::new(&rt, loaded)?),
         false => None,
     };

@@ -107,7 +107,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         tracker: super::EpisodeTracker::default(),
     };
     let mut h_hat = fixed;
-    let learner = loaded.has("learner");
+    let learner = loaded.has_output_of("learner");
     let mut last_tick: Option<u64> = None;
     let outcome = (|| -> anyhow::Result<()> {
         match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {

@@ -116,7 +116,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut states = rt.subscriber_with_buffer::<State>(Topic::State, depth)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut plans = rt.publisher::<Plan>(Topic::Plan)?;
-    let mut learned = if loaded.has("learner") {
+    let mut learned = if loaded.has_output_of("learner") {
         let depth = mpl_runtime::settings(Topic::Preference).max_buffer;
         Some(rt.subscriber_with_buffer::<Preference>(Topic::Preference, depth)?)
     } else {
@@ -133,7 +133,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut report = Report::default();
     let mut next = 0u64;
     let mut first = true;
-    let outcome = loop {
+    let outcome = 'plans: loop {
         // The state of the next planning tick (lockstep), or the newest at or after it. The
         // first one is taken whatever its tick: a restarted planner joins a running pipeline.
         let st = match rt.wait_for(&mut states, None, |s| match f.run.mode {
@@ -145,13 +145,17 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             Err(WaitError::Shutdown) => break Ok(()),
             Err(e) => break Err(e.into()),
         };
-        let st = match f.run.mode {
-            Mode::Lockstep => st,
-            Mode::Realtime => match states.latest() {
-                Ok(newer) => newer.unwrap_or(st),
-                Err(e) => break Err(e.into()),
-            },
-        };
+        let mut st = st;
+        if f.run.mode == Mode::Realtime {
+            // The newest queued (two samples borrowed at most).
+            loop {
+                match states.try_recv() {
+                    Ok(Some(newer)) => st = newer,
+                    Ok(None) => break,
+                    Err(e) => break 'plans Err(e.into()),
+                }
+            }
+        }
         // A planner restarted mid-run in lockstep missed the state of the planning tick that
         // flocking now waits for (at most L ticks back): it plans from the newest state and
         // stamps the plan with that tick, so the pipeline goes on.
