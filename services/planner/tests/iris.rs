@@ -363,3 +363,24 @@ fn invalid_problems_are_refused_by_iris() {
     assert_eq!(r.faces(), 4);
     assert!((&r.ellipsoid.c - DMatrix::identity(2, 2) * 5.0).abs().max() < 1e-6);
 }
+
+/// Prints the median time of IRIS on the peer scenes (run with --ignored --nocapture; timing
+/// is never asserted).
+#[test]
+#[ignore]
+fn peer_scene_timing() {
+    for name in ["scene_small_20.json", "scene_large_200.json"] {
+        let Some((p, o)) = peer_scene(name) else {
+            continue;
+        };
+        let mut t: Vec<f64> = (0..21)
+            .map(|_| {
+                let t0 = std::time::Instant::now();
+                iris(&p, &o).unwrap();
+                t0.elapsed().as_secs_f64()
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        eprintln!("{name}: median {:.2} ms", t[10] * 1e3);
+    }
+}

@@ -7,6 +7,7 @@
 mod closest;
 mod intersect;
 mod mvie;
+mod polish;
 mod problem;
 mod region;
 mod scene;

@@ -6,18 +6,21 @@
 //!                      t_i <= log Z_ii                     (an exponential cone each)
 //!
 //! whose optimum has sum_i log Z_ii = log det C. The polytope is first shifted to a point
-//! inside it and scaled so that the unknowns are of order one.
+//! inside it and scaled so that the unknowns are of order one, and the solver's optimum is
+//! refined by a Newton polish on the optimality conditions ([`super::polish`]).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, DVector};
 
+use super::polish::polish;
 use super::region::Ellipsoid;
 use super::IrisError;
 
-/// Clarabel's gap and feasibility tolerances. The optimal C is only as accurate as the square
-/// root of the duality gap (log det is flat at its maximum), so 1e-12 here gives C to ~1e-6.
-const TOL: f64 = 1e-12;
+/// Clarabel's gap and feasibility tolerances (its defaults). Its C is then good to ~1e-5
+/// (tighter tolerances cost 2-3x the iterations and often end `AlmostSolved`); the Newton
+/// polish ([`polish`]) takes it to rounding.
+const TOL: f64 = 1e-8;
 
 /// The maximum-volume ellipsoid inscribed in {x : A x <= b} (bounded, with an interior).
 pub fn max_volume_ellipsoid(a: &DMatrix<f64>, b: &DVector<f64>) -> Result<Ellipsoid, IrisError> {
@@ -141,7 +144,12 @@ pub(crate) fn mvie_from(
     }
     // Scale: the geometric mean of the slacks.
     let scale = (rows.iter().map(|(_, s)| s.ln()).sum::<f64>() / rows.len().max(1) as f64).exp();
-    let (cmat, dvec, _) = solve_scaled(n, &rows, scale)?;
+    let (mut cmat, mut dvec, _) = solve_scaled(n, &rows, scale)?;
+    let scaled: Vec<(Vec<f64>, f64)> = rows.iter().map(|(a, s)| (a.clone(), s / scale)).collect();
+    if let Some((pc, pd)) = polish(&scaled, &cmat, &dvec) {
+        cmat = pc;
+        dvec = pd;
+    }
     Ok(Ellipsoid {
         c: cmat * scale,
         d: center + dvec * scale,
