@@ -4,6 +4,7 @@
 mod bench;
 mod doctor;
 mod introspect;
+mod iris;
 mod latency;
 mod launch_file;
 mod launcher;
@@ -159,6 +160,8 @@ enum Cmd {
         #[arg(long)]
         png: Option<PathBuf>,
     },
+    /// IRIS convex free region around a scene's seed (one JSON line, as the Drake peer).
+    Iris(iris::IrisArgs),
     /// Benchmarks (results go to BENCHMARKS.md by hand or script).
     Bench {
         #[command(subcommand)]
@@ -254,6 +257,7 @@ fn main() -> ExitCode {
         } => learn::eval_cmd(&a),
         Cmd::Schema { what } => schema(what),
         Cmd::Latency { run_dir, png } => latency::run(&run_dir, png.as_deref()),
+        Cmd::Iris(a) => iris::run(&a),
         Cmd::Bench { what } => bench::run(what),
     };
     match result {

@@ -4,6 +4,7 @@ use clap::Subcommand;
 
 mod all;
 mod flocking;
+mod iris;
 mod learner;
 mod physics;
 mod pipeline;
@@ -80,6 +81,21 @@ pub enum BenchCmd {
         #[arg(long = "robots", default_value = "5")]
         robots: Vec<u32>,
     },
+    /// IRIS beside Drake's (shared/peers/iris) on the peer scenes and generated sites.
+    Iris {
+        /// A Python with drake==1.58.0 (default: $MPL_IRIS_PEER_PYTHON).
+        #[arg(long)]
+        peer_python: Option<std::path::PathBuf>,
+        /// IRIS calls per scene and program (the median is reported).
+        #[arg(long, default_value_t = 10)]
+        repeat: usize,
+        /// Seeds of the generated sites (comma separated).
+        #[arg(long, value_delimiter = ',', default_value = "1,2,3")]
+        site_seeds: Vec<u64>,
+        /// Time mpl alone (no Drake).
+        #[arg(long)]
+        no_peer: bool,
+    },
     /// Run every benchmark and rewrite the generated blocks of BENCHMARKS.md.
     All {
         /// The file to rewrite.
@@ -124,6 +140,12 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
             steps,
             peer_python,
         } => learner::run(&data, reps, steps, peer_python),
+        BenchCmd::Iris {
+            peer_python,
+            repeat,
+            site_seeds,
+            no_peer,
+        } => iris::run(peer_python, repeat, &site_seeds, no_peer),
         BenchCmd::Quadrotor { steps, reps } => quadrotor::run(steps, reps),
         BenchCmd::Flocking { reps } => flocking::run(reps),
         BenchCmd::Latency {
