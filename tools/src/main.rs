@@ -3,6 +3,7 @@
 
 mod bench;
 mod doctor;
+mod eval;
 mod introspect;
 mod latency;
 mod launch_file;
@@ -131,10 +132,15 @@ enum Cmd {
     Train(learn::TrainArgs),
     /// Print the learner's golden vectors (the fields of the JAX peer's `golden` event).
     Golden,
-    /// Evaluate preference models.
+    /// The paper's experiments through the pipeline: models, offline loss table, a mission
+    /// per (method, user), report.md, results.json and figures (`mpl eval offline`: the
+    /// loss table alone).
+    #[command(args_conflicts_with_subcommands = true)]
     Eval {
         #[command(subcommand)]
-        what: EvalCmd,
+        what: Option<EvalCmd>,
+        #[command(flatten)]
+        args: eval::EvalArgs,
     },
     /// Earthquake sites: generate a scene file, check and draw one.
     Scene {
@@ -250,8 +256,10 @@ fn main() -> ExitCode {
         Cmd::Train(a) => learn::train_cmd(&a),
         Cmd::Golden => learn::golden_cmd(),
         Cmd::Eval {
-            what: EvalCmd::Offline(a),
+            what: Some(EvalCmd::Offline(a)),
+            ..
         } => learn::eval_cmd(&a),
+        Cmd::Eval { what: None, args } => eval::run(&args),
         Cmd::Schema { what } => schema(what),
         Cmd::Latency { run_dir, png } => latency::run(&run_dir, png.as_deref()),
         Cmd::Bench { what } => bench::run(what),

@@ -110,6 +110,14 @@ impl Flocking {
         self.site = site;
     }
 
+    /// Back to the start of the launch file's mission over the same site (a series' next
+    /// mission): route, zero-order hold and order parameters anew.
+    pub fn restart(&mut self, loaded: &Loaded) {
+        let site = std::mem::replace(&mut self.site, Site::open());
+        *self = Self::new(loaded);
+        self.site = site;
+    }
+
     /// The site in use.
     pub fn site(&self) -> &Site {
         &self.site
@@ -234,6 +242,29 @@ pub struct Simulated {
 /// order the services compute: state k, then command k (flocking) and truth/instruction k
 /// (oracle), then physics advances.
 pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
+    simulate_traced(loaded, &mut |_| {})
+}
+
+/// What one tick of an in-process episode looked like (`mpl eval`'s adaptation trace).
+#[derive(Debug, Clone, Copy)]
+pub struct TickTrace {
+    /// The tick.
+    pub tick: u64,
+    /// Measured behaviour R (normalised).
+    pub behaviour: [f64; 4],
+    /// The preference flown, Ĥ (normalised).
+    pub h_hat: [f64; 4],
+    /// The supervisor's h* (None without an oracle).
+    pub h_star: Option<[f64; 4]>,
+    /// At the end of a period: whether the supervisor intervened.
+    pub intervening: Option<bool>,
+}
+
+/// [`simulate`], calling `on_tick` with every tick's trace.
+pub fn simulate_traced(
+    loaded: &Loaded,
+    on_tick: &mut dyn FnMut(TickTrace),
+) -> anyhow::Result<Simulated> {
     let mut world = world(loaded)?;
     let fixed = fixed_preference(loaded)?;
     let mut flocking = match loaded.has("flocking") {
@@ -264,12 +295,22 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
             }
             None => (fixed, fixed.normalised()),
         };
+        let mut trace = TickTrace {
+            tick,
+            behaviour,
+            h_hat,
+            h_star: None,
+            intervening: None,
+        };
         if let Some(s) = &mut supervisor {
-            let (_, report) = s.observe(tick, &behaviour, &features, Some(&h_hat));
+            let (truth, report) = s.observe(tick, &behaviour, &features, Some(&h_hat));
+            trace.h_star = Some(truth.h_star);
+            trace.intervening = report.map(|r| r.judgement.intervening());
             if let Some(r) = report.filter(|r| r.judgement.intervening()) {
                 pending = Some((tick, r.judgement.ins, features));
             }
         }
+        on_tick(trace);
         if let Some(f) = &mut flocking {
             let robots: Vec<RobotView> = world.snapshots().map(|s| RobotView::from(&s)).collect();
             v_d = f.step(tick, &robots, &pref);

@@ -33,3 +33,13 @@ pub fn service_report(run_dir: &Path, name: &str) -> PathBuf {
 pub fn service_log(run_dir: &Path, name: &str) -> PathBuf {
     run_dir.join("logs").join(format!("{name}.log"))
 }
+
+/// Where physics leaves the reports of a series' missions (`run.series`).
+pub fn missions_dir(run_dir: &Path) -> PathBuf {
+    run_dir.join("services").join("missions")
+}
+
+/// The report of mission `n` (0-based) of a series.
+pub fn mission_report(run_dir: &Path, n: usize) -> PathBuf {
+    missions_dir(run_dir).join(format!("{n:04}.json"))
+}

@@ -1,7 +1,7 @@
 //! `mpl latency RUN_DIR [--png OUT]`: the latency table of a finished run (from its
 //! `latency.json`) and, with `--png`, a percentile plot of every hop.
 
-mod plot;
+pub(crate) mod plot;
 
 use std::path::Path;
 

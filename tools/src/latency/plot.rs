@@ -39,7 +39,7 @@ fn find_font(dir: &Path, depth: usize) -> Option<std::path::PathBuf> {
         .find_map(|p| find_font(p, depth - 1))
 }
 
-fn register_font() -> anyhow::Result<()> {
+pub(crate) fn register_font() -> anyhow::Result<()> {
     let path = FONT_DIRS
         .iter()
         .find_map(|d| find_font(Path::new(d), 3))

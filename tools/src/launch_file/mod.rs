@@ -120,6 +120,10 @@ pub struct RunSection {
     /// Seconds a service gets to report ready.
     #[serde(default = "default_ready")]
     pub ready_timeout_s: Spanned<f64>,
+    /// Serve missions one after another (`mpl eval`): physics flies `ticks` per `episode`
+    /// start from the same initial conditions and exits on an episode stop (lockstep only).
+    #[serde(default = "default_false")]
+    pub series: Spanned<bool>,
 }
 
 impl Default for RunSection {
@@ -132,10 +136,14 @@ impl Default for RunSection {
             wakeup: WakeupName::default(),
             grace_s: default_grace(),
             ready_timeout_s: default_ready(),
+            series: default_false(),
         }
     }
 }
 
+fn default_false() -> Spanned<bool> {
+    Spanned::new(0..0, false)
+}
 fn default_ticks() -> Spanned<u64> {
     Spanned::new(0..0, 2000)
 }
@@ -455,6 +463,13 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
     ranged(&r.speed, "run.speed", 0.01, 1000.0)?;
     ranged(&r.grace_s, "run.grace_s", 0.1, 60.0)?;
     ranged(&r.ready_timeout_s, "run.ready_timeout_s", 1.0, 600.0)?;
+    if *r.series.get_ref() && r.mode != Mode::Lockstep {
+        return Err(err(
+            r.series.span(),
+            "run.series",
+            "a series of missions runs in lockstep only; set run.mode = \"lockstep\"".into(),
+        ));
+    }
     let robots = *f.scenario.robots.get_ref();
     if !(1..=mpl_schema::MAX_ROBOTS as u32).contains(&robots) {
         return Err(err(

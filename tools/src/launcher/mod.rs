@@ -2,6 +2,7 @@
 //! supervise them with their restart policies, stop them all cleanly, write the run directory.
 
 pub(crate) mod child;
+pub mod director;
 pub mod latency;
 pub(crate) mod sidecar;
 mod summary;
@@ -11,10 +12,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use mpl_runtime::{shutdown, Publisher, RunSpec, Runtime, Subscriber};
-use mpl_schema::{Episode, EpisodeKind, Health, HealthState, SourceId, Topic};
+use mpl_schema::{Episode, Health, HealthState, SourceId, Topic};
 
 use crate::launch_file::{self, Loaded};
 use child::{describe, Phase, Supervised};
+use director::{Director, OneEpisode};
 
 /// Options of `mpl launch`.
 pub struct LaunchArgs {
@@ -72,8 +74,25 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
             return Ok(2);
         }
     };
+    run_loaded(&loaded, args.run_dir, &mut OneEpisode { loaded: &loaded })
+}
+
+/// Runs a loaded launch file with `director` deciding its episodes (run directory: `run_dir`
+/// or runs/<time>-<name>); returns the process exit code (2: its model or logger could not
+/// be prepared).
+pub fn run_loaded(
+    loaded: &Loaded,
+    run_dir: Option<PathBuf>,
+    director: &mut dyn Director,
+) -> anyhow::Result<i32> {
+    let chatty = director.chatty();
+    let say = |m: &str| {
+        if chatty {
+            say(m)
+        }
+    };
     if loaded.has("learner") {
-        if let Err(e) = crate::learn::ensure_model(&loaded) {
+        if let Err(e) = crate::learn::ensure_model(loaded) {
             eprintln!("error: [learner] model: {e:#}");
             return Ok(2);
         }
@@ -96,8 +115,8 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
     let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S").to_string();
     let name = loaded.file.name.get_ref().clone();
     let run_id = format!("{stamp}-{name}-{:04x}", std::process::id() & 0xffff);
-    let run_dir = match &args.run_dir {
-        Some(d) => d.clone(),
+    let run_dir = match run_dir {
+        Some(d) => d,
         None => unique_dir(Path::new("runs"), &format!("{stamp}-{name}")),
     };
     for sub in ["logs", "services"] {
@@ -124,18 +143,20 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
             mpl_runtime::settings(Topic::Health).max_buffer,
         )?;
         let mut episodes = rt.publisher::<Episode>(Topic::Episode)?;
-        let outcome = match start_all(&loaded, &spec, &run_dir, &mut services, &mut health) {
-            Ok(()) => {
-                start_episode(&mut episodes, &loaded)?;
-                supervise(
-                    &loaded,
+        let outcome = match start_all(loaded, &spec, &run_dir, &mut services, &mut health, chatty) {
+            Ok(()) => match director.begin(&mut episodes) {
+                Err(e) => Outcome::Failed(format!("{e:#}")),
+                Ok(()) => supervise(
+                    loaded,
                     &spec,
                     &run_dir,
                     &mut services,
                     &mut health,
                     &mut episodes,
-                )?
-            }
+                    director,
+                )
+                .unwrap_or_else(|e| Outcome::Failed(format!("{e:#}"))),
+            },
             Err(o) => o,
         };
         stop_all(
@@ -151,10 +172,10 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
     };
     let removed = spec.remove_resources();
     let wall = started.elapsed().as_secs_f64();
-    summary::write(&run_dir, &loaded, &spec, &services, &outcome, wall, removed)?;
+    summary::write(&run_dir, loaded, &spec, &services, &outcome, wall, removed)?;
     let mut names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
     names.push("launcher".into());
-    if let Err(e) = latency::write(&run_dir, &loaded, &spec, &names) {
+    if let Err(e) = latency::write(&run_dir, loaded, &spec, &names) {
         say(&format!("latency table not written: {e:#}"));
     }
     match &outcome {
@@ -176,23 +197,6 @@ fn unique_dir(parent: &Path, base: &str) -> PathBuf {
         dir = parent.join(format!("{base}-{i}"));
     }
     dir
-}
-
-fn start_episode(episodes: &mut Publisher<Episode>, loaded: &Loaded) -> anyhow::Result<()> {
-    episodes.publish(0, 0, |e| {
-        e.kind = EpisodeKind::Start as u32;
-        e.method = 0;
-        e.seed = loaded.file.seed;
-        e.user_index = loaded
-            .file
-            .oracle
-            .sample
-            .as_ref()
-            .map(|s| u64::from(s.get_ref().index))
-            .unwrap_or(0);
-        mpl_schema::write_id(&mut e.user_id, &loaded.user.id);
-    })?;
-    Ok(())
 }
 
 /// Reads pending health notices; returns the names that reported ready.
@@ -225,6 +229,7 @@ fn start_all(
     run_dir: &Path,
     services: &mut [Supervised],
     health: &mut Subscriber<Health>,
+    chatty: bool,
 ) -> Result<(), Outcome> {
     let timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
     let total = services.len();
@@ -260,6 +265,9 @@ fn start_all(
             std::thread::sleep(Duration::from_millis(5));
         }
         let ready = services.iter().filter(|s| s.phase == Phase::Ready).count();
+        if !chatty {
+            continue;
+        }
         match services.get(i + 1) {
             Some(next) => say(&format!("{ready}/{total} ready, waiting for {}", next.name)),
             None => say(&format!("{ready}/{total} ready; episode started")),
@@ -277,9 +285,13 @@ fn supervise(
     services: &mut [Supervised],
     health: &mut Subscriber<Health>,
     episodes: &mut Publisher<Episode>,
+    director: &mut dyn Director,
 ) -> anyhow::Result<Outcome> {
     let total_ticks = *loaded.file.run.ticks.get_ref();
-    let progress = indicatif::ProgressBar::new(total_ticks);
+    let progress = match director.tick_bar() {
+        true => indicatif::ProgressBar::new(total_ticks),
+        false => indicatif::ProgressBar::hidden(),
+    };
     progress.set_style(
         indicatif::ProgressStyle::with_template(
             "[mpl] {bar:30} {pos}/{len} ticks ({per_sec}, {eta} left)",
@@ -293,7 +305,10 @@ fn supervise(
         for name in drain_health(health, services)? {
             say(&format!("{name} is ready again"));
             // A restarted service waits for the episode: announce the running one again.
-            start_episode(episodes, loaded)?;
+            director.announce(episodes)?;
+        }
+        if let Err(e) = director.poll(episodes, run_dir) {
+            break Outcome::Failed(format!("{e:#}"));
         }
         if let Some(p) = services.iter().find(|s| s.name == "physics") {
             progress.set_position(p.ticks.min(total_ticks));

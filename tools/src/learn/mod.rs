@@ -376,7 +376,7 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
 
 /// The test-time step α ∈ {0.1, 0.25, ..., 16} with the lowest validation loss after 2 updates
 /// (support iid, labels), as the peer tunes its pooled baseline.
-fn tune_alpha(model: &Model, set: &TaskSet) -> f64 {
+pub(crate) fn tune_alpha(model: &Model, set: &TaskSet) -> f64 {
     const GRID: [f64; 8] = [0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0];
     let loss = |alpha: f64| {
         Evaluator {

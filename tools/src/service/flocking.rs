@@ -80,6 +80,11 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
                 Err(e) => break Err(e.into()),
             }
         }
+        // A series' next mission (the tick goes back): the route, hold and metrics anew.
+        if *f.run.series.get_ref() && last_tick.is_some_and(|t| st.header.tick <= t) {
+            flocking.restart(loaded);
+            checkpoint::save(run_dir, 0)?;
+        }
         let robots: Vec<RobotView> = st.active().iter().map(RobotView::from).collect();
         let before = flocking.route.index();
         let tick = st.header.tick;

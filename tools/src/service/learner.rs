@@ -54,6 +54,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut last_tick = None;
     let mut saved = saved_checkpoint(run_dir);
     let mut resumed_at = None;
+    let series = *loaded.file.run.series.get_ref();
     let outcome = (|| -> anyhow::Result<()> {
         loop {
             let Some(st) =
@@ -61,6 +62,12 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             else {
                 return Ok(());
             };
+            // A series' next mission (the tick goes back): a new user from the meta-trained
+            // weights; instructions about the last mission's states find nothing to refer to.
+            if series && last_tick.is_some_and(|t| st.header.tick <= t) {
+                learner.reset();
+                recent.clear();
+            }
             // A new user (or a reset) goes back to the meta-trained weights.
             while let Some(e) = episodes.try_recv()? {
                 if e.kind == EpisodeKind::Reset as u32 {

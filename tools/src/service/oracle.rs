@@ -43,6 +43,8 @@ struct Episodes {
     finished: Vec<serde_json::Value>,
     /// Which episode runs (re-announcements are ignored).
     tracker: super::EpisodeTracker,
+    /// New starts applied so far.
+    starts: u64,
 }
 
 impl Episodes {
@@ -64,6 +66,7 @@ impl Episodes {
                 archive(self);
                 self.current = Supervisor::new(cfg, user_for(loaded, e));
                 self.judging = true;
+                self.starts += 1;
             }
             k if k == EpisodeKind::Reset as u32 => {
                 archive(self);
@@ -105,7 +108,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         judging: false,
         finished: Vec::new(),
         tracker: super::EpisodeTracker::default(),
+        starts: 0,
     };
+    let series = *loaded.file.run.series.get_ref();
+    // New starts applied when the running mission began (a series: one per mission).
+    let mut starts_at_mission = 0;
     let mut h_hat = fixed;
     let learner = loaded.has("learner");
     let mut last_tick: Option<u64> = None;
@@ -124,6 +131,20 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             // One running pipeline can serve many users one after another.
             while let Some(e) = episodes.try_recv()? {
                 ep.apply(loaded, &e);
+            }
+            // A series: the tick goes back at the next mission, whose start must be applied
+            // before its first state is judged (it may still be on its way).
+            let new_mission = last_tick.is_none_or(|t| st.header.tick <= t);
+            if series && new_mission {
+                while ep.starts == starts_at_mission {
+                    let start = EpisodeKind::Start as u32;
+                    match rt.wait_for(&mut episodes, None, |e| e.kind == start) {
+                        Ok(e) => ep.apply(loaded, &e),
+                        Err(WaitError::Shutdown) => return Ok(()),
+                        Err(e) => return Err(e.into()),
+                    }
+                }
+                starts_at_mission = ep.starts;
             }
             if learner {
                 // Lockstep: the learner's Ĥ of this very tick (deterministic patience).

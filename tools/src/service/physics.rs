@@ -134,6 +134,18 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut c = Counters::default();
     let started = Instant::now();
     let result = (|| -> anyhow::Result<()> {
+        if *f.run.series.get_ref() {
+            return series(
+                loaded,
+                run_dir,
+                &mut rt,
+                &mut world,
+                &mut states,
+                &mut peers,
+                &mut episodes,
+                &mut c,
+            );
+        }
         // The launcher starts the episode once every service is ready.
         match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {
             Ok(_) => {}
@@ -239,6 +251,71 @@ fn lockstep(
     // The final state, so every subscriber sees where the run ended.
     publish_state(states, world)?;
     c.finished = true;
+    Ok(())
+}
+
+/// A series of missions (`run.series`, `mpl eval`): every new episode start flies `ticks`
+/// ticks from the launch file's initial conditions; after the final state has been answered
+/// the mission's report goes to `services/missions/<n>.json` (the director waits for it); an
+/// episode stop ends the series.
+#[allow(clippy::too_many_arguments)]
+fn series(
+    loaded: &Loaded,
+    run_dir: &Path,
+    rt: &mut Runtime,
+    world: &mut World,
+    states: &mut Outputs,
+    peers: &mut LockstepPeers,
+    episodes: &mut Subscriber<Episode>,
+    c: &mut Counters,
+) -> anyhow::Result<()> {
+    let ticks = *loaded.file.run.ticks.get_ref();
+    let mut tracker = super::EpisodeTracker::default();
+    let dir = crate::run_dir::missions_dir(run_dir);
+    std::fs::create_dir_all(&dir)?;
+    for n in 0.. {
+        let e = match rt.wait_for(episodes, None, |e| {
+            e.kind == EpisodeKind::Stop as u32 || tracker.is_new_start(e)
+        }) {
+            Ok(e) => e,
+            Err(WaitError::Shutdown) => return Ok(()),
+            Err(e) => return Err(e.into()),
+        };
+        if e.kind == EpisodeKind::Stop as u32 {
+            c.finished = true;
+            return Ok(());
+        }
+        if n > 0 {
+            *world = crate::pipeline::world(loaded)?;
+        }
+        let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
+        let (user_index, seed, method) = (e.user_index, e.seed, e.method);
+        drop(e);
+        lockstep(rt, world, states, peers, ticks, c)?;
+        if !c.finished {
+            return Ok(());
+        }
+        c.finished = false;
+        // Every stage answers the final state before the next mission may start.
+        let k = world.tick();
+        if peers.commander && await_tick(rt, &mut peers.commands, k, states, world, c)?.is_none() {
+            return Ok(());
+        }
+        if let Some(truths) = &mut peers.truths {
+            if await_tick(rt, truths, k, states, world, c)?.is_none() {
+                return Ok(());
+            }
+        }
+        crate::run_dir::write_json(
+            &crate::run_dir::mission_report(run_dir, n),
+            &json!({
+                "mission": n, "user": user, "user_index": user_index, "seed": seed,
+                "method": method, "ticks": k, "sim_time": world.sim_time(),
+                "outcome": crate::pipeline::mission_json(world),
+                "final_state": crate::pipeline::final_state_json(world),
+            }),
+        )?;
+    }
     Ok(())
 }
 
