@@ -167,6 +167,31 @@ impl Flocking {
     }
 }
 
+/// How long a lockstep mission flies: `run.ticks`, or less with `run.until_done` once every
+/// target has been visited.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Horizon {
+    /// The most ticks.
+    pub ticks: u64,
+    /// End when the last target is visited.
+    pub until_done: bool,
+}
+
+impl Horizon {
+    /// The horizon of a launch file.
+    pub fn of(loaded: &Loaded) -> Self {
+        Self {
+            ticks: *loaded.file.run.ticks.get_ref(),
+            until_done: *loaded.file.run.until_done.get_ref(),
+        }
+    }
+
+    /// True while the mission goes on.
+    pub fn running(&self, world: &World) -> bool {
+        world.tick() < self.ticks && !(self.until_done && world.mission().completed_at().is_some())
+    }
+}
+
 /// The world a launch file describes: its team over its site.
 pub fn world(loaded: &Loaded) -> anyhow::Result<World> {
     let mut world = World::on_site(world_config(loaded), &loaded.site)?;
@@ -281,7 +306,8 @@ pub fn simulate_traced(
     };
     let mut pending: Option<(u64, [i32; 4], [f64; 20])> = None;
     let mut v_d = vec![[0.0; 3]; world.len()];
-    while world.tick() < *loaded.file.run.ticks.get_ref() {
+    let horizon = Horizon::of(loaded);
+    while horizon.running(&world) {
         let tick = world.tick();
         let (behaviour, features) = world.sensed();
         // Learner: the instruction of an earlier tick, then Ĥ of this state.

@@ -161,7 +161,8 @@ fn findings(s: &mut String, r: &Value, metas: &[&str], has_pooled: bool) {
                 )
             } else {
                 format!(
-                    "- {t} users, {m}: **meta-learning does not beat the baseline** here: {ia:.1} interventions against pooled's {ib:.1}"
+                    "- {t} users, {m}: **meta-learning does not beat the baseline** here: {ia:.1} interventions against pooled's {ib:.1}{}",
+                    if ia == ib { " (a tie)" } else { "" }
                 )
             };
             if same {
@@ -182,9 +183,22 @@ fn findings(s: &mut String, r: &Value, metas: &[&str], has_pooled: bool) {
                         ". Why: the population preference the pooled model predicts already lies close to these users' h* (small loss before any update), so the baseline starts inside or near the 0.1 band and has little to correct; meta-learning's advantage is fast adaptation, which matters only where the prior is far off",
                     );
                 } else if ia >= ib {
-                    line.push_str(
-                        ". A likely reason (not isolated by this run): offline the meta-learned model adapts better, but online the instructions it learns from are coarse (±0.1 labels on the states of one situation at a time) and the supervisor waits while a behaviour still moves (patience), so the online count does not follow the offline loss for this type",
+                    let (sa, sb) = (
+                        f(&a["instruction_steps_mean"]),
+                        f(&b["instruction_steps_mean"]),
                     );
+                    let (da, db) = (f(&a["duration_mean"]), f(&b["duration_mean"]));
+                    match (sa, sb, da, db) {
+                        (Some(sa), Some(sb), Some(da), Some(db)) if sa < sb && da < db => {
+                            let _ = write!(
+                                line,
+                                ". The supervisor instructed in fewer periods with {m} ({sa:.1} against {sb:.1} instruction steps) but in more, shorter boxes ({da:.1} against {db:.1} steps each): a correction ends sooner, and the next change of situation opens a new intervention where pooled's long ones run together, so the count of boxes does not fall with the time spent instructing"
+                            );
+                        }
+                        _ => line.push_str(
+                            ". Offline the meta-learned model adapts better; online it does not save instructions for this type either, which this run does not explain further",
+                        ),
+                    }
                 }
             }
             line.push('.');

@@ -116,7 +116,8 @@ pub fn site_seed(a: &EvalArgs, k: usize) -> u64 {
 }
 
 /// The eval's launch file for `method` over site `k`: the base file's scenario, physics and
-/// oracle settings; lockstep, a series of `ticks`-tick missions; the user file of the eval;
+/// oracle settings; lockstep, a series of missions of at most `ticks` ticks, each ending when
+/// every target has been visited; the user file of the eval;
 /// services physics, flocking, learner and oracle (no observers), never restarted.
 pub fn launch_text(
     a: &EvalArgs,
@@ -143,6 +144,7 @@ pub fn launch_text(
     doc["run"]["mode"] = value("lockstep");
     doc["run"]["ticks"] = value(a.ticks as i64);
     doc["run"]["series"] = value(true);
+    doc["run"]["until_done"] = value(true);
     let mut site = InlineTable::new();
     site.insert("seed", (site_seed(a, k) as i64).into());
     doc["scenario"]["site"] = value(site);

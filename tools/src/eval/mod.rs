@@ -44,7 +44,8 @@ pub struct EvalArgs {
     /// Run every mission in this one process (the same libraries, no IPC).
     #[arg(long)]
     pub inproc: bool,
-    /// Ticks per mission (0.05 s each).
+    /// The most ticks a mission flies (0.05 s each); it ends earlier once every target of
+    /// the site has been visited.
     #[arg(long, default_value_t = 4000)]
     pub ticks: u64,
     /// The launch file the eval's launch files are based on (its scenario, physics, oracle
@@ -97,7 +98,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<i32> {
     let out = std::fs::canonicalize(&out)?;
     let users = plan.write_users(&out)?;
     eprintln!(
-        "[mpl eval] {} users ({}), methods {}, {} site(s), {} ticks per mission -> {}",
+        "[mpl eval] {} users ({}), methods {}, {} site(s), missions of at most {} ticks -> {}",
         users.len(),
         users::by_type(&users),
         plan.methods.join(","),

@@ -104,7 +104,8 @@ pub fn prepare(a: &EvalArgs, plan: &Plan, users: &[User], out: &Path) -> anyhow:
             methods.push(finish(name, algo, path, model, reused, None));
             continue;
         }
-        let shared = a.models.join(format!("{base}.safetensors"));
+        // Absolute: the eval's launch files lie elsewhere and resolve relative paths there.
+        let shared = std::path::absolute(a.models.join(format!("{base}.safetensors")))?;
         let (path, reuse) = match Model::load(&shared, &mlp) {
             Ok(m) => match mismatch(&m, &expected) {
                 None => (shared, Some(m)),

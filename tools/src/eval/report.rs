@@ -174,7 +174,7 @@ pub fn markdown(r: &Value, run: &Value, figures: &[(String, String)]) -> String 
     );
     let _ = writeln!(
         s,
-        "{} test users ({}; {}), methods {}, {} site(s) (seeds {}), {} ticks per mission ({} s; one \
+        "{} test users ({}; {}), methods {}, {} site(s) (seeds {}), missions of at most {} ticks ({} s; one \
          instruction period = {} ticks), models trained on {} users for {} steps (seed {}). \
          {} missions, {} in {:.0} s ({:.0} s of it for the models) on {} ({} CPUs).\n",
         st["users"], st["users_by_type"].as_str().unwrap_or(""), st["users_source"].as_str().unwrap_or(""),
@@ -245,11 +245,13 @@ fn online_section(s: &mut String, r: &Value) {
          (instruction periods) per intervention, mean ± sd over every intervention of the group \
          (n), [95 % CI over users of each user's mean]. Time until qualified: start of the \
          period from which every judged behaviour stayed within 0.1 to the end, over the users \
-         who got there (count). Collisions: contact events, total.\n"
+         who got there (count). Collisions: contact events, total. A mission ends when every target \
+         has been visited (completed) or at the tick limit; mission time is the time of the last \
+         visit, or the limit.\n"
     );
     let _ = writeln!(
         s,
-        "| method | type | users | interventions | duration, steps | instruction steps | until qualified, s | collisions | mission time, s | targets |\n|---|---|---|---|---|---|---|---|---|---|"
+        "| method | type | users | interventions | duration, steps | instruction steps | qualified periods | until qualified, s | collisions | mission time, s | targets | completed |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let online = r["online"].as_object().cloned().unwrap_or_default();
     for (m, groups) in &online {
@@ -257,15 +259,17 @@ fn online_section(s: &mut String, r: &Value) {
             let x = &groups[g];
             let _ = writeln!(
                 s,
-                "| {m} | {g} | {} | {} ± {} {} | {} ± {} ({}) {} | {} ± {} {} | {} ± {} ({}) | {} | {} ± {} | {} |",
+                "| {m} | {g} | {} | {} ± {} {} | {} ± {} ({}) {} | {} ± {} {} | {} | {} ± {} ({}) | {} | {} ± {} | {} | {} |",
                 x["users"],
                 num(&x["interventions_mean"], 2), num(&x["interventions_sd"], 2), ci(&x["interventions_ci95"], 2),
                 num(&x["duration_mean"], 2), num(&x["duration_sd"], 2), x["duration_interventions"], ci(&x["duration_user_mean_ci95"], 2),
                 num(&x["instruction_steps_mean"], 1), num(&x["instruction_steps_sd"], 1), ci(&x["instruction_steps_ci95"], 1),
+                num(&x["qualified_periods_mean"], 1),
                 num(&x["time_until_qualified_mean_s"], 1), num(&x["time_until_qualified_sd_s"], 1), x["qualified_users"],
                 x["collisions"],
                 num(&x["mission_time_mean"], 1), num(&x["mission_time_sd"], 1),
                 num(&x["targets_visited_mean"], 1),
+                x["missions_completed"],
             );
         }
     }

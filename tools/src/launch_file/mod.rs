@@ -124,6 +124,10 @@ pub struct RunSection {
     /// start from the same initial conditions and exits on an episode stop (lockstep only).
     #[serde(default = "default_false")]
     pub series: Spanned<bool>,
+    /// End a lockstep mission once every target of the site has been visited (`run.ticks`
+    /// stays the longest it may fly).
+    #[serde(default = "default_false")]
+    pub until_done: Spanned<bool>,
 }
 
 impl Default for RunSection {
@@ -137,6 +141,7 @@ impl Default for RunSection {
             grace_s: default_grace(),
             ready_timeout_s: default_ready(),
             series: default_false(),
+            until_done: default_false(),
         }
     }
 }
@@ -463,6 +468,13 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
     ranged(&r.speed, "run.speed", 0.01, 1000.0)?;
     ranged(&r.grace_s, "run.grace_s", 0.1, 60.0)?;
     ranged(&r.ready_timeout_s, "run.ready_timeout_s", 1.0, 600.0)?;
+    if *r.until_done.get_ref() && r.mode != Mode::Lockstep {
+        return Err(err(
+            r.until_done.span(),
+            "run.until_done",
+            "ending at the last target is for lockstep runs; set run.mode = \"lockstep\"".into(),
+        ));
+    }
     if *r.series.get_ref() && r.mode != Mode::Lockstep {
         return Err(err(
             r.series.span(),

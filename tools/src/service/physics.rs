@@ -153,7 +153,14 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Err(e) => return Err(e.into()),
         }
         match f.run.mode {
-            Mode::Lockstep => lockstep(&mut rt, &mut world, &mut states, &mut peers, ticks, &mut c),
+            Mode::Lockstep => lockstep(
+                &mut rt,
+                &mut world,
+                &mut states,
+                &mut peers,
+                crate::pipeline::Horizon::of(loaded),
+                &mut c,
+            ),
             Mode::Realtime => realtime(
                 &mut rt,
                 &mut world,
@@ -225,11 +232,11 @@ fn lockstep(
     world: &mut World,
     states: &mut Outputs,
     peers: &mut LockstepPeers,
-    ticks: u64,
+    horizon: crate::pipeline::Horizon,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
     let mut v_d = vec![[0.0; 3]; world.len()];
-    while world.tick() < ticks {
+    while horizon.running(world) {
         let k = world.tick();
         publish_state(states, world)?;
         if peers.commander {
@@ -269,7 +276,7 @@ fn series(
     episodes: &mut Subscriber<Episode>,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
-    let ticks = *loaded.file.run.ticks.get_ref();
+    let horizon = crate::pipeline::Horizon::of(loaded);
     let mut tracker = super::EpisodeTracker::default();
     let dir = crate::run_dir::missions_dir(run_dir);
     std::fs::create_dir_all(&dir)?;
@@ -291,7 +298,7 @@ fn series(
         let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
         let (user_index, seed, method) = (e.user_index, e.seed, e.method);
         drop(e);
-        lockstep(rt, world, states, peers, ticks, c)?;
+        lockstep(rt, world, states, peers, horizon, c)?;
         if !c.finished {
             return Ok(());
         }
