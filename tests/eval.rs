@@ -9,17 +9,15 @@ use std::path::Path;
 /// A small eval: 3 users (one per type), 2 methods, 400-tick missions, small models trained
 /// into `models` (shared by the runs of a test).
 fn eval(out: &Path, models: &Path, extra: &[&str]) -> std::process::Output {
+    eval_methods("maml,pooled", out, models, extra)
+}
+
+/// [`eval`] with other methods.
+fn eval_methods(methods: &str, out: &Path, models: &Path, extra: &[&str]) -> std::process::Output {
     mpl()
         .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
-        .args([
-            "eval",
-            "--test-users",
-            "3",
-            "--methods",
-            "maml,pooled",
-            "--ticks",
-            "400",
-        ])
+        .args(["eval", "--test-users", "3", "--methods", methods])
+        .args(["--ticks", "400"])
         .args(["--train-steps", "300", "--train-users", "500", "--models"])
         .arg(models)
         .arg("--out")
@@ -130,7 +128,7 @@ fn bad_input_is_refused_before_anything_runs() {
         "nothing may run before the check"
     );
 
-    let run = eval(&out, &models, &["--methods", "maml,bayes"]);
+    let run = eval_methods("maml,bayes", &out, &models, &[]);
     assert_exit(&run, 2);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(
