@@ -101,7 +101,7 @@ pub fn draw(
         }
         let name = "trace.png";
         png(out, name, (700 * traces.len() as u32, 900), |root| {
-            trace_figure(root, &traces, plan)
+            trace_figure(root, &traces)
         })?;
         made.push((
             name.into(),
@@ -283,9 +283,12 @@ fn interventions(root: &Area, results: &Value) -> anyhow::Result<()> {
     )
 }
 
-/// One mission's trace: per tick (t, R, Ĥ, h*) and the intervening periods (start, end, s).
+/// One tick of a trace: time (s), R, Ĥ, h*.
+type Sample = (f64, [f64; 4], [f64; 4], [f64; 4]);
+
+/// One mission's trace: per tick a [`Sample`] and the intervening periods (start, end, s).
 struct Trace {
-    ticks: Vec<(f64, [f64; 4], [f64; 4], [f64; 4])>,
+    ticks: Vec<Sample>,
     boxes: Vec<(f64, f64)>,
 }
 
@@ -314,10 +317,9 @@ fn trace(loaded: &crate::launch_file::Loaded, user: &User) -> anyhow::Result<Tra
     Ok(t)
 }
 
-fn trace_figure(root: &Area, traces: &[(String, Trace)], plan: &Plan) -> anyhow::Result<()> {
+fn trace_figure(root: &Area, traces: &[(String, Trace)]) -> anyhow::Result<()> {
     const NAMES: [&str; 4] = ["inner distance", "height", "speed", "safety distance"];
     let cols = root.split_evenly((4, traces.len()));
-    let _ = plan;
     for (ti, (method, t)) in traces.iter().enumerate() {
         let end = t.ticks.last().map(|x| x.0).unwrap_or(1.0);
         for b in 0..4 {
