@@ -154,6 +154,14 @@ impl Flocking {
         self.site = site;
     }
 
+    /// Back to the start of the launch file's mission over the same site (a series' next
+    /// mission): route, zero-order hold and order parameters anew.
+    pub fn restart(&mut self, loaded: &Loaded) {
+        let site = std::mem::replace(&mut self.site, Site::open());
+        *self = Self::new(loaded);
+        self.site = site;
+    }
+
     /// The site in use.
     pub fn site(&self) -> &Site {
         &self.site
@@ -208,6 +216,31 @@ impl Flocking {
     /// The order parameters so far (speed ratio against the last preference's h_v).
     pub fn order(&self) -> OrderReport {
         self.order.report(self.last_pref.speed)
+    }
+}
+
+/// How long a lockstep mission flies: `run.ticks`, or less with `run.until_done` once every
+/// target has been visited.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Horizon {
+    /// The most ticks.
+    pub ticks: u64,
+    /// End when the last target is visited.
+    pub until_done: bool,
+}
+
+impl Horizon {
+    /// The horizon of a launch file.
+    pub fn of(loaded: &Loaded) -> Self {
+        Self {
+            ticks: *loaded.file.run.ticks.get_ref(),
+            until_done: *loaded.file.run.until_done.get_ref(),
+        }
+    }
+
+    /// True while the mission goes on.
+    pub fn running(&self, world: &World) -> bool {
+        world.tick() < self.ticks && !(self.until_done && world.mission().completed_at().is_some())
     }
 }
 
@@ -286,6 +319,29 @@ pub struct Simulated {
 /// order the services compute: state k, then command k (flocking) and truth/instruction k
 /// (oracle), then physics advances.
 pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
+    simulate_traced(loaded, &mut |_| {})
+}
+
+/// What one tick of an in-process episode looked like (`mpl eval`'s adaptation trace).
+#[derive(Debug, Clone, Copy)]
+pub struct TickTrace {
+    /// The tick.
+    pub tick: u64,
+    /// Measured behaviour R (normalised).
+    pub behaviour: [f64; 4],
+    /// The preference flown, Ĥ (normalised).
+    pub h_hat: [f64; 4],
+    /// The supervisor's h* (None without an oracle).
+    pub h_star: Option<[f64; 4]>,
+    /// At the end of a period: whether the supervisor intervened.
+    pub intervening: Option<bool>,
+}
+
+/// [`simulate`], calling `on_tick` with every tick's trace.
+pub fn simulate_traced(
+    loaded: &Loaded,
+    on_tick: &mut dyn FnMut(TickTrace),
+) -> anyhow::Result<Simulated> {
     let mut world = world(loaded)?;
     let fixed = fixed_preference(loaded)?;
     let mut flocking = match loaded.has("flocking") {
@@ -306,7 +362,8 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
     };
     let mut pending: Option<(u64, [i32; 4], [f64; 20])> = None;
     let mut v_d = vec![[0.0; 3]; world.len()];
-    while world.tick() < *loaded.file.run.ticks.get_ref() {
+    let horizon = Horizon::of(loaded);
+    while horizon.running(&world) {
         let tick = world.tick();
         let (behaviour, features) = world.sensed();
         // Learner: the instruction of an earlier tick, then Ĥ of this state.
@@ -320,12 +377,22 @@ pub fn simulate(loaded: &Loaded) -> anyhow::Result<Simulated> {
             }
             None => (fixed, fixed.normalised()),
         };
+        let mut trace = TickTrace {
+            tick,
+            behaviour,
+            h_hat,
+            h_star: None,
+            intervening: None,
+        };
         if let Some(s) = &mut supervisor {
-            let (_, report) = s.observe(tick, &behaviour, &features, Some(&h_hat));
+            let (truth, report) = s.observe(tick, &behaviour, &features, Some(&h_hat));
+            trace.h_star = Some(truth.h_star);
+            trace.intervening = report.map(|r| r.judgement.intervening());
             if let Some(r) = report.filter(|r| r.judgement.intervening()) {
                 pending = Some((tick, r.judgement.ins, features));
             }
         }
+        on_tick(trace);
         if let Some(p) = &mut planner {
             p.observe(&world, &pref);
         }

@@ -121,6 +121,14 @@ pub struct RunSection {
     /// Seconds a service gets to report ready.
     #[serde(default = "default_ready")]
     pub ready_timeout_s: Spanned<f64>,
+    /// Serve missions one after another (`mpl eval`): physics flies `ticks` per `episode`
+    /// start from the same initial conditions and exits on an episode stop (lockstep only).
+    #[serde(default = "default_false")]
+    pub series: Spanned<bool>,
+    /// End a lockstep mission once every target of the site has been visited (`run.ticks`
+    /// stays the longest it may fly).
+    #[serde(default = "default_false")]
+    pub until_done: Spanned<bool>,
 }
 
 impl Default for RunSection {
@@ -133,10 +141,15 @@ impl Default for RunSection {
             wakeup: WakeupName::default(),
             grace_s: default_grace(),
             ready_timeout_s: default_ready(),
+            series: default_false(),
+            until_done: default_false(),
         }
     }
 }
 
+fn default_false() -> Spanned<bool> {
+    Spanned::new(0..0, false)
+}
 fn default_ticks() -> Spanned<u64> {
     Spanned::new(0..0, 2000)
 }
@@ -469,6 +482,20 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
     ranged(&r.speed, "run.speed", 0.01, 1000.0)?;
     ranged(&r.grace_s, "run.grace_s", 0.1, 60.0)?;
     ranged(&r.ready_timeout_s, "run.ready_timeout_s", 1.0, 600.0)?;
+    if *r.until_done.get_ref() && r.mode != Mode::Lockstep {
+        return Err(err(
+            r.until_done.span(),
+            "run.until_done",
+            "ending at the last target is for lockstep runs; set run.mode = \"lockstep\"".into(),
+        ));
+    }
+    if *r.series.get_ref() && r.mode != Mode::Lockstep {
+        return Err(err(
+            r.series.span(),
+            "run.series",
+            "a series of missions runs in lockstep only; set run.mode = \"lockstep\"".into(),
+        ));
+    }
     let robots = *f.scenario.robots.get_ref();
     if !(1..=mpl_schema::MAX_ROBOTS as u32).contains(&robots) {
         return Err(err(

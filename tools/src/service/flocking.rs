@@ -85,6 +85,11 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             }
         }
         let tick = st.header.tick;
+        // A series' next mission (the tick goes back): the route, hold and metrics anew.
+        if *f.run.series.get_ref() && last_tick.is_some_and(|t| tick <= t) {
+            flocking.restart(loaded);
+            checkpoint::save(run_dir, 0)?;
+        }
         if let Some(feed) = &mut plans {
             match feed.for_tick(&mut rt, tick, f.run.mode) {
                 Ok(Some(plan)) => flocking.use_plan(&plan),
@@ -166,6 +171,7 @@ impl PlanFeed {
                 if !due {
                     return Ok(None);
                 }
+                // Exactly that tick: what is left of a series' earlier mission is dropped.
                 let m = rt.wait_tick(&mut self.sub, tick - self.lead, None)?;
                 Some(Box::new(*m))
             }

@@ -118,7 +118,12 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut plans = rt.publisher::<Plan>(Topic::Plan)?;
     let mut learned = if loaded.has_output_of("learner") {
         let depth = mpl_runtime::settings(Topic::Preference).max_buffer;
-        Some(rt.subscriber_with_buffer::<Preference>(Topic::Preference, depth)?)
+        Some(PreferenceFeed {
+            sub: rt.subscriber_with_buffer::<Preference>(Topic::Preference, depth)?,
+            seen: None,
+            mission: 0,
+            series: *f.run.series.get_ref(),
+        })
     } else {
         None
     };
@@ -133,18 +138,36 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut report = Report::default();
     let mut next = 0u64;
     let mut first = true;
+    // A series (`run.series`): the tick goes back to 0 at every new mission.
+    let series = *f.run.series.get_ref();
+    let fixed = pref;
+    let mut seen: Option<u64> = None;
+    let mut new_mission = false;
+    let mut mission = 0u64;
     let outcome = 'plans: loop {
         // The state of the next planning tick (lockstep), or the newest at or after it. The
-        // first one is taken whatever its tick: a restarted planner joins a running pipeline.
-        let st = match rt.wait_for(&mut states, None, |s| match f.run.mode {
-            _ if first => true,
-            Mode::Lockstep => s.header.tick == next,
-            Mode::Realtime => s.header.tick >= next,
+        // first one is taken whatever its tick: a restarted planner joins a running pipeline;
+        // so is the first of a series' next mission.
+        let st = match rt.wait_for(&mut states, None, |s| {
+            let t = s.header.tick;
+            let back = series && seen.is_some_and(|p| t <= p);
+            seen = Some(t);
+            new_mission |= back;
+            match f.run.mode {
+                _ if first || back => true,
+                Mode::Lockstep => t == next,
+                Mode::Realtime => t >= next,
+            }
         }) {
             Ok(s) => s,
             Err(WaitError::Shutdown) => break Ok(()),
             Err(e) => break Err(e.into()),
         };
+        if std::mem::take(&mut new_mission) {
+            // The next mission: its own user (the learner starts again) and targets.
+            mission += 1;
+            pref = fixed;
+        }
         let mut st = st;
         if f.run.mode == Mode::Realtime {
             // The newest queued (two samples borrowed at most).
@@ -173,8 +196,8 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             Ok(None) => {}
             Err(e) => break Err(e.into()),
         }
-        if let Some(sub) = &mut learned {
-            match preference_of_tick(&mut rt, sub, k, f.run.mode) {
+        if let Some(feed) = &mut learned {
+            match feed.of_tick(&mut rt, k, mission, f.run.mode) {
                 Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),
                 Ok(None) => {}
                 Err(e) => break Err(e),
@@ -210,26 +233,51 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     outcome
 }
 
-/// The learner's Ĥ for the state of `tick`: in lockstep exactly that tick's (an error, not a
-/// deadlock, if it was overwritten before it was read), in real time the newest.
-fn preference_of_tick(
-    rt: &mut Runtime,
-    sub: &mut mpl_runtime::Subscriber<Preference>,
-    tick: u64,
-    mode: Mode,
-) -> anyhow::Result<Option<[f64; 4]>> {
-    match mode {
-        Mode::Lockstep => match rt.wait_for(sub, None, |p| p.header.tick >= tick) {
-            Ok(p) if p.header.tick == tick => Ok(Some(p.h)),
-            Ok(p) => anyhow::bail!(
-                "the preference of tick {tick} was overwritten before the planner read it \
-                 (got tick {}): planner.lead_s is too long for the subscriber buffer",
-                p.header.tick
-            ),
-            Err(WaitError::Shutdown) => Ok(None),
-            Err(e) => Err(e.into()),
-        },
-        Mode::Realtime => Ok(sub.latest()?.map(|p| p.h)),
+/// The learner's Ĥ as the planner reads it.
+struct PreferenceFeed {
+    sub: mpl_runtime::Subscriber<Preference>,
+    /// Tick of the last preference looked at.
+    seen: Option<u64>,
+    /// Mission (of a series) of the last preference looked at: counted where the tick goes
+    /// back, as the planner counts states.
+    mission: u64,
+    series: bool,
+}
+
+impl PreferenceFeed {
+    /// Ĥ for the state of `tick` of `mission`: in lockstep exactly that tick's (an error, not
+    /// a deadlock, if it was overwritten before it was read; the rest of an earlier mission
+    /// is skipped), in real time the newest.
+    fn of_tick(
+        &mut self,
+        rt: &mut Runtime,
+        tick: u64,
+        mission: u64,
+        mode: Mode,
+    ) -> anyhow::Result<Option<[f64; 4]>> {
+        match mode {
+            Mode::Lockstep => {
+                let got = rt.wait_for(&mut self.sub, None, |p| {
+                    let t = p.header.tick;
+                    if self.series && self.seen.is_some_and(|s| t <= s) {
+                        self.mission += 1;
+                    }
+                    self.seen = Some(t);
+                    self.mission >= mission && t >= tick
+                });
+                match got {
+                    Ok(p) if p.header.tick == tick => Ok(Some(p.h)),
+                    Ok(p) => anyhow::bail!(
+                        "the preference of tick {tick} was overwritten before the planner read \
+                         it (got tick {}): planner.lead_s is too long for the subscriber buffer",
+                        p.header.tick
+                    ),
+                    Err(WaitError::Shutdown) => Ok(None),
+                    Err(e) => Err(e.into()),
+                }
+            }
+            Mode::Realtime => Ok(self.sub.latest()?.map(|p| p.h)),
+        }
     }
 }
 
