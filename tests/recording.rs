@@ -143,11 +143,13 @@ fn complete_recording(tag: &str) -> (PathBuf, serde_json::Value) {
         // state (then their outputs are those of lockstep).
         let every_state_answered =
             written("truth") == written("state") && written("command") == written("state");
-        if rec["messages_lost"] == 0 && every_state_answered {
+        // ... and took every plan into use at its valid_from (none arrived late).
+        let plans_in_time = summary["services"]["flocking"]["report"]["plans_late"] == 0;
+        if rec["messages_lost"] == 0 && every_state_answered && plans_in_time {
             return (run_dir, summary);
         }
     }
-    panic!("three paced recordings in a row lost messages or skipped states");
+    panic!("three paced recordings in a row lost messages, skipped states or had late plans");
 }
 
 #[test]

@@ -91,7 +91,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             checkpoint::save(run_dir, 0)?;
         }
         if let Some(feed) = &mut plans {
-            match feed.for_tick(&mut rt, tick, f.run.mode) {
+            match feed.for_tick(&mut rt, tick) {
                 Ok(Some(plan)) => flocking.use_plan(&plan),
                 Ok(None) => {}
                 Err(WaitError::Shutdown) => break Ok(()),
@@ -126,6 +126,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             "state_invalid_dropped": states.stats().invalid,
             "scenes_used": scenes_used,
             "plans_used": plans.as_ref().map(|p| p.used),
+            "plans_late": plans.as_ref().map(|p| p.late),
             "obstacles": flocking.site().obstacles().count(),
             "commands_sent": commands.sent(),
             "order": flocking.order(),
@@ -134,56 +135,60 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     outcome
 }
 
-/// The planner's plans, each used from its `valid_from` tick on.
+/// The planner's plans as flocking takes them into use.
 struct PlanFeed {
     sub: mpl_runtime::Subscriber<Plan>,
     period: u64,
     lead: u64,
-    /// A plan received before its tick (real time).
-    pending: Option<Box<Plan>>,
+    /// Plans by their `valid_from` (real time, or a replay whose recording carries the
+    /// plans) instead of waiting for the plan of tick t − L (lockstep with a live planner).
+    by_valid_from: bool,
+    /// Plans received before they are due, oldest first.
+    queue: std::collections::VecDeque<Box<Plan>>,
     /// Plans taken into use.
     used: u64,
+    /// Plans taken into use after their `valid_from` (they arrived late, real time).
+    late: u64,
 }
 
 impl PlanFeed {
     fn new(rt: &Runtime, loaded: &Loaded) -> anyhow::Result<Self> {
         let tick_s = *loaded.file.run.tick_s.get_ref();
+        let replayed = !loaded.has("planner");
         Ok(Self {
             sub: rt.subscriber::<Plan>(Topic::Plan)?,
             period: loaded.file.planner.period_ticks(tick_s),
             lead: loaded.file.planner.lead_ticks(tick_s),
-            pending: None,
+            by_valid_from: replayed || loaded.file.run.mode == crate::launch_file::Mode::Realtime,
+            queue: Default::default(),
             used: 0,
+            late: 0,
         })
     }
 
-    /// The plan to take into use at `tick`: in lockstep exactly the one computed from state
-    /// `tick - L` on planning ticks (waiting for it), in real time the newest one due by now.
-    fn for_tick(
-        &mut self,
-        rt: &mut Runtime,
-        tick: u64,
-        mode: crate::launch_file::Mode,
-    ) -> Result<Option<Box<Plan>>, WaitError> {
-        let plan = match mode {
-            crate::launch_file::Mode::Lockstep => {
-                let due = tick >= self.lead && (tick - self.lead).is_multiple_of(self.period);
-                if !due {
-                    return Ok(None);
-                }
-                // Exactly that tick: what is left of a series' earlier mission is dropped.
-                let m = rt.wait_tick(&mut self.sub, tick - self.lead, None)?;
-                Some(Box::new(*m))
+    /// The plan to take into use at `tick`. In lockstep with a live planner exactly the one
+    /// computed from state `tick - L` on planning ticks (waiting for it). Otherwise the newest
+    /// one due by now: in a replay every plan of an earlier tick was published before this
+    /// state, and a plan is due L ≥ 1 ticks after its own, so that is deterministic too.
+    fn for_tick(&mut self, rt: &mut Runtime, tick: u64) -> Result<Option<Box<Plan>>, WaitError> {
+        let plan = if self.by_valid_from {
+            while let Some(m) = self.sub.try_recv()? {
+                self.queue.push_back(Box::new(*m));
             }
-            crate::launch_file::Mode::Realtime => {
-                while let Some(m) = self.sub.try_recv()? {
-                    self.pending = Some(Box::new(*m));
-                }
-                match &self.pending {
-                    Some(p) if p.valid_from <= tick => self.pending.take(),
-                    _ => None,
-                }
+            let mut due = None;
+            while self.queue.front().is_some_and(|p| p.valid_from <= tick) {
+                due = self.queue.pop_front();
             }
+            self.late += u64::from(due.as_ref().is_some_and(|p| p.valid_from < tick));
+            due
+        } else {
+            let due = tick >= self.lead && (tick - self.lead).is_multiple_of(self.period);
+            if !due {
+                return Ok(None);
+            }
+            // Exactly that tick: what is left of a series' earlier mission is dropped.
+            let m = rt.wait_tick(&mut self.sub, tick - self.lead, None)?;
+            Some(Box::new(*m))
         };
         self.used += u64::from(plan.is_some());
         Ok(plan)
