@@ -271,6 +271,9 @@ fn the_rrd_of_a_short_run_verifies_and_has_one_row_per_logged_tick() {
         "/behaviour/height/truth",
         "/supervisor/instructions",
         "/latency/state_to_command",
+        "/world/plan/route",
+        "/world/plan/region",
+        "/world/plan/ellipsoid",
     ] {
         assert!(got["rows"][e].as_u64().is_some_and(|n| n > 0), "{e}: {got}");
     }

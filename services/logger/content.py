@@ -3,6 +3,7 @@
 with `rr.send_columns` (about 20 times faster)."""
 
 import ctypes
+import itertools
 import math
 from collections import deque
 
@@ -183,6 +184,12 @@ class Content:
         w = [list(p) for p in m.waypoints[: m.n_waypoints]]
         if w:
             rr.log("world/plan/route", rr.LineStrips3D([w], colors=(255, 140, 0)))
+        edges = region_edges(
+            np.array([list(r) for r in m.region_a[: m.n_faces]]),
+            np.array(list(m.region_b[: m.n_faces])),
+        )
+        if edges:
+            rr.log("world/plan/region", rr.LineStrips3D(edges, colors=(60, 160, 255)))
         c = np.array([list(r) for r in m.ellipsoid_c])
         if np.all(np.isfinite(c)) and np.any(c):
             # {C u + d : |u| <= 1}: the axes are C's left singular vectors, scaled.
@@ -202,6 +209,41 @@ class Content:
         ms = (m.header.publish_ns - m.header.origin_ns) / 1e6
         if math.isfinite(ms) and ms >= 0:
             rr.log(f"latency/{hop}", rr.Scalars(ms))
+
+
+# The most faces whose region is drawn (64 faces: about 0.1 s of numpy per plan).
+MAX_REGION_FACES = 64
+
+
+def region_edges(a, b, tol=1e-7):
+    """Edges of the bounded polytope {x : a x <= b} (IRIS region) as segments [[p, q], ...].
+
+    Vertices are the feasible intersections of three faces; two vertices are joined when
+    they share two faces. Empty when the polytope is empty, unbounded or degenerate, and
+    above MAX_REGION_FACES faces (the triples grow as n^3; the ellipsoid is still drawn).
+    """
+    n = len(b)
+    if n < 4 or n > MAX_REGION_FACES or a.shape != (n, 3) or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return []
+    tri = np.array(list(itertools.combinations(range(n), 3)))
+    scale = 1.0 + np.abs(b).max()
+    corners = []
+    for block in np.array_split(tri, max(1, len(tri) // 20000)):
+        m = a[block]
+        ok = np.abs(np.linalg.det(m)) > 1e-12
+        if not ok.any():
+            continue
+        v = np.linalg.solve(m[ok], b[block[ok]][..., None])[..., 0]
+        corners.append(v[np.all(v @ a.T <= b + tol * scale, axis=1)])
+    if not corners or sum(len(c) for c in corners) == 0:
+        return []
+    v = np.concatenate(corners)
+    # The same corner reached by several triples of faces counts once.
+    _, first = np.unique(np.round(v / (1e-6 * scale)), axis=0, return_index=True)
+    v = v[first]
+    active = (np.abs(v @ a.T - b) <= tol * scale).astype(np.int32)
+    shared = np.triu(active @ active.T >= 2, k=1)
+    return [[v[i].tolist(), v[j].tolist()] for i, j in np.argwhere(shared)]
 
 
 def _quaternion(r):
