@@ -100,7 +100,10 @@ mod tests {
         let c = Matrix3::from_diagonal(&nalgebra::Vector3::new(30.0, 3.0, 0.5));
         assert!((horizontal_semi_axis(&c).unwrap() - 3.0).abs() < 1e-9);
         // Rotated about z by 30°: the same section.
-        let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.5236);
+        let r = nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Vector3::z_axis(),
+            std::f64::consts::FRAC_PI_6,
+        );
         let rc = r.matrix() * c * r.matrix().transpose();
         assert!((horizontal_semi_axis(&rc).unwrap() - 3.0).abs() < 1e-9);
     }
