@@ -58,6 +58,18 @@ fn fly_route(
     waypoints: Vec<[f64; 3]>,
     seconds: f64,
 ) -> (bool, f64, f64, f64) {
+    fly_route_watched(pref, site, start, waypoints, seconds, &mut |_| {})
+}
+
+/// [`fly_route`], showing `watch` the true positions of every tick.
+fn fly_route_watched(
+    pref: &HumanPreference,
+    site: &Site,
+    start: [f64; 3],
+    waypoints: Vec<[f64; 3]>,
+    seconds: f64,
+    watch: &mut dyn FnMut(&[Vector3<f64>]),
+) -> (bool, f64, f64, f64) {
     let tick_s = 0.05;
     let mut world = World::new(WorldConfig {
         robots: 5,
@@ -83,6 +95,7 @@ fn fly_route(
             .map(|s| kin(s.shared_pos, s.shared_vel))
             .collect();
         let truth: Vec<Vector3<f64>> = snaps.iter().map(|s| Vector3::from(s.pos)).collect();
+        watch(&truth);
         for (i, p) in truth.iter().enumerate() {
             min_c = min_c.min(site.clearance(p));
             for q in &truth[i + 1..] {
@@ -262,5 +275,50 @@ fn an_unknown_preference_type_is_refused_with_the_allowed_values() {
     assert!(
         err.contains("speed = 9 is out of range; allowed 3..=8"),
         "{err}"
+    );
+}
+
+#[test]
+fn the_faces_of_a_plans_region_hold_the_flock_like_walls() {
+    // A corridor region |y| <= 10 m in open terrain; the goal lies beyond its y = 10 face.
+    // Faces as the plan sends them: a·x <= b.
+    let faces = [([0.0, 1.0, 0.0], 10.0), ([0.0, -1.0, 0.0], 10.0)];
+    let walls: Vec<_> = faces
+        .iter()
+        .filter_map(|(a, b)| mpl_flocking::RegionWall::of_face(*a, *b))
+        .collect();
+    assert_eq!(walls.len(), 2);
+    let pref = HumanPreference {
+        inner: 3.0,
+        height: 10.0,
+        speed: 6.0,
+        safety: 1.0,
+    };
+    let goal = vec![[200.0, 60.0, 0.0]];
+    let fly = |site: &Site| {
+        let mut max_y = f64::NEG_INFINITY;
+        fly_route_watched(
+            &pref,
+            site,
+            [0.0, 0.0, 10.0],
+            goal.clone(),
+            40.0,
+            &mut |p| {
+                max_y = p.iter().map(|p| p.y).fold(max_y, f64::max);
+            },
+        );
+        max_y
+    };
+    let open = Site::open();
+    let mut walled = Site::open();
+    walled.set_region_walls(walls);
+    let (free, held) = (fly(&open), fly(&walled));
+    assert!(
+        free > 30.0,
+        "without walls the flock heads for the goal: y up to {free}"
+    );
+    assert!(
+        held < 10.0,
+        "the region's face holds every robot: y up to {held}"
     );
 }

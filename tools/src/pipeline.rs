@@ -67,6 +67,8 @@ pub struct Flocking {
     metric_every: u64,
     last_pref: HumanPreference,
     bounds: Option<PlanBounds>,
+    /// The plan's region faces become walls (`planner.region_walls`).
+    region_walls: bool,
 }
 
 /// The preference bounds of the plan in use (spec/flocking.md section 3.5: a narrow passage
@@ -124,6 +126,7 @@ impl Flocking {
             metric_every: (0.1 / tick_s).round().max(1.0) as u64,
             last_pref: HumanPreference::default(),
             bounds: None,
+            region_walls: f.planner.region_walls,
         }
     }
 
@@ -131,6 +134,14 @@ impl Flocking {
     /// preference.
     pub fn use_plan(&mut self, plan: &mpl_schema::Plan) {
         let w = (plan.n_waypoints as usize).min(plan.waypoints.len());
+        if self.region_walls {
+            let n = (plan.n_faces as usize).min(plan.region_a.len());
+            let faces: Vec<([f64; 3], f64)> = (0..n)
+                .map(|i| (plan.region_a[i], plan.region_b[i]))
+                .collect();
+            let walls = mpl_flocking::region::walls_along(&faces, &plan.waypoints[..w]);
+            self.site.set_region_walls(walls);
+        }
         self.route = Route::new(plan.waypoints[..w].to_vec());
         self.bounds = Some(PlanBounds {
             speed_limit: plan.speed_limit[..w].to_vec(),
@@ -157,7 +168,8 @@ impl Flocking {
     /// Back to the start of the launch file's mission over the same site (a series' next
     /// mission): route, zero-order hold and order parameters anew.
     pub fn restart(&mut self, loaded: &Loaded) {
-        let site = std::mem::replace(&mut self.site, Site::open());
+        let mut site = std::mem::replace(&mut self.site, Site::open());
+        site.set_region_walls(Vec::new());
         *self = Self::new(loaded);
         self.site = site;
     }

@@ -1,6 +1,7 @@
 //! The obstacles the law avoids: convex pieces (yawed boxes, vertical cylinders) and the site
 //! walls, turned into shill agents by parry's closest-point queries (spec/flocking.md 3.5).
 
+use crate::region::RegionWall;
 use nalgebra::Vector3;
 use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query::PointQuery;
@@ -101,6 +102,8 @@ pub struct Site {
     pieces: Vec<Piece>,
     bounds: Option<[f64; 4]>,
     max_reach: f64,
+    /// Walls of the planner's region (replaced with every plan).
+    region: Vec<RegionWall>,
 }
 
 impl Site {
@@ -170,6 +173,7 @@ impl Site {
             pieces,
             bounds,
             max_reach,
+            region: Vec::new(),
         })
     }
 
@@ -191,10 +195,20 @@ impl Site {
         self.bounds
     }
 
+    /// Replaces the walls of the planner's region (none: no region).
+    pub fn set_region_walls(&mut self, walls: Vec<RegionWall>) {
+        self.region = walls;
+    }
+
+    /// The walls of the planner's region.
+    pub fn region_walls(&self) -> &[RegionWall] {
+        &self.region
+    }
+
     /// Shills of every piece within horizontal distance `range` of `pos` and not below it by
     /// more than `above` (a piece of roof height H is ignored when z > H + above), then one per
-    /// wall within `range`. Pieces come sorted by centre x, walls last (x_min, y_min, x_max,
-    /// y_max).
+    /// wall within `range`. Pieces come sorted by centre x, then the site walls (x_min, y_min,
+    /// x_max, y_max), then the region's walls.
     pub fn shills(&self, pos: &Vector3<f64>, range: f64, above: f64, out: &mut Vec<Shill>) {
         out.clear();
         for p in self.window(pos.x, range) {
@@ -221,6 +235,14 @@ impl Site {
             for (distance, normal) in walls {
                 if distance <= range {
                     out.push(Shill { distance, normal });
+                }
+            }
+        }
+        if crate::region::inside(&self.region, pos) {
+            for w in &self.region {
+                let s = w.shill(pos);
+                if s.distance <= range {
+                    out.push(s);
                 }
             }
         }

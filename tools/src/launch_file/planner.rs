@@ -25,6 +25,9 @@ pub struct PlannerSection {
     /// Obstacles within this horizontal distance of the team bound its IRIS region, m.
     #[serde(default = "radius")]
     pub region_radius_m: Spanned<f64>,
+    /// The faces of the IRIS region that the route does not cross are walls for flocking.
+    #[serde(default = "walls")]
+    pub region_walls: bool,
 }
 
 impl Default for PlannerSection {
@@ -34,6 +37,7 @@ impl Default for PlannerSection {
             lead_s: lead(),
             cell_m: cell(),
             region_radius_m: radius(),
+            region_walls: walls(),
         }
     }
 }
@@ -49,6 +53,9 @@ fn cell() -> Spanned<f64> {
 }
 fn radius() -> Spanned<f64> {
     Spanned::new(0..0, 60.0)
+}
+fn walls() -> bool {
+    true
 }
 
 impl PlannerSection {
