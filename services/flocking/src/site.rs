@@ -238,12 +238,17 @@ impl Site {
                 }
             }
         }
-        if crate::region::inside(&self.region, pos) {
-            for w in &self.region {
-                let s = w.shill(pos);
-                if s.distance <= range {
-                    out.push(s);
-                }
+        // The region's walls hold only a robot inside the region (one pass: a wall it is
+        // beyond drops the ones pushed before).
+        let start = out.len();
+        for w in &self.region {
+            let s = w.shill(pos);
+            if s.distance < 0.0 {
+                out.truncate(start);
+                break;
+            }
+            if s.distance <= range {
+                out.push(s);
             }
         }
     }

@@ -39,6 +39,21 @@ impl Kkt<'_> {
         (c, d)
     }
 
+    /// Writes the upper triangle of `c` and then `d` into the front of `x` (the inverse of
+    /// [`Kkt::unpack`]).
+    fn pack(&self, c: &DMatrix<f64>, d: &DVector<f64>, x: &mut DVector<f64>) {
+        let mut at = 0;
+        for k in 0..self.n {
+            for j in 0..=k {
+                x[at] = c[(j, k)];
+                at += 1;
+            }
+        }
+        for k in 0..self.n {
+            x[self.tri() + k] = d[k];
+        }
+    }
+
     /// The residual of the optimality conditions at x = (C upper triangle, d, λ).
     fn residual(&self, x: &DVector<f64>) -> Option<DVector<f64>> {
         let n = self.n;
@@ -61,16 +76,7 @@ impl Kkt<'_> {
             balance += &a * lam;
             out[tri + n + i] = norm + a.dot(&d) - b;
         }
-        let mut at = 0;
-        for k in 0..n {
-            for j in 0..=k {
-                out[at] = grad[(j, k)];
-                at += 1;
-            }
-        }
-        for k in 0..n {
-            out[tri + k] = balance[k];
-        }
+        self.pack(&grad, &balance, &mut out);
         Some(out)
     }
 
@@ -109,16 +115,7 @@ pub(crate) fn polish(
     let kkt = Kkt { n, rows: touching };
     let tri = kkt.tri();
     let mut x = DVector::zeros(tri + n + kkt.rows.len());
-    let mut at = 0;
-    for k in 0..n {
-        for j in 0..=k {
-            x[at] = c[(j, k)];
-            at += 1;
-        }
-    }
-    for k in 0..n {
-        x[tri + k] = d[k];
-    }
+    kkt.pack(c, d, &mut x);
     // λ by least squares on the stationarity rows, at the solver's (C, d).
     let c_inv = c.clone().try_inverse()?;
     let mut design = DMatrix::zeros(tri + n, kkt.rows.len());
