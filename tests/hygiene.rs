@@ -54,3 +54,66 @@ fn a_crashed_launchers_files_are_reported_and_swept_by_the_next_launch() {
     assert!(spec.resources().is_empty(), "left: {:?}", spec.resources());
     assert!(!spec.root_dir().exists());
 }
+
+/// A live run is private to the user who launched it: its shared-memory files are open to
+/// their owner only (iceoryx2's node counter aside, which holds no data), and a process of
+/// another user can neither join it through `mpl` nor open one of its files. The other-user
+/// half needs root (to act as `nobody`); without it the test says so and checks the modes.
+#[test]
+fn another_user_cannot_join_or_read_a_run() {
+    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::process::CommandExt;
+    let (_run_dir, mut bg) =
+        Background::ready("private", &["--mode", "realtime", "--ticks", "100000"]);
+    let run_id = bg.run_id();
+    let spec = RunSpec::new(&run_id, Wakeup::Event).unwrap();
+    let files: Vec<std::path::PathBuf> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&spec.prefix()))
+        .map(|e| e.path())
+        .collect();
+    assert!(files.len() > 10, "the run's shared memory: {files:?}");
+    let mut data_file = None;
+    for f in &files {
+        let mode = std::fs::metadata(f).unwrap().permissions().mode() & 0o777;
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        if name.ends_with(".global_mgmt") {
+            continue;
+        }
+        assert_eq!(mode & 0o077, 0, "{name} is open to others: mode {mode:o}");
+        data_file.get_or_insert(f.clone());
+    }
+    let root_mode = std::fs::metadata(spec.root_dir())
+        .unwrap()
+        .permissions()
+        .mode();
+    assert_eq!(root_mode & 0o007, 0, "the run root is open to others");
+
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("not root: the join and open as another user were not tried");
+    } else {
+        let as_nobody =
+            |cmd: &mut std::process::Command| cmd.uid(65534).gid(65534).output().unwrap();
+        let echo = as_nobody(mpl().args(["echo", "state", "--count", "1", "--run", &run_id]));
+        let err = String::from_utf8_lossy(&echo.stderr);
+        assert!(!echo.status.success(), "another user joined the run");
+        assert!(
+            err.contains("a run can only be joined by the user who launched it"),
+            "{err}"
+        );
+        let open = as_nobody(
+            std::process::Command::new("python3")
+                .arg("-c")
+                .arg("import sys; open(sys.argv[1], 'rb').read(1)")
+                .arg(data_file.unwrap()),
+        );
+        let err = String::from_utf8_lossy(&open.stderr);
+        assert!(
+            !open.status.success() && err.contains("PermissionError"),
+            "another user read the run's shared memory: {err}"
+        );
+    }
+    bg.signal(libc::SIGINT);
+    assert_eq!(bg.wait_exit(Duration::from_secs(10)).0, Some(130));
+}

@@ -1,7 +1,9 @@
 //! Soak: a real-time run of every default service with the memory of each process and the
 //! run's shared-memory use sampled every 10 s. Memory must stay flat and `/dev/shm` must not
 //! grow. Two minutes in CI; `MPL_SOAK_S=1800` for the 30-minute soak (not in CI). The samples
-//! are printed as JSON lines for the record.
+//! are printed as JSON lines for the record, each with physics' tick and the ticks it fell
+//! short of 20 Hz since the last sample (its deadline misses in those 10 s: a physics more than
+//! half a period late skips ahead instead of catching up).
 
 mod common;
 
@@ -45,7 +47,18 @@ fn a_real_time_run_keeps_memory_and_shared_memory_flat() {
     let prefix = mpl_runtime::RunSpec::new(&run_id, mpl_runtime::Wakeup::Event)
         .unwrap()
         .prefix();
-    let services = ["physics", "flocking", "oracle"];
+    let services = ["physics", "planner", "flocking", "oracle"];
+    let rt = mpl_runtime::Runtime::new(
+        &mpl_runtime::RunSpec::new(&run_id, mpl_runtime::Wakeup::Event).unwrap(),
+        mpl_schema::SourceId::Tool,
+        "soak-sampler",
+    )
+    .unwrap();
+    let mut states = rt
+        .subscriber::<mpl_schema::State>(mpl_schema::Topic::State)
+        .unwrap();
+    let mut tick = 0u64;
+    let mut last: Option<(Instant, u64)> = None;
     let mut samples: Vec<(u64, Vec<u64>)> = Vec::new();
     let t0 = Instant::now();
     let mut next = Duration::ZERO;
@@ -62,16 +75,28 @@ fn a_real_time_run_keeps_memory_and_shared_memory_flat() {
                 })
                 .collect();
             let shm = shm_bytes(&prefix);
+            let now = Instant::now();
+            // Ticks expected at 20 Hz since the last sample, less those simulated.
+            let shortfall = last.map_or(0, |(t, k)| {
+                let expected = ((now - t).as_secs_f64() * 20.0).round() as i64;
+                (expected - (tick - k) as i64).max(0)
+            });
+            last = Some((now, tick));
             println!(
-                "{{\"t_s\": {}, \"rss\": {:?}, \"shm_bytes\": {shm}}}",
+                "{{\"t_s\": {}, \"rss\": {:?}, \"shm_bytes\": {shm}, \"tick\": {tick}, \
+                 \"ticks_short\": {shortfall}}}",
                 t0.elapsed().as_secs(),
                 mems
             );
             samples.push((shm, mems));
             next += Duration::from_secs(10);
         }
-        std::thread::sleep(Duration::from_millis(100));
+        while let Ok(Some(s)) = states.try_recv() {
+            tick = s.header.tick;
+        }
+        std::thread::sleep(Duration::from_millis(20));
     }
+    drop((states, rt));
     bg.signal(libc::SIGINT);
     assert_eq!(
         bg.wait_exit(Duration::from_secs(20)).0,

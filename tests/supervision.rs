@@ -1,5 +1,5 @@
 //! The launcher supervises: Ctrl-C stops everything within the grace period and leaves
-//! nothing behind; a killed service is restarted under "on-failure" and stops the run under
+//! nothing behind; a killed service is restarted under "on-failure"; a killed or frozen one stops the run under
 //! "never"; introspection works against a live run.
 
 mod common;
@@ -101,10 +101,11 @@ fn a_killed_oracle_is_restarted_under_on_failure_and_the_run_completes() {
     restart_case("oracle");
 }
 
-#[test]
-fn a_killed_service_stops_the_run_under_never() {
+/// Sends `signal` to flocking under "never": the run stops with a reason that `says` what
+/// happened, and leaves nothing behind.
+fn never_case(tag: &str, signal: i32, says: &str) {
     let (run_dir, mut bg) = Background::ready(
-        "never",
+        tag,
         &[
             "--mode",
             "realtime",
@@ -112,10 +113,12 @@ fn a_killed_service_stops_the_run_under_never() {
             "100000",
             "--set",
             "services.flocking.restart=\"never\"",
+            "--set",
+            "run.heartbeat_timeout_s=3.0",
         ],
     );
     let pid = wait_for_pid(&run_dir, "flocking");
-    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    unsafe { libc::kill(pid as i32, signal) };
     let (code, _) = bg.wait_exit(Duration::from_secs(20));
     assert_eq!(code, Some(1), "{:?}", bg.seen);
     assert!(
@@ -126,7 +129,7 @@ fn a_killed_service_stops_the_run_under_never() {
     let summary = json(&run_dir.join("summary.json"));
     let reason = summary["exit_reason"].as_str().unwrap();
     assert!(
-        reason.contains("flocking") && reason.contains("signal 9") && reason.contains("never"),
+        reason.contains("flocking") && reason.contains(says) && reason.contains("never"),
         "{reason}"
     );
     assert!(
@@ -134,8 +137,24 @@ fn a_killed_service_stops_the_run_under_never() {
         "{:?}",
         bg.seen
     );
+    assert_eq!(
+        summary["services"]["flocking"]["incidents"][0]["action"],
+        "run stopped"
+    );
     assert!(leftover_resources(&summary).is_empty());
     assert!(processes_mentioning(&run_dir.display().to_string()).is_empty());
+}
+
+#[test]
+fn a_killed_service_stops_the_run_under_never() {
+    never_case("never", libc::SIGKILL, "signal 9");
+}
+
+/// A frozen service (SIGSTOP) sends no heartbeat: the launcher kills it, and "never" stops
+/// the run.
+#[test]
+fn a_frozen_service_stops_the_run_under_never() {
+    never_case("frozen-never", libc::SIGSTOP, "no heartbeat");
 }
 
 #[test]

@@ -128,6 +128,9 @@ pub struct Publisher<T: Message> {
     notifier: Option<Notifier<ipc::Service>>,
     source: SourceId,
     seq: u64,
+    /// The last message sent, with its tick and origin stamp, when [`Publisher::keep_last`]
+    /// asked for it.
+    last: Option<(u64, u64, Box<T>)>,
 }
 
 impl<T: Message> Publisher<T> {
@@ -158,6 +161,7 @@ impl<T: Message> Publisher<T> {
             notifier,
             source,
             seq: 0,
+            last: None,
         })
     }
 
@@ -181,6 +185,10 @@ impl<T: Message> Publisher<T> {
         // any such bytes (all-zero included) form a valid `T`.
         let mut sample = unsafe { sample.assume_init() };
         fill(sample.payload_mut());
+        if let Some((t, o, kept)) = &mut self.last {
+            (*t, *o) = (tick, origin_ns);
+            **kept = *sample.payload();
+        }
         let publish_ns = monotonic_ns();
         *sample.payload_mut().header_mut() = Header {
             tick,
@@ -213,6 +221,34 @@ impl<T: Message> Publisher<T> {
         value: &T,
     ) -> Result<u64, RuntimeError> {
         self.publish(tick, origin_ns, |m| *m = *value)
+    }
+
+    /// Keeps a copy of every message sent from now on, so [`Publisher::republish`] can send
+    /// the last one again (a lockstep stage answers a state physics sends twice).
+    pub fn keep_last(&mut self) {
+        if self.last.is_none() {
+            self.last = Some((u64::MAX, 0, mpl_schema::zeroed_box::<T>()));
+        }
+    }
+
+    /// The tick of the last message sent since [`Publisher::keep_last`], if any.
+    pub fn last_tick(&self) -> Option<u64> {
+        self.last.as_ref().map(|l| l.0).filter(|&t| t != u64::MAX)
+    }
+
+    /// Sends the last message again, payload, tick and origin unchanged (new sequence number
+    /// and publish stamp); false when there is none.
+    pub fn republish(&mut self) -> Result<bool, RuntimeError> {
+        let Some((tick, origin, kept)) = self.last.take() else {
+            return Ok(false);
+        };
+        if tick == u64::MAX {
+            self.last = Some((tick, origin, kept));
+            return Ok(false);
+        }
+        let sent = self.publish(tick, origin, |m| *m = *kept);
+        self.last.get_or_insert((tick, origin, kept));
+        sent.map(|_| true)
     }
 
     /// Messages sent so far.

@@ -215,6 +215,12 @@ impl Runtime {
         self.beat()
     }
 
+    /// Sends a heartbeat if one is due (for loops that neither wait nor finish ticks; the
+    /// launcher kills a service that stays silent for `run.heartbeat_timeout_s`).
+    pub fn heartbeat(&mut self) -> Result<(), RuntimeError> {
+        self.beat()
+    }
+
     fn beat(&mut self) -> Result<(), RuntimeError> {
         match &mut self.health {
             Some(h) => h.beat_if_due(self.ticks),

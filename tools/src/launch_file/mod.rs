@@ -121,6 +121,10 @@ pub struct RunSection {
     /// Seconds a service gets to report ready.
     #[serde(default = "default_ready")]
     pub ready_timeout_s: Spanned<f64>,
+    /// Seconds without a health notice after which a ready service counts as hung (stopped,
+    /// deadlocked) and is killed; its restart policy then applies.
+    #[serde(default = "default_heartbeat_timeout")]
+    pub heartbeat_timeout_s: Spanned<f64>,
     /// Serve missions one after another (`mpl eval`): physics flies `ticks` per `episode`
     /// start from the same initial conditions and exits on an episode stop (lockstep only).
     #[serde(default = "default_false")]
@@ -141,6 +145,7 @@ impl Default for RunSection {
             wakeup: WakeupName::default(),
             grace_s: default_grace(),
             ready_timeout_s: default_ready(),
+            heartbeat_timeout_s: default_heartbeat_timeout(),
             series: default_false(),
             until_done: default_false(),
         }
@@ -164,6 +169,9 @@ fn default_grace() -> Spanned<f64> {
 }
 fn default_ready() -> Spanned<f64> {
     Spanned::new(0..0, 30.0)
+}
+fn default_heartbeat_timeout() -> Spanned<f64> {
+    Spanned::new(0..0, 5.0)
 }
 
 /// Run mode.
@@ -295,9 +303,11 @@ pub enum Restart {
     /// A dead service stops the run.
     #[default]
     Never,
-    /// Restart after a crash or non-zero exit.
+    /// Restart after a failure: any exit before the run ends (a crash, a non-zero exit, or a
+    /// clean exit on someone else's SIGTERM), or no heartbeat.
     OnFailure,
-    /// Restart after any exit.
+    /// Restart after any exit; within a run the same as `OnFailure`, since every exit
+    /// before the end is a failure.
     Always,
 }
 
@@ -482,6 +492,13 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
     ranged(&r.speed, "run.speed", 0.01, 1000.0)?;
     ranged(&r.grace_s, "run.grace_s", 0.1, 60.0)?;
     ranged(&r.ready_timeout_s, "run.ready_timeout_s", 1.0, 600.0)?;
+    // Heartbeats come every second: anything shorter than two would kill healthy services.
+    ranged(
+        &r.heartbeat_timeout_s,
+        "run.heartbeat_timeout_s",
+        2.0,
+        3600.0,
+    )?;
     if *r.until_done.get_ref() && r.mode != Mode::Lockstep {
         return Err(err(
             r.until_done.span(),

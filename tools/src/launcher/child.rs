@@ -42,6 +42,29 @@ pub struct Supervised {
     pub ticks: u64,
     /// When the process was (re)started.
     pub started: Instant,
+    /// When its last health notice arrived (or it was started).
+    pub last_heard: Instant,
+    /// Why the launcher killed the running process, if it did (no heartbeat).
+    pub killed_for: Option<String>,
+    /// What went wrong with this service during the run, oldest first.
+    pub incidents: Vec<Incident>,
+    /// When the failure now being recovered from was seen.
+    pub failed_at: Option<Instant>,
+}
+
+/// One failure of a service during a run and what the launcher did about it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Incident {
+    /// Seconds since the episode started.
+    pub at_s: f64,
+    /// Physics' tick at the time, from its last health notice.
+    pub physics_tick: u64,
+    /// What happened (an exit status, or no heartbeat).
+    pub what: String,
+    /// `restarted`, `run stopped` or `observer dropped`.
+    pub action: &'static str,
+    /// Seconds from the failure until the restarted process reported ready.
+    pub recovered_after_s: Option<f64>,
 }
 
 /// Describes an exit status the way a person reads it.
@@ -76,6 +99,10 @@ impl Supervised {
             last_exit: None,
             ticks: 0,
             started: Instant::now(),
+            last_heard: Instant::now(),
+            killed_for: None,
+            incidents: Vec::new(),
+            failed_at: None,
         }
     }
 
@@ -118,6 +145,8 @@ impl Supervised {
         self.child = Some(child);
         self.phase = Phase::Starting;
         self.started = Instant::now();
+        self.last_heard = self.started;
+        self.killed_for = None;
         Ok(())
     }
 
@@ -134,14 +163,27 @@ impl Supervised {
         Some(status)
     }
 
-    /// True when the policy restarts after `status` and restarts are left.
-    pub fn should_restart(&self, status: &ExitStatus) -> bool {
+    /// True when the policy restarts a service that stopped before the run ended and restarts
+    /// are left. Such a stop is a failure whatever the exit status: a service stopped by
+    /// someone else's SIGTERM exits 0, yet the pipeline needs it.
+    pub fn should_restart(&self) -> bool {
         let wants = match self.section.restart {
             Restart::Never => false,
-            Restart::OnFailure => !status.success(),
-            Restart::Always => true,
+            Restart::OnFailure | Restart::Always => true,
         };
         wants && self.restarts < self.section.max_restarts
+    }
+
+    /// How the last process ended, as a person reads it (with the launcher's reason when it
+    /// killed it).
+    pub fn exit_reason(&self, status: &ExitStatus) -> String {
+        match &self.killed_for {
+            Some(why) => format!("{why}; killed"),
+            None if status.success() => {
+                format!("{}, before the run ended", describe(status))
+            }
+            None => describe(status),
+        }
     }
 
     /// Backoff before the next restart: backoff_ms doubled per restart, at most 10 s.

@@ -136,6 +136,8 @@ pub fn run_loaded(
         .iter()
         .map(|n| Supervised::new(n, loaded.service(n).cloned().unwrap_or_default()))
         .collect();
+    // Journals serve restarts within one run: none of an earlier run in a reused directory.
+    remove_journals(&run_dir, &services);
     let outcome = {
         let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
         let mut health = rt.subscriber_with_buffer::<Health>(
@@ -163,6 +165,7 @@ pub fn run_loaded(
             &mut services,
             Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()),
         );
+        remove_journals(&run_dir, &services);
         drop((health, episodes));
         if let Err(e) = rt.write_latency(&run_dir) {
             say(&format!("{e}"));
@@ -189,6 +192,13 @@ pub fn run_loaded(
     Ok(outcome.exit_code())
 }
 
+/// Removes the services' restart journals (they only serve restarts within one run).
+fn remove_journals(run_dir: &Path, services: &[Supervised]) {
+    for s in services {
+        let _ = std::fs::remove_file(crate::service::journal::path(run_dir, &s.name));
+    }
+}
+
 fn unique_dir(parent: &Path, base: &str) -> PathBuf {
     let mut dir = parent.join(base);
     let mut i = 1;
@@ -213,9 +223,13 @@ fn drain_health(
             continue;
         };
         s.ticks = h.ticks;
+        s.last_heard = Instant::now();
         if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting
         {
             s.phase = Phase::Ready;
+            if let (Some(at), Some(last)) = (s.failed_at.take(), s.incidents.last_mut()) {
+                last.recovered_after_s = Some(at.elapsed().as_secs_f64());
+            }
             ready.push(s.name.clone());
         }
     }
@@ -298,6 +312,7 @@ fn supervise(
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
+    let launched = Instant::now();
     let outcome = loop {
         if shutdown::requested() {
             break Outcome::Interrupted;
@@ -315,6 +330,13 @@ fn supervise(
         }
         let mut failure = None;
         let mut completed = false;
+        let heartbeat_timeout =
+            Duration::from_secs_f64(*loaded.file.run.heartbeat_timeout_s.get_ref());
+        let ready_timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
+        let physics_tick = services
+            .iter()
+            .find(|s| s.name == "physics")
+            .map_or(0, |p| p.ticks);
         for s in services.iter_mut() {
             if let Phase::Backoff(at) = s.phase {
                 if Instant::now() >= at {
@@ -327,6 +349,24 @@ fn supervise(
                 }
                 continue;
             }
+            // A ready service that went silent is stopped (SIGSTOP) or hung, and so is a
+            // restarted one that never reports ready: kill it, and let its policy decide as
+            // for any other failure.
+            let silent = s.phase == Phase::Ready && s.last_heard.elapsed() > heartbeat_timeout;
+            let stuck = s.phase == Phase::Starting && s.started.elapsed() > ready_timeout;
+            if (silent || stuck) && s.killed_for.is_none() {
+                let why = match silent {
+                    true => format!(
+                        "no heartbeat for {:.1} s (stopped or hung)",
+                        s.last_heard.elapsed().as_secs_f64()
+                    ),
+                    false => format!("not ready within {ready_timeout:?} of its restart"),
+                };
+                say(&format!("{}: {why}; killing it", s.name));
+                s.signal(libc::SIGKILL);
+                s.signal(libc::SIGCONT);
+                s.killed_for = Some(why);
+            }
             let Some(status) = s.poll_exit() else {
                 continue;
             };
@@ -335,40 +375,46 @@ fn supervise(
                 completed = true;
                 continue;
             }
-            if s.should_restart(&status) {
+            let what = s.exit_reason(&status);
+            let mut incident = child::Incident {
+                at_s: launched.elapsed().as_secs_f64(),
+                physics_tick,
+                what: what.clone(),
+                action: "restarted",
+                recovered_after_s: None,
+            };
+            if s.should_restart() {
                 say(&format!(
-                    "{} stopped ({}); restarting in {:?}",
+                    "{} stopped ({what}); restarting in {:?}",
                     s.name,
-                    describe(&status),
                     s.backoff()
                 ));
                 s.phase = Phase::Backoff(Instant::now() + s.backoff());
+                s.failed_at = Some(Instant::now());
             } else if sidecar::is_observer(&s.name) {
                 s.phase = Phase::Exited;
+                incident.action = "observer dropped";
                 say(&format!(
-                    "{} died ({}); the run goes on without it (what it wrote so far is kept)",
-                    s.name,
-                    describe(&status)
+                    "{} died ({what}); the run goes on without it (what it wrote so far is kept)",
+                    s.name
                 ));
             } else {
                 s.phase = Phase::Exited;
+                incident.action = "run stopped";
                 let why = if s.section.restart == crate::launch_file::Restart::Never {
                     format!(
-                        "service {} died ({}) and its restart policy is \"never\"",
-                        s.name,
-                        describe(&status)
+                        "service {} died ({what}) and its restart policy is \"never\"",
+                        s.name
                     )
                 } else {
                     format!(
-                        "service {} died ({}) after {} restarts (max_restarts = {})",
-                        s.name,
-                        describe(&status),
-                        s.restarts,
-                        s.section.max_restarts
+                        "service {} died ({what}) after {} restarts (max_restarts = {})",
+                        s.name, s.restarts, s.section.max_restarts
                     )
                 };
                 failure = Some(why);
             }
+            s.incidents.push(incident);
         }
         if let Some(why) = failure {
             break Outcome::Failed(why);

@@ -48,6 +48,7 @@ pub fn write(
                 "restart_policy": s.section.restart.name(),
                 "restarts": s.restarts,
                 "last_exit": s.last_exit.as_ref().map(describe),
+                "incidents": s.incidents,
                 "report": report,
             }),
         );

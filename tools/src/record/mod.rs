@@ -9,7 +9,10 @@
 //!   recorder's receive time and `publish_time` = the header's publish stamp (both
 //!   CLOCK_MONOTONIC ns); `sequence` = the header's sequence number;
 //! - metadata record [`LAUNCH_METADATA`]: the run id, the schema hash and the launch file as
-//!   used, so that a recording replays on its own.
+//!   used, so that a recording replays on its own;
+//! - metadata records [`GAP_METADATA`]: where a publisher of a topic was restarted (its
+//!   sequence numbers start again), with the topic, source, last sequence seen before and
+//!   first after, and the receive time of the first message after.
 
 mod reader;
 mod writer;
@@ -28,6 +31,8 @@ pub const SCHEMA_ENCODING: &str = "mpl-layout";
 pub const MESSAGE_ENCODING: &str = "mpl-repr-c";
 /// Name of the metadata record that holds the run id, schema hash and launch file.
 pub const LAUNCH_METADATA: &str = "mpl.run";
+/// Name of the metadata records that mark a restarted publisher (a gap in its stream).
+pub const GAP_METADATA: &str = "mpl.gap";
 
 /// Errors of writing or reading a recording.
 #[derive(Debug, Error)]

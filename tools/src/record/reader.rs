@@ -90,6 +90,23 @@ impl Recording {
         self.meta.get("run_id").map(String::as_str).unwrap_or("")
     }
 
+    /// The gap marks ([`super::GAP_METADATA`]: restarted publishers) in file order, each as
+    /// its key/value fields; stops quietly at the end of a file that was cut short.
+    pub fn gaps(&self) -> Vec<BTreeMap<String, String>> {
+        let Ok(reader) = mcap::read::LinearReader::new(&self.bytes) else {
+            return Vec::new();
+        };
+        reader
+            .map_while(Result::ok)
+            .filter_map(|r| match r {
+                mcap::records::Record::Metadata(m) if m.name == super::GAP_METADATA => {
+                    Some(m.metadata)
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
     /// Every message in file order (the recorder's receive order), stopping quietly at the
     /// end of a file that was cut short.
     pub fn messages(&self) -> Result<impl Iterator<Item = Recorded> + '_, RecordError> {

@@ -127,6 +127,30 @@ impl Writer {
         Ok(())
     }
 
+    /// Marks a gap: the publisher `source` of `topic` was restarted; before it the last
+    /// sequence seen was `last_seq`, after it `first_seq` arrived at `receive_ns`.
+    pub fn mark_gap(
+        &mut self,
+        topic: Topic,
+        source: u32,
+        last_seq: u64,
+        first_seq: u64,
+        receive_ns: u64,
+    ) -> Result<(), RecordError> {
+        let mut meta = BTreeMap::new();
+        meta.insert("topic".to_string(), topic.name().to_string());
+        meta.insert("source".to_string(), source.to_string());
+        meta.insert("last_seq_before".to_string(), last_seq.to_string());
+        meta.insert("first_seq_after".to_string(), first_seq.to_string());
+        meta.insert("receive_ns".to_string(), receive_ns.to_string());
+        self.inner
+            .write_metadata(&mcap::records::Metadata {
+                name: super::GAP_METADATA.to_string(),
+                metadata: meta,
+            })
+            .map_err(|e| self.err(e))
+    }
+
     /// Counts so far, per topic.
     pub fn counts(&self) -> &BTreeMap<Topic, TopicCounts> {
         &self.counts

@@ -125,6 +125,15 @@ fn replay_launch(
             }
         }
     }
+    // The replayer stands in for physics: it plays the file once (a restart would play it
+    // again from the start), so its end, complete or not, ends the run.
+    if let Some(physics) = doc
+        .get_mut("services")
+        .and_then(|t| t.get_mut("physics"))
+        .and_then(Item::as_table_like_mut)
+    {
+        physics.insert("restart", value("never"));
+    }
     // A replay always runs in lockstep: the live services answer every replayed state.
     if doc.get("run").and_then(Item::as_table_like).is_none() {
         doc["run"] = Item::Table(toml_edit::Table::new());
@@ -173,6 +182,16 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    for g in rec.gaps() {
+        let get = |k: &str| g.get(k).map_or("?", String::as_str);
+        eprintln!(
+            "[mpl] the recording marks a restarted publisher on {} (source {}): sequence {} then {}",
+            get("topic"),
+            get("source"),
+            get("last_seq_before"),
+            get("first_seq_after")
+        );
+    }
     drop(rec);
     let code = crate::launcher::launch(crate::launcher::LaunchArgs {
         file: launch,

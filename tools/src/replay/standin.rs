@@ -259,8 +259,13 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 let k0 = *first_tick.get_or_insert(m.tick);
                 if let Some(p) = period {
                     let due = t0 + p * u32::try_from(m.tick - k0).unwrap_or(u32::MAX);
-                    if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                        std::thread::sleep(wait);
+                    // In slices, heartbeating: a slow replay is not a hung one.
+                    while let Some(wait) = due.checked_duration_since(Instant::now()) {
+                        if wait.is_zero() || rt.stop_requested() {
+                            break;
+                        }
+                        std::thread::sleep(wait.min(Duration::from_millis(250)));
+                        rt.heartbeat()?;
                     }
                 }
                 if rt.stop_requested() {

@@ -45,6 +45,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut states = rt.subscriber::<State>(Topic::State)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut commands = rt.publisher::<Command>(Topic::Command)?;
+    commands.keep_last();
     // With a learner the preference is its Ĥ; without one, the launch file's fixed H.
     let mut learned = if loaded.has_output_of("learner") {
         Some(rt.subscriber::<Preference>(Topic::Preference)?)
@@ -58,14 +59,20 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     rt.ready()?;
     let mut last_tick: Option<u64> = None;
     let mut scenes_used = 0u64;
+    let mut seen_scene = super::SceneSeen::default();
     let outcome = loop {
         let st = match super::next_state(&mut rt, &mut states, last_tick, f.run.mode) {
-            Ok(Some(s)) => s,
-            Ok(None) => break Ok(()),
+            Ok(super::NextState::New(s)) => s,
+            Ok(super::NextState::Again(tick)) => match super::answer_again(&mut commands, tick) {
+                Ok(()) => continue,
+                Err(e) => break Err(e),
+            },
+            Ok(super::NextState::Stop) => break Ok(()),
             Err(e) => break Err(e),
         };
         // The site arrives once (with history); a newer one replaces it.
         match scenes.latest() {
+            Ok(Some(scene)) if !seen_scene.is_new(&scene) => {}
             Ok(Some(scene)) => match site_of_scene(&scene) {
                 Ok(site) => {
                     flocking.set_site(site);
@@ -149,6 +156,8 @@ struct PlanFeed {
     used: u64,
     /// Plans taken into use after their `valid_from` (they arrived late, real time).
     late: u64,
+    /// Lockstep: a first plan came (until then a restarted flocking looks for the one in force).
+    joined: bool,
 }
 
 impl PlanFeed {
@@ -163,6 +172,7 @@ impl PlanFeed {
             queue: Default::default(),
             used: 0,
             late: 0,
+            joined: false,
         })
     }
 
@@ -183,12 +193,34 @@ impl PlanFeed {
             due
         } else {
             let due = tick >= self.lead && (tick - self.lead).is_multiple_of(self.period);
+            let mut in_force = None;
+            if !self.joined {
+                // A restarted flocking joins a running pipeline: the planner's newest plan
+                // arrives as history (once the planner sees a state); one already due is in
+                // force now, a later one is kept. Looked for until a first plan came.
+                while let Some(m) = self.sub.try_recv()? {
+                    self.joined = true;
+                    match m.valid_from <= tick {
+                        true => in_force = Some(Box::new(*m)),
+                        false => self.queue.push_back(Box::new(*m)),
+                    }
+                }
+            }
             if !due {
-                return Ok(None);
+                self.used += u64::from(in_force.is_some());
+                return Ok(in_force);
             }
             // Exactly that tick: what is left of a series' earlier mission is dropped.
-            let m = rt.wait_tick(&mut self.sub, tick - self.lead, None)?;
-            Some(Box::new(*m))
+            let planned = tick - self.lead;
+            match self.queue.iter().position(|p| p.header.tick == planned) {
+                Some(i) => {
+                    let p = self.queue.remove(i);
+                    self.queue.clear();
+                    p
+                }
+                None if in_force.as_ref().is_some_and(|p| p.header.tick == planned) => in_force,
+                None => Some(Box::new(*rt.wait_tick(&mut self.sub, planned, None)?)),
+            }
         };
         self.used += u64::from(plan.is_some());
         Ok(plan)

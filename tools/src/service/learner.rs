@@ -19,8 +19,9 @@ fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
     run_dir.join("services").join("learner-checkpoint.json")
 }
 
-/// The checkpoint a previous learner process of this run left: (episode key, state).
-fn saved_checkpoint(run_dir: &Path) -> Option<(String, Checkpoint)> {
+/// The checkpoint a previous learner process of this run left: (episode key, state, state
+/// tick of the last instruction it used).
+fn saved_checkpoint(run_dir: &Path) -> Option<(String, Checkpoint, Option<u64>)> {
     let text = std::fs::read_to_string(checkpoint_path(run_dir)).ok()?;
     let v: serde_json::Value = match serde_json::from_str(&text) {
         Ok(v) => v,
@@ -30,8 +31,9 @@ fn saved_checkpoint(run_dir: &Path) -> Option<(String, Checkpoint)> {
         }
     };
     let key = v["episode"].as_str()?.to_string();
+    let tick = v["tick"].as_u64();
     match serde_json::from_value(v["state"].clone()) {
-        Ok(c) => Some((key, c)),
+        Ok(c) => Some((key, c, tick)),
         Err(e) => {
             tracing::warn!("ignoring an unreadable learner checkpoint: {e}");
             None
@@ -47,6 +49,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut instructions = rt.subscriber_with_buffer::<Instruction>(Topic::Instruction, 16)?;
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
     let mut prefs = rt.publisher::<Preference>(Topic::Preference)?;
+    prefs.keep_last();
     rt.ready()?;
     let mut recent: VecDeque<(u64, [f64; 20])> = VecDeque::with_capacity(RECENT);
     let mut tracker = super::EpisodeTracker::default();
@@ -54,32 +57,43 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut last_tick = None;
     let mut saved = saved_checkpoint(run_dir);
     let mut resumed_at = None;
+    let mut last_instructed: Option<u64> = None;
     let series = *loaded.file.run.series.get_ref();
     let outcome = (|| -> anyhow::Result<()> {
         loop {
-            let Some(st) =
-                super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
-            else {
-                return Ok(());
+            let st = match super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
+            {
+                super::NextState::New(st) => st,
+                super::NextState::Again(tick) => {
+                    super::answer_again(&mut prefs, tick)?;
+                    continue;
+                }
+                super::NextState::Stop => return Ok(()),
             };
             // A series' next mission (the tick goes back): a new user from the meta-trained
             // weights; instructions about the last mission's states find nothing to refer to.
             if series && last_tick.is_some_and(|t| st.header.tick <= t) {
                 learner.reset();
                 recent.clear();
+                last_instructed = None;
             }
             // A new user (or a reset) goes back to the meta-trained weights.
             while let Some(e) = episodes.try_recv()? {
                 if e.kind == EpisodeKind::Reset as u32 {
                     learner.reset();
                     saved = None;
+                    last_instructed = None;
                 } else if tracker.is_new_start(&e) {
                     learner.reset();
                     // A restarted learner resumes the user it was adapting to.
-                    if let Some((key, c)) = saved.take() {
+                    last_instructed = None;
+                    if let Some((key, c, tick)) = saved.take() {
                         if tracker.running_key().as_deref() == Some(key.as_str()) {
                             match learner.restore(&c) {
-                                Ok(()) => resumed_at = Some(c.updates),
+                                Ok(()) => {
+                                    resumed_at = Some(c.updates);
+                                    last_instructed = tick;
+                                }
                                 Err(e) => tracing::warn!("not resuming the checkpoint: {e}"),
                             }
                         }
@@ -88,10 +102,16 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
             // Instructions of earlier ticks are in (lockstep: published before this state).
             while let Some(ins) = instructions.try_recv()? {
+                // Instructions come in order of their state; one sent again (a restarted
+                // oracle, or history to a restarted learner) is not used twice.
+                if last_instructed.is_some_and(|t| ins.state_tick <= t) {
+                    continue;
+                }
                 if ins.intervening == 1 {
                     if let Some((_, x)) = recent.iter().find(|(t, _)| *t == ins.state_tick) {
                         learner.instruct(x, &ins.ins);
                         used += 1;
+                        last_instructed = Some(ins.state_tick);
                         crate::run_dir::write_json(
                             &checkpoint_path(run_dir),
                             &json!({

@@ -1,6 +1,7 @@
 //! `mpl service NAME`: one pipeline service as its own process (started by `mpl launch`).
 
 pub(crate) mod flocking;
+pub(crate) mod journal;
 mod learner;
 mod logger;
 mod oracle;
@@ -76,27 +77,78 @@ pub(crate) fn preference_for(
     }
 }
 
-/// The next state a downstream service processes: in lockstep the first one of a tick other
-/// than `last_tick`, in real time the newest queued. `None`: a stop was requested.
+/// What a downstream service does next with the `state` topic.
+pub(crate) enum NextState {
+    /// A state to process.
+    New(mpl_runtime::Received<mpl_schema::State>),
+    /// Lockstep: physics sent the state of this already answered tick again (it was
+    /// restarted, or a peer was slow): send the same answer again.
+    Again(u64),
+    /// A stop was requested.
+    Stop,
+}
+
+/// The next state a downstream service processes: in lockstep the next one (a repeat of
+/// `last_tick` is [`NextState::Again`]), in real time the newest queued.
 pub(crate) fn next_state(
     rt: &mut mpl_runtime::Runtime,
     states: &mut mpl_runtime::Subscriber<mpl_schema::State>,
     last_tick: Option<u64>,
     mode: launch_file::Mode,
-) -> anyhow::Result<Option<mpl_runtime::Received<mpl_schema::State>>> {
-    let mut st = match rt.wait_for(states, None, |s| Some(s.header.tick) != last_tick) {
+) -> anyhow::Result<NextState> {
+    let lockstep = mode == launch_file::Mode::Lockstep;
+    let mut st = match rt.wait_for(states, None, |s| {
+        lockstep || Some(s.header.tick) != last_tick
+    }) {
         Ok(s) => s,
-        Err(mpl_runtime::WaitError::Shutdown) => return Ok(None),
+        Err(mpl_runtime::WaitError::Shutdown) => return Ok(NextState::Stop),
         Err(e) => return Err(e.into()),
     };
-    if mode == launch_file::Mode::Realtime {
-        while let Some(newer) = states.try_recv()? {
-            // The state this one replaces was never answered: its tick's deadline is missed.
-            st = newer;
-            rt.missed_deadlines(1);
+    if lockstep {
+        if Some(st.header.tick) == last_tick {
+            return Ok(NextState::Again(st.header.tick));
         }
+        return Ok(NextState::New(st));
     }
-    Ok(Some(st))
+    while let Some(newer) = states.try_recv()? {
+        // The state this one replaces was never answered: its tick's deadline is missed.
+        st = newer;
+        rt.missed_deadlines(1);
+    }
+    Ok(NextState::New(st))
+}
+
+/// Answers a repeated lockstep state with the answer already given for it (`publisher`
+/// must [`keep_last`](mpl_runtime::Publisher::keep_last)).
+pub(crate) fn answer_again<T: mpl_schema::Message>(
+    publisher: &mut mpl_runtime::Publisher<T>,
+    tick: u64,
+) -> anyhow::Result<()> {
+    if publisher.last_tick() == Some(tick) {
+        publisher.republish()?;
+    }
+    Ok(())
+}
+
+/// Tells a new site from physics publishing the same one again (a restarted physics does, and
+/// taking it anew would drop what the stage built on it, such as the plan's region walls).
+#[derive(Debug, Default)]
+pub(crate) struct SceneSeen {
+    /// The last scene's bytes after its header.
+    last: Option<Vec<u8>>,
+}
+
+impl SceneSeen {
+    /// True when `scene` differs from the last one seen (which it becomes).
+    pub fn is_new(&mut self, scene: &mpl_runtime::Received<mpl_schema::Scene>) -> bool {
+        // `header` is the first field of every message (repr(C)).
+        let body = &scene.bytes()[std::mem::size_of::<mpl_schema::Header>()..];
+        if self.last.as_deref() == Some(body) {
+            return false;
+        }
+        self.last = Some(body.to_vec());
+        true
+    }
 }
 
 /// Tells a new episode's start from the launcher announcing the running one again (it does

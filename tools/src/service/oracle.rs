@@ -93,6 +93,30 @@ impl Episodes {
     }
 }
 
+/// Values in one journal record: tick, behaviour R, features I, Ĥ.
+const JOURNAL_RECORD: usize = 1 + 4 + 20 + 4;
+
+/// One journal record of what the oracle observed at `tick`.
+fn pack(tick: u64, behaviour: &[f64; 4], features: &[f64; 20], h: &[f64; 4]) -> Vec<f64> {
+    let mut r = Vec::with_capacity(JOURNAL_RECORD);
+    r.push(tick as f64);
+    r.extend_from_slice(behaviour);
+    r.extend_from_slice(features);
+    r.extend_from_slice(h);
+    r
+}
+
+/// The inverse of [`pack`].
+fn unpack(r: &[f64]) -> (u64, [f64; 4], [f64; 20], [f64; 4]) {
+    let mut b = [0.0; 4];
+    let mut x = [0.0; 20];
+    let mut h = [0.0; 4];
+    b.copy_from_slice(&r[1..5]);
+    x.copy_from_slice(&r[5..25]);
+    h.copy_from_slice(&r[25..29]);
+    (r[0] as u64, b, x, h)
+}
+
 /// Runs until stopped; writes the intervention log at exit.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let fixed = crate::pipeline::fixed_preference(loaded)?.normalised();
@@ -102,6 +126,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
     let mut instructions = rt.publisher::<Instruction>(Topic::Instruction)?;
     let mut truths = rt.publisher::<Truth>(Topic::Truth)?;
+    truths.keep_last();
     rt.ready()?;
     let mut ep = Episodes {
         current: Supervisor::new(loaded.file.oracle.supervisor(), loaded.user.clone()),
@@ -116,21 +141,63 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut h_hat = fixed;
     let learner = loaded.has_output_of("learner");
     let mut last_tick: Option<u64> = None;
+    let mut journal = None;
+    let mut resumed_at = None;
     let outcome = (|| -> anyhow::Result<()> {
         match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {
             Ok(e) => ep.apply(loaded, &e),
             Err(WaitError::Shutdown) => return Ok(()),
             Err(e) => return Err(e.into()),
         }
+        let restartable = loaded
+            .service("oracle")
+            .is_some_and(|s| s.restart != crate::launch_file::Restart::Never);
+        if restartable && !series {
+            // A restarted oracle judges on from where its predecessor was: it replays what
+            // that one observed, and answers its last state again.
+            let path = super::journal::path(run_dir, "oracle");
+            let (j, records) = super::journal::Journal::open(&path, JOURNAL_RECORD)?;
+            let mut last = None;
+            for r in &records {
+                let (tick, behaviour, features, h) = unpack(r);
+                last = Some((
+                    tick,
+                    ep.current.observe(tick, &behaviour, &features, Some(&h)).0,
+                ));
+                h_hat = h;
+            }
+            if let Some((tick, truth)) = last {
+                truths.publish(tick, 0, |t| {
+                    t.h_star = truth.h_star;
+                    t.situation = truth.situation;
+                    t.reserved = 0;
+                })?;
+                last_tick = Some(tick);
+                resumed_at = Some(tick + 1);
+                tracing::info!(tick, "resumed from the journal of a previous oracle");
+            }
+            journal = Some(j);
+        }
         loop {
-            let Some(st) =
-                super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
-            else {
-                return Ok(());
+            let st = match super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
+            {
+                super::NextState::New(st) => st,
+                super::NextState::Again(tick) => {
+                    super::answer_again(&mut truths, tick)?;
+                    continue;
+                }
+                super::NextState::Stop => return Ok(()),
             };
             // One running pipeline can serve many users one after another.
             while let Some(e) = episodes.try_recv()? {
+                let starts = ep.starts;
                 ep.apply(loaded, &e);
+                if e.kind != EpisodeKind::Start as u32 || ep.starts != starts {
+                    // A reset, stop or new user: what was journalled no longer applies.
+                    if let Some(j) = &mut journal {
+                        j.clear()?;
+                    }
+                }
             }
             // A series: the tick goes back at the next mission, whose start must be applied
             // before its first state is judged (it may still be on its way).
@@ -162,6 +229,9 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
             let tick = st.header.tick;
             let origin = st.header.publish_ns;
+            let record = journal
+                .is_some()
+                .then(|| pack(tick, &st.behaviour, &st.features, &h_hat));
             let (truth, report) =
                 ep.current
                     .observe(tick, &st.behaviour, &st.features, Some(&h_hat));
@@ -174,6 +244,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                     m.behaviour = r.behaviour;
                     m.state_tick = tick;
                 })?;
+            }
+            // Journalled once the instruction is out, so a replay never withholds one (an
+            // oracle killed in between sends it again; the learner ignores the repeat).
+            if let (Some(j), Some(r)) = (&mut journal, &record) {
+                j.append(r)?;
             }
             // Truth last: in lockstep physics waits for it, so the instruction of the tick is
             // out before physics moves on.
@@ -189,6 +264,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     rt.write_latency(run_dir)?;
     let mut report = ep.report();
     report["ticks"] = json!(rt.ticks());
+    report["resumed_at_tick"] = json!(resumed_at);
     report["state_invalid_dropped"] = json!(states.stats().invalid);
     crate::run_dir::write_json(&crate::run_dir::service_report(run_dir, "oracle"), &report)?;
     outcome

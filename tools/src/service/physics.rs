@@ -92,7 +92,7 @@ pub fn fill_scene(site: &Site, s: &mut Scene) {
 
 /// Copies a command's desired velocities into the held set (robots it does not mention keep
 /// their last command).
-fn hold(v_d: &mut [[f64; 3]], command: &[[f64; 3]]) {
+fn hold_command(v_d: &mut [[f64; 3]], command: &[[f64; 3]]) {
     for (dst, src) in v_d.iter_mut().zip(command) {
         *dst = *src;
     }
@@ -104,14 +104,85 @@ struct Counters {
     commands: u64,
     resent: u64,
     deadline_misses: u64,
+    /// Real time: ticks advanced without a new command (the last one held).
+    held_ticks: u64,
+    /// The tick a restarted physics resumed at (its journal replayed), if it was restarted.
+    resumed_at: Option<u64>,
     finished: bool,
+}
+
+/// The held commands and the journal they go to before every advance (None: not kept).
+struct Hold {
+    v_d: Vec<[f64; 3]>,
+    journal: Option<super::journal::Journal>,
+    record: Vec<f64>,
+}
+
+impl Hold {
+    /// Advances `world` one tick with the held commands, journalled first.
+    fn advance(&mut self, world: &mut World) -> anyhow::Result<()> {
+        if let Some(j) = &mut self.journal {
+            self.record.clear();
+            self.record.push(world.tick() as f64);
+            self.record.extend(self.v_d.iter().flatten());
+            j.append(&self.record)?;
+        }
+        world.advance(&self.v_d);
+        Ok(())
+    }
+}
+
+/// Opens the journal of a physics that may be restarted (not in a series: each mission starts
+/// anew) and replays what a predecessor journalled, so `world` resumes at the tick it reached.
+fn resume(
+    loaded: &Loaded,
+    run_dir: &Path,
+    world: &mut World,
+    c: &mut Counters,
+) -> anyhow::Result<Hold> {
+    let n = world.len();
+    let mut hold = Hold {
+        v_d: vec![[0.0; 3]; n],
+        journal: None,
+        record: Vec::with_capacity(1 + 3 * n),
+    };
+    let restartable = loaded
+        .service("physics")
+        .is_some_and(|s| s.restart != crate::launch_file::Restart::Never);
+    if !restartable || *loaded.file.run.series.get_ref() {
+        return Ok(hold);
+    }
+    let path = super::journal::path(run_dir, "physics");
+    let (journal, records) = super::journal::Journal::open(&path, 1 + 3 * n)?;
+    for r in &records {
+        if r[0] != world.tick() as f64 {
+            anyhow::bail!(
+                "{}: record of tick {} where tick {} was expected; remove the file",
+                path.display(),
+                r[0],
+                world.tick()
+            );
+        }
+        for (dst, v) in hold.v_d.iter_mut().zip(r[1..].chunks_exact(3)) {
+            *dst = [v[0], v[1], v[2]];
+        }
+        world.advance(&hold.v_d);
+    }
+    if !records.is_empty() {
+        c.resumed_at = Some(world.tick());
+        tracing::info!(
+            tick = world.tick(),
+            "resumed from the journal of a previous physics"
+        );
+    }
+    hold.journal = Some(journal);
+    Ok(hold)
 }
 
 /// Runs the episode, then writes the physics report.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
     let mut world = crate::pipeline::world(loaded)?;
-    let ticks = *f.run.ticks.get_ref();
     let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
     // The site, once, before ready: the topic keeps it as history for late joiners.
     let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
@@ -131,8 +202,9 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         },
     };
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
-    rt.ready()?;
     let mut c = Counters::default();
+    let mut hold = resume(loaded, run_dir, &mut world, &mut c)?;
+    rt.ready()?;
     let started = Instant::now();
     let result = (|| -> anyhow::Result<()> {
         if *f.run.series.get_ref() {
@@ -144,6 +216,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 &mut states,
                 &mut peers,
                 &mut episodes,
+                &mut hold,
                 &mut c,
             );
         }
@@ -160,6 +233,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 &mut states,
                 &mut peers,
                 crate::pipeline::Horizon::of(loaded),
+                &mut hold,
                 &mut c,
             ),
             Mode::Realtime => realtime(
@@ -167,8 +241,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 &mut world,
                 &mut states,
                 &mut peers.commands,
-                ticks,
-                *f.run.tick_s.get_ref() / *f.run.speed.get_ref(),
+                loaded,
+                &mut hold,
                 &mut c,
             ),
         }
@@ -190,6 +264,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "command_invalid_dropped": peers.commands.stats().invalid,
             "states_resent": c.resent,
             "deadline_misses": c.deadline_misses,
+            "held_command_ticks": c.held_ticks,
+            "resumed_at_tick": c.resumed_at,
             "scene_connection_errors": states.scene_connection_errors,
             "mission": crate::pipeline::mission_json(&world),
             "final_state": final_state,
@@ -234,9 +310,9 @@ fn lockstep(
     states: &mut Outputs,
     peers: &mut LockstepPeers,
     horizon: crate::pipeline::Horizon,
+    hold: &mut Hold,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
-    let mut v_d = vec![[0.0; 3]; world.len()];
     while horizon.running(world) {
         let k = world.tick();
         publish_state(states, world)?;
@@ -245,7 +321,7 @@ fn lockstep(
                 return Ok(());
             };
             c.commands += 1;
-            hold(&mut v_d, cmd.active());
+            hold_command(&mut hold.v_d, cmd.active());
         }
         if let Some(truths) = &mut peers.truths {
             // The oracle must see every state: physics moves on only once it has.
@@ -253,7 +329,7 @@ fn lockstep(
                 return Ok(());
             }
         }
-        world.advance(&v_d);
+        hold.advance(world)?;
         rt.tick_done()?;
     }
     // The final state, so every subscriber sees where the run ended.
@@ -275,6 +351,7 @@ fn series(
     states: &mut Outputs,
     peers: &mut LockstepPeers,
     episodes: &mut Subscriber<Episode>,
+    hold: &mut Hold,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
     let horizon = crate::pipeline::Horizon::of(loaded);
@@ -295,11 +372,12 @@ fn series(
         }
         if n > 0 {
             *world = crate::pipeline::world(loaded)?;
+            hold.v_d.iter_mut().for_each(|v| *v = [0.0; 3]);
         }
         let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
         let (user_index, seed, method) = (e.user_index, e.seed, e.method);
         drop(e);
-        lockstep(rt, world, states, peers, horizon, c)?;
+        lockstep(rt, world, states, peers, horizon, hold, c)?;
         if !c.finished {
             return Ok(());
         }
@@ -327,17 +405,20 @@ fn series(
     Ok(())
 }
 
+/// Real time: `run.ticks` ticks at `run.tick_s / run.speed` of wall time each, with the newest
+/// command of each tick.
 fn realtime(
     rt: &mut Runtime,
     world: &mut World,
     states: &mut Outputs,
     commands: &mut Subscriber<Command>,
-    ticks: u64,
-    period_s: f64,
+    loaded: &Loaded,
+    hold: &mut Hold,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
-    let period = Duration::from_secs_f64(period_s);
-    let mut v_d = vec![[0.0; 3]; world.len()];
+    let run = &loaded.file.run;
+    let ticks = *run.ticks.get_ref();
+    let period = Duration::from_secs_f64(*run.tick_s.get_ref() / *run.speed.get_ref());
     let mut deadline = Instant::now();
     while world.tick() < ticks {
         if rt.stop_requested() {
@@ -350,15 +431,25 @@ fn realtime(
             // More than half a period late: count it and do not try to catch up in a burst.
             c.deadline_misses += 1;
             deadline = now;
-        } else if deadline > now {
-            std::thread::sleep(deadline - now);
+        } else {
+            // In slices, heartbeating: a slow run (long ticks, low speed) is not a hung one.
+            while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+                if left.is_zero() || rt.stop_requested() {
+                    break;
+                }
+                std::thread::sleep(left.min(Duration::from_millis(250)));
+                rt.heartbeat()?;
+            }
         }
         // The newest command wins; without one the last is held (zero-order hold).
-        if let Some(cmd) = commands.latest()? {
-            c.commands += 1;
-            hold(&mut v_d, cmd.active());
+        match commands.latest()? {
+            Some(cmd) => {
+                c.commands += 1;
+                hold_command(&mut hold.v_d, cmd.active());
+            }
+            None => c.held_ticks += 1,
         }
-        world.advance(&v_d);
+        hold.advance(world)?;
         rt.tick_done()?;
     }
     publish_state(states, world)?;

@@ -130,8 +130,12 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     rt.ready()?;
     // Physics publishes the site once, before its first state (kept as history).
     let limit = std::time::Duration::from_secs_f64(*f.run.ready_timeout_s.get_ref());
+    let mut seen_scene = super::SceneSeen::default();
     let mut planner = match rt.wait_for(&mut scenes, Some(limit), |_| true) {
-        Ok(scene) => team_planner(loaded, site_of_scene(&scene)),
+        Ok(scene) => {
+            seen_scene.is_new(&scene);
+            team_planner(loaded, site_of_scene(&scene))
+        }
         Err(WaitError::Shutdown) => return Ok(()),
         Err(e) => return Err(anyhow::Error::from(e).context("waiting for the scene from physics")),
     };
@@ -149,8 +153,12 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         // first one is taken whatever its tick: a restarted planner joins a running pipeline;
         // so is the first of a series' next mission.
         let st = match rt.wait_for(&mut states, None, |s| {
+            // A restarted flocking gets the plan in force as history, even while the planner
+            // waits for its next planning tick.
+            let _ = plans.update_connections();
             let t = s.header.tick;
-            let back = series && seen.is_some_and(|p| t <= p);
+            // Strictly back: physics sends a state again while it waits (same tick).
+            let back = series && seen.is_some_and(|p| t < p);
             seen = Some(t);
             new_mission |= back;
             match f.run.mode {
@@ -182,8 +190,10 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         // A planner restarted mid-run in lockstep missed the state of the planning tick that
         // flocking now waits for (at most L ticks back): it plans from the newest state and
         // stamps the plan with that tick, so the pipeline goes on.
-        let k = match (first, f.run.mode) {
-            (true, Mode::Lockstep) if st.header.tick % period != 0 => {
+        // The first plan (a restarted planner joins a running pipeline) takes the newest Ĥ.
+        let rejoining = first;
+        let k = match (first && st.header.tick % period != 0, f.run.mode) {
+            (true, Mode::Lockstep) => {
                 report.recovered += 1;
                 st.header.tick / period * period
             }
@@ -192,12 +202,13 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         first = false;
         // A newer site replaces the first.
         match scenes.latest() {
+            Ok(Some(scene)) if !seen_scene.is_new(&scene) => {}
             Ok(Some(scene)) => planner = team_planner(loaded, site_of_scene(&scene)),
             Ok(None) => {}
             Err(e) => break Err(e.into()),
         }
         if let Some(feed) = &mut learned {
-            match feed.of_tick(&mut rt, k, mission, f.run.mode) {
+            match feed.of_tick(&mut rt, k, mission, f.run.mode, rejoining) {
                 Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),
                 Ok(None) => {}
                 Err(e) => break Err(e),
@@ -247,26 +258,29 @@ struct PreferenceFeed {
 impl PreferenceFeed {
     /// Ĥ for the state of `tick` of `mission`: in lockstep exactly that tick's (an error, not
     /// a deadlock, if it was overwritten before it was read; the rest of an earlier mission
-    /// is skipped), in real time the newest.
+    /// is skipped), in real time the newest. `rejoining`: the first plan of this planner
+    /// (restarted, its subscriber only got the newest Ĥ): that one, if not older than `tick`.
     fn of_tick(
         &mut self,
         rt: &mut Runtime,
         tick: u64,
         mission: u64,
         mode: Mode,
+        rejoining: bool,
     ) -> anyhow::Result<Option<[f64; 4]>> {
         match mode {
             Mode::Lockstep => {
                 let got = rt.wait_for(&mut self.sub, None, |p| {
                     let t = p.header.tick;
-                    if self.series && self.seen.is_some_and(|s| t <= s) {
+                    // Strictly back: the learner answers a state sent again (same tick).
+                    if self.series && self.seen.is_some_and(|s| t < s) {
                         self.mission += 1;
                     }
                     self.seen = Some(t);
                     self.mission >= mission && t >= tick
                 });
                 match got {
-                    Ok(p) if p.header.tick == tick => Ok(Some(p.h)),
+                    Ok(p) if p.header.tick == tick || rejoining => Ok(Some(p.h)),
                     Ok(p) => anyhow::bail!(
                         "the preference of tick {tick} was overwritten before the planner read \
                          it (got tick {}): planner.lead_s is too long for the subscriber buffer",

@@ -38,6 +38,8 @@ struct TopicTap<T: Message> {
     last_seq: BTreeMap<u32, u64>,
     /// Messages never recorded: sequence gaps, counted from each source's sequence 0.
     dropped: u64,
+    /// Publishers seen to restart (each marked in the recording).
+    restarts: u64,
     /// The subscriber's buffer depth.
     depth: usize,
 }
@@ -50,13 +52,22 @@ impl<T: Message> Tap for TopicTap<T> {
                 break;
             };
             let h = *m.header();
-            self.dropped += match self.last_seq.insert(h.source, h.seq) {
-                Some(last) if h.seq > last => h.seq - last - 1,
-                // The first message of a source, or of a restarted one (its sequence starts
-                // again at 0): the ones before it were never seen. A recorder starved while
-                // the run starts loses its oldest samples before it records any.
-                _ => h.seq,
-            };
+            // Tools (the recorder itself, `mpl` commands, test probes) share one source id:
+            // their sequences interleave, so neither gaps nor restarts can be told for them.
+            if h.source != SourceId::Tool as u32 {
+                self.dropped += match self.last_seq.insert(h.source, h.seq) {
+                    Some(last) if h.seq > last => h.seq - last - 1,
+                    // A restarted publisher (its sequence starts again at 0): marked in the file.
+                    Some(last) => {
+                        self.restarts += 1;
+                        out.mark_gap(self.sub.topic(), h.source, last, h.seq, m.receive_ns)?;
+                        h.seq
+                    }
+                    // The first message of a source: the ones before it were never seen. A
+                    // recorder starved while the run starts loses its oldest samples first.
+                    None => h.seq,
+                };
+            }
             out.write(
                 self.sub.topic(),
                 m.bytes(),
@@ -74,6 +85,7 @@ impl<T: Message> Tap for TopicTap<T> {
             "received": self.sub.stats().received,
             "invalid_dropped": self.sub.stats().invalid,
             "lost": self.dropped,
+            "publisher_restarts": self.restarts,
         })
     }
 }
@@ -84,6 +96,7 @@ fn tap<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<Box<dyn Tap>> {
         sub: rt.subscriber_with_buffer::<T>(topic, depth)?,
         last_seq: BTreeMap::new(),
         dropped: 0,
+        restarts: 0,
         depth,
     }))
 }
@@ -141,6 +154,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             busy += t0.elapsed();
 
             last = std::time::Instant::now();
+            rt.heartbeat()?;
             if stopping {
                 return Ok(());
             }
