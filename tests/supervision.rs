@@ -1,6 +1,6 @@
 //! The launcher supervises: Ctrl-C stops everything within the grace period and leaves
-//! nothing behind; a killed service is restarted under "on-failure"; a killed or frozen one stops the run under
-//! "never"; introspection works against a live run.
+//! nothing behind; a killed service is restarted under "on-failure"; a killed or frozen one
+//! stops the run under "never"; introspection works against a live run.
 
 mod common;
 
