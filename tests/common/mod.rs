@@ -225,6 +225,26 @@ impl Background {
     }
 }
 
+impl Drop for Background {
+    /// A test that fails before the launcher exits must not leave a run behind: Ctrl-C it
+    /// (it stops its services and removes its shared memory), and kill it after 10 s.
+    fn drop(&mut self) {
+        if !matches!(self.child.try_wait(), Ok(None)) {
+            return;
+        }
+        self.signal(libc::SIGINT);
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(10) {
+            if !matches!(self.child.try_wait(), Ok(None)) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
 /// Asserts that a finished `mpl` command exited with `code`, showing its stderr otherwise.
 #[track_caller]
 pub fn assert_exit(out: &Output, code: i32) {
