@@ -128,8 +128,9 @@ pub struct Publisher<T: Message> {
     notifier: Option<Notifier<ipc::Service>>,
     source: SourceId,
     seq: u64,
-    /// The last message sent, with its tick and origin stamp, when [`Publisher::keep_last`]
-    /// asked for it.
+    /// Whether [`Publisher::keep_last`] asked for a copy of every message sent.
+    keep: bool,
+    /// The last message sent since then, with its tick and origin stamp.
     last: Option<(u64, u64, Box<T>)>,
 }
 
@@ -161,6 +162,7 @@ impl<T: Message> Publisher<T> {
             notifier,
             source,
             seq: 0,
+            keep: false,
             last: None,
         })
     }
@@ -185,7 +187,10 @@ impl<T: Message> Publisher<T> {
         // any such bytes (all-zero included) form a valid `T`.
         let mut sample = unsafe { sample.assume_init() };
         fill(sample.payload_mut());
-        if let Some((t, o, kept)) = &mut self.last {
+        if self.keep {
+            let (t, o, kept) = self
+                .last
+                .get_or_insert_with(|| (tick, origin_ns, mpl_schema::zeroed_box::<T>()));
             (*t, *o) = (tick, origin_ns);
             **kept = *sample.payload();
         }
@@ -226,14 +231,12 @@ impl<T: Message> Publisher<T> {
     /// Keeps a copy of every message sent from now on, so [`Publisher::republish`] can send
     /// the last one again (a lockstep stage answers a state physics sends twice).
     pub fn keep_last(&mut self) {
-        if self.last.is_none() {
-            self.last = Some((u64::MAX, 0, mpl_schema::zeroed_box::<T>()));
-        }
+        self.keep = true;
     }
 
     /// The tick of the last message sent since [`Publisher::keep_last`], if any.
     pub fn last_tick(&self) -> Option<u64> {
-        self.last.as_ref().map(|l| l.0).filter(|&t| t != u64::MAX)
+        self.last.as_ref().map(|l| l.0)
     }
 
     /// Sends the last message again, payload, tick and origin unchanged (new sequence number
@@ -242,11 +245,8 @@ impl<T: Message> Publisher<T> {
         let Some((tick, origin, kept)) = self.last.take() else {
             return Ok(false);
         };
-        if tick == u64::MAX {
-            self.last = Some((tick, origin, kept));
-            return Ok(false);
-        }
         let sent = self.publish(tick, origin, |m| *m = *kept);
+        // `publish` kept a copy again; the box is not needed twice.
         self.last.get_or_insert((tick, origin, kept));
         sent.map(|_| true)
     }

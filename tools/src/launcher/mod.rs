@@ -313,6 +313,8 @@ fn supervise(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let launched = Instant::now();
+    let heartbeat_timeout = Duration::from_secs_f64(*loaded.file.run.heartbeat_timeout_s.get_ref());
+    let ready_timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
     let outcome = loop {
         if shutdown::requested() {
             break Outcome::Interrupted;
@@ -330,9 +332,6 @@ fn supervise(
         }
         let mut failure = None;
         let mut completed = false;
-        let heartbeat_timeout =
-            Duration::from_secs_f64(*loaded.file.run.heartbeat_timeout_s.get_ref());
-        let ready_timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
         let physics_tick = services
             .iter()
             .find(|s| s.name == "physics")
