@@ -27,6 +27,15 @@ pub fn path(run_dir: &Path, name: &str) -> PathBuf {
     run_dir.join("services").join(format!("{name}-journal.bin"))
 }
 
+/// True when service `name` keeps a journal: its policy can restart it, and the run is not a
+/// series (where every mission starts anew).
+pub fn kept(loaded: &crate::launch_file::Loaded, name: &str) -> bool {
+    let restartable = loaded
+        .service(name)
+        .is_some_and(|s| s.restart != crate::launch_file::Restart::Never);
+    restartable && !*loaded.file.run.series.get_ref()
+}
+
 impl Journal {
     /// Opens (or creates) the journal at `path` for records of `record_len` f64; returns it
     /// with the whole records a predecessor wrote, oldest first.

@@ -96,14 +96,28 @@ impl Episodes {
 /// Values in one journal record: tick, behaviour R, features I, Ĥ.
 const JOURNAL_RECORD: usize = 1 + 4 + 20 + 4;
 
-/// One journal record of what the oracle observed at `tick`.
-fn pack(tick: u64, behaviour: &[f64; 4], features: &[f64; 20], h: &[f64; 4]) -> Vec<f64> {
-    let mut r = Vec::with_capacity(JOURNAL_RECORD);
+/// Writes into `r` the journal record of what the oracle observed at `tick`.
+fn pack(r: &mut Vec<f64>, tick: u64, behaviour: &[f64; 4], features: &[f64; 20], h: &[f64; 4]) {
+    r.clear();
     r.push(tick as f64);
     r.extend_from_slice(behaviour);
     r.extend_from_slice(features);
     r.extend_from_slice(h);
-    r
+}
+
+/// Publishes the truth of `tick` (h*, situation).
+fn publish_truth(
+    truths: &mut mpl_runtime::Publisher<Truth>,
+    tick: u64,
+    origin: u64,
+    truth: &mpl_oracle::supervisor::Truth,
+) -> anyhow::Result<()> {
+    truths.publish(tick, origin, |t| {
+        t.h_star = truth.h_star;
+        t.situation = truth.situation;
+        t.reserved = 0;
+    })?;
+    Ok(())
 }
 
 /// The inverse of [`pack`].
@@ -142,6 +156,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let learner = loaded.has_output_of("learner");
     let mut last_tick: Option<u64> = None;
     let mut journal = None;
+    let mut record = Vec::with_capacity(JOURNAL_RECORD);
     let mut resumed_at = None;
     let outcome = (|| -> anyhow::Result<()> {
         match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {
@@ -149,10 +164,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Err(WaitError::Shutdown) => return Ok(()),
             Err(e) => return Err(e.into()),
         }
-        let restartable = loaded
-            .service("oracle")
-            .is_some_and(|s| s.restart != crate::launch_file::Restart::Never);
-        if restartable && !series {
+        if super::journal::kept(loaded, "oracle") {
             // A restarted oracle judges on from where its predecessor was: it replays what
             // that one observed, and answers its last state again.
             let path = super::journal::path(run_dir, "oracle");
@@ -167,11 +179,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 h_hat = h;
             }
             if let Some((tick, truth)) = last {
-                truths.publish(tick, 0, |t| {
-                    t.h_star = truth.h_star;
-                    t.situation = truth.situation;
-                    t.reserved = 0;
-                })?;
+                publish_truth(&mut truths, tick, 0, &truth)?;
                 last_tick = Some(tick);
                 resumed_at = Some(tick + 1);
                 tracing::info!(tick, "resumed from the journal of a previous oracle");
@@ -229,9 +237,9 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
             let tick = st.header.tick;
             let origin = st.header.publish_ns;
-            let record = journal
-                .is_some()
-                .then(|| pack(tick, &st.behaviour, &st.features, &h_hat));
+            if journal.is_some() {
+                pack(&mut record, tick, &st.behaviour, &st.features, &h_hat);
+            }
             let (truth, report) =
                 ep.current
                     .observe(tick, &st.behaviour, &st.features, Some(&h_hat));
@@ -247,16 +255,12 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
             // Journalled once the instruction is out, so a replay never withholds one (an
             // oracle killed in between sends it again; the learner ignores the repeat).
-            if let (Some(j), Some(r)) = (&mut journal, &record) {
-                j.append(r)?;
+            if let Some(j) = &mut journal {
+                j.append(&record)?;
             }
             // Truth last: in lockstep physics waits for it, so the instruction of the tick is
             // out before physics moves on.
-            truths.publish(tick, origin, |t| {
-                t.h_star = truth.h_star;
-                t.situation = truth.situation;
-                t.reserved = 0;
-            })?;
+            publish_truth(&mut truths, tick, origin, &truth)?;
             last_tick = Some(tick);
             rt.tick_done()?;
         }

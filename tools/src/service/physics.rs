@@ -146,10 +146,7 @@ fn resume(
         journal: None,
         record: Vec::with_capacity(1 + 3 * n),
     };
-    let restartable = loaded
-        .service("physics")
-        .is_some_and(|s| s.restart != crate::launch_file::Restart::Never);
-    if !restartable || *loaded.file.run.series.get_ref() {
+    if !super::journal::kept(loaded, "physics") {
         return Ok(hold);
     }
     let path = super::journal::path(run_dir, "physics");
