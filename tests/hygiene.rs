@@ -93,26 +93,38 @@ fn another_user_cannot_join_or_read_a_run() {
     if unsafe { libc::geteuid() } != 0 {
         eprintln!("not root: the join and open as another user were not tried");
     } else {
-        let as_nobody =
-            |cmd: &mut std::process::Command| cmd.uid(65534).gid(65534).output().unwrap();
-        let echo = as_nobody(mpl().args(["echo", "state", "--count", "1", "--run", &run_id]));
+        // `nobody` may not reach the build's own directory (CI builds under /root), so it
+        // runs a copy of `mpl` from a directory it can enter.
+        let bin_dir = temp_dir("nobody-bin");
+        let bin = bin_dir.join("mpl");
+        std::fs::copy(env!("CARGO_BIN_EXE_mpl"), &bin).unwrap();
+        for p in [&bin_dir, &bin] {
+            std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o755)).unwrap();
+        }
+        let as_nobody = |cmd: &mut std::process::Command| {
+            cmd.current_dir("/")
+                .uid(65534)
+                .gid(65534)
+                .output()
+                .unwrap_or_else(|e| panic!("running {cmd:?} as nobody: {e}"))
+        };
+        let echo = as_nobody(
+            std::process::Command::new(&bin)
+                .args(["echo", "state", "--count", "1", "--run", &run_id]),
+        );
         let err = String::from_utf8_lossy(&echo.stderr);
         assert!(!echo.status.success(), "another user joined the run");
         assert!(
             err.contains("a run can only be joined by the user who launched it"),
             "{err}"
         );
-        let open = as_nobody(
-            std::process::Command::new("python3")
-                .arg("-c")
-                .arg("import sys; open(sys.argv[1], 'rb').read(1)")
-                .arg(data_file.unwrap()),
-        );
+        let open = as_nobody(std::process::Command::new("/bin/cat").arg(data_file.unwrap()));
         let err = String::from_utf8_lossy(&open.stderr);
         assert!(
-            !open.status.success() && err.contains("PermissionError"),
+            !open.status.success() && err.contains("Permission denied"),
             "another user read the run's shared memory: {err}"
         );
+        let _ = std::fs::remove_dir_all(&bin_dir);
     }
     bg.signal(libc::SIGINT);
     assert_eq!(bg.wait_exit(Duration::from_secs(10)).0, Some(130));
