@@ -5,6 +5,19 @@ use crate::kernel::{accumulate_grad, affine, back_transposed, transpose};
 use crate::mlp::{Batch, Mlp, Tape};
 use crate::real::Real;
 
+/// R{δ_L} of δ_L = e σ', e = (a − y)/n: R{a}/n σ' + e (1 − 2a) R{a}, for `n` samples per task.
+pub(crate) fn r_output_delta<R: Real>(out: &[R], y: &[R], r_out: &[R], n: usize) -> Vec<R> {
+    let (one, two) = (R::from_f64(1.0), R::from_f64(2.0));
+    let inv_n = R::from_f64(1.0 / n as f64);
+    out.iter()
+        .zip(y)
+        .zip(r_out)
+        .map(|((a, y), ra)| {
+            *ra * inv_n * *a * (one - *a) + (*a - *y) * inv_n * (one - two * *a) * *ra
+        })
+        .collect()
+}
+
 impl Mlp {
     /// H(θ) v of the loss on `batch`.
     pub fn hvp<R: Real>(&self, params: &[R], batch: &Batch<R>, v: &[R]) -> Vec<R> {
@@ -53,16 +66,7 @@ impl Mlp {
         }
         let out = &acts[nl];
         let r_out = &r_acts[nl];
-        let inv_n = R::from_f64(1.0 / n as f64);
-        // δ_L = e σ', e = (a − y)/n: R{δ_L} = R{a}/n σ' + e (1 − 2a) R{a}.
-        let mut r_delta: Vec<R> = out
-            .iter()
-            .zip(batch.y)
-            .zip(r_out)
-            .map(|((a, y), ra)| {
-                *ra * inv_n * *a * (one - *a) + (*a - *y) * inv_n * (one - two * *a) * *ra
-            })
-            .collect();
+        let mut r_delta = r_output_delta(out, batch.y, r_out, n);
         let mut hv = vec![zero; self.n_params()];
         for li in (0..nl).rev() {
             let l = self.layers[li];

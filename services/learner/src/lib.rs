@@ -18,6 +18,7 @@ pub mod golden;
 mod hvp;
 pub mod kernel;
 pub mod maml;
+mod meta_batch;
 pub mod mlp;
 pub mod online;
 pub mod real;

@@ -53,6 +53,33 @@ fn sigmoid<R: Real>(z: R) -> R {
     one / (one + (-z).exp())
 }
 
+/// The layer's activation in place: sigmoid on the output layer, tanh on the hidden ones.
+pub(crate) fn activate<R: Real>(output_layer: bool, z: &mut [R]) {
+    if output_layer {
+        z.iter_mut().for_each(|v| *v = sigmoid(*v));
+    } else {
+        R::tanh_in_place(z);
+    }
+}
+
+/// δ_L = (a_L − y)/n ⊙ σ'(z_L), σ' = a(1 − a), for `n` samples per task.
+pub(crate) fn output_delta<R: Real>(out: &[R], y: &[R], n: usize) -> Vec<R> {
+    let (inv_n, one) = (R::from_f64(1.0 / n as f64), R::from_f64(1.0));
+    out.iter()
+        .zip(y)
+        .map(|(a, y)| (*a - *y) * inv_n * *a * (one - *a))
+        .collect()
+}
+
+/// δ_{l-1} = (δ_l W_lᵀ) ⊙ tanh'(z_{l-1}), tanh' = 1 − a².
+pub(crate) fn tanh_backward<R: Real>(back: &[R], acts: &[R]) -> Vec<R> {
+    let one = R::from_f64(1.0);
+    back.iter()
+        .zip(acts)
+        .map(|(p, a)| *p * (one - *a * *a))
+        .collect()
+}
+
 impl Mlp {
     /// A network with these layer sizes, e.g. `[20, 64, 64, 4]`.
     pub fn new(sizes: &[usize]) -> Self {
@@ -131,11 +158,7 @@ impl Mlp {
                 l.dout,
                 &mut z,
             );
-            if li == last {
-                z.iter_mut().for_each(|v| *v = sigmoid(*v));
-            } else {
-                R::tanh_in_place(&mut z);
-            }
+            activate(li == last, &mut z);
             acts.push(z);
         }
         acts
@@ -182,13 +205,7 @@ impl Mlp {
                 .sum::<f64>()
             / n as f64;
         let mut grad = vec![R::default(); self.n_params()];
-        // δ_L = (a_L − y)/n ⊙ σ'(z_L), σ' = a(1 − a).
-        let (inv_n, one) = (R::from_f64(1.0 / n as f64), R::from_f64(1.0));
-        let mut delta: Vec<R> = out
-            .iter()
-            .zip(batch.y)
-            .map(|(a, y)| (*a - *y) * inv_n * *a * (one - *a))
-            .collect();
+        let mut delta = output_delta(out, batch.y, n);
         let mut tape = Tape {
             deltas: vec![Vec::new(); nl],
             back: vec![Vec::new(); nl],
@@ -203,12 +220,7 @@ impl Mlp {
                 let wt = transpose(&params[l.w..l.b], l.din, l.dout);
                 let mut back = vec![R::default(); n * l.din];
                 back_transposed(&delta, &wt, n, l.din, l.dout, &mut back);
-                // tanh' = 1 − a².
-                let prev: Vec<R> = back
-                    .iter()
-                    .zip(&acts[li])
-                    .map(|(p, a)| *p * (one - *a * *a))
-                    .collect();
+                let prev = tanh_backward(&back, &acts[li]);
                 tape.wt[li] = wt;
                 tape.back[li] = back;
                 tape.deltas[li] = std::mem::replace(&mut delta, prev);

@@ -1,7 +1,9 @@
 //! Meta-training (MAML, FOMAML, Reptile) and the baselines (pooled training, no training).
 //!
 //! Tasks of a meta-batch are processed in parallel with rayon; their gradients are summed in
-//! task order, so a seed gives the same weights whatever the thread count.
+//! task order, so a seed gives the same weights whatever the thread count. One-step MAML (the
+//! default) takes the tasks in fixed groups of [`MAML_GROUP`] whose passes at θ are stacked
+//! ([`Mlp::maml_sum_one_step`]); the groups run in parallel and are summed in order.
 
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -111,6 +113,10 @@ impl Default for TrainConfig {
         }
     }
 }
+
+/// Tasks whose one-step MAML passes are stacked into one group ([`Mlp::maml_sum_one_step`]);
+/// a meta-batch of 10 makes two groups, one per core of a 2-core machine.
+const MAML_GROUP: usize = 5;
 
 /// What the training loop reports after each step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -234,17 +240,30 @@ fn train_in<R: Real>(
                 batch.push(order[cursor]);
                 cursor += 1;
             }
-            let per_task: Vec<(f64, Vec<R>)> = batch
-                .par_iter()
-                .map(|u| {
-                    let t = arrays.task(*u);
-                    match cfg.algo {
-                        Algo::Maml => maml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps),
-                        Algo::Fomaml => fomaml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps),
-                        _ => reptile_gradient(m, &p_r, &t, cfg.alpha, cfg.reptile_k),
-                    }
-                })
-                .collect();
+            let per_task: Vec<(f64, Vec<R>)> = if cfg.algo == Algo::Maml && cfg.inner_steps == 1 {
+                // Fixed groups, whatever the thread count: the same sums for a seed.
+                batch
+                    .par_chunks(MAML_GROUP)
+                    .map(|users| {
+                        let tasks: Vec<Task<R>> = users.iter().map(|u| arrays.task(*u)).collect();
+                        m.maml_sum_one_step(&p_r, &tasks, cfg.alpha)
+                    })
+                    .collect()
+            } else {
+                batch
+                    .par_iter()
+                    .map(|u| {
+                        let t = arrays.task(*u);
+                        match cfg.algo {
+                            Algo::Maml => maml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps),
+                            Algo::Fomaml => {
+                                fomaml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps)
+                            }
+                            _ => reptile_gradient(m, &p_r, &t, cfg.alpha, cfg.reptile_k),
+                        }
+                    })
+                    .collect()
+            };
             let scale = 1.0 / per_task.len() as f64;
             let mut grad = vec![0.0; m.n_params()];
             let mut loss = 0.0;
@@ -296,4 +315,54 @@ fn pooled_step<R: Real>(
         y.extend_from_slice(ys);
     }
     m.loss_grad(params, &Batch { x: &x, y: &y, n })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::Split;
+
+    /// A seed gives the same weights on 1 and on 3 threads, for stacked MAML and the others.
+    #[test]
+    fn the_weights_do_not_depend_on_the_thread_count() {
+        let (users, k, q) = (23, 10, 6);
+        let wave = |n: usize, f: f64| -> Vec<f64> {
+            (0..n).map(|i| 0.5 + 0.4 * (f * i as f64).sin()).collect()
+        };
+        let data = TaskSet {
+            d_in: 5,
+            d_out: 3,
+            train: Split {
+                users,
+                k,
+                q,
+                xs: wave(users * k * 5, 0.37),
+                ys: wave(users * k * 3, 0.91),
+                xq: wave(users * q * 5, 0.53),
+                yq: wave(users * q * 3, 0.29),
+                ..Split::default()
+            },
+            ..TaskSet::default()
+        };
+        let m = Mlp::new(&[5, 8, 3]);
+        for algo in [Algo::Maml, Algo::Fomaml, Algo::Reptile] {
+            let cfg = TrainConfig {
+                algo,
+                steps: 12,
+                eval_every: 0,
+                meta_batch: 7,
+                ..TrainConfig::default()
+            };
+            let on = |threads: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("a thread pool")
+                    .install(|| train(&m, &data, &cfg, |_| {}))
+            };
+            let one = on(1);
+            assert_ne!(one, m.glorot(cfg.seed), "{algo:?} trained nothing");
+            assert_eq!(one, on(3), "{algo:?}");
+        }
+    }
 }

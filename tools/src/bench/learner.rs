@@ -166,12 +166,38 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
             "maml,fomaml,reptile,pooled",
         ],
     );
+    // The peer's own training loop (one jitted step per outer step, as its `train-eval`
+    // trains, validating every 1,000 steps): the "sustained" figure; its `train_s`
+    // leaves out the validations.
+    let steps_s = steps.to_string();
+    let trained = peer(
+        &py,
+        &[
+            "train-eval",
+            "--data",
+            &data_s,
+            "--methods",
+            "maml",
+            "--steps",
+            &steps_s,
+        ],
+    );
     for v in lat
         .iter()
         .chain(&thr)
         .filter(|v| v["event"] == "latency" || v["event"] == "throughput")
     {
         println!("{v}");
+    }
+    let jax_train = trained
+        .iter()
+        .find(|v| v["event"] == "train" && v["method"] == "maml")
+        .and_then(|v| v["steps_per_s"].as_f64());
+    if let Some(j) = jax_train {
+        println!(
+            "{}",
+            json!({"event": "throughput", "what": "training_loop", "impl": "jax", "method": "maml", "steps": steps, "steps_per_s": j})
+        );
     }
     let jax_lat = lat
         .iter()
@@ -199,6 +225,9 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
         })
         .and_then(|v| v["steps_per_s"].as_f64())
     {
+        if let Some(t) = jax_train {
+            println!("| maml outer steps/s, f32 gradients, sustained (both: the training loop, {steps} steps) | {maml32:.0} | {t:.0} | {:.2} |", maml32 / t);
+        }
         println!("| maml outer steps/s, f32 gradients (Rust sustained, JAX median single jitted step) | {maml32:.0} | {j:.0} | {:.2} |", maml32 / j);
         println!("| maml outer steps/s, f32 gradients (both: median single step) | {maml32_single:.0} | {j:.0} | {:.2} |", maml32_single / j);
     }
