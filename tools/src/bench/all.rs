@@ -24,6 +24,8 @@ pub const SUITE: &[(&str, &[&str])] = &[
             "data_v1.npz",
             "--peer-python",
             "venv/bin/python",
+            "--steps",
+            "20000",
         ],
     ),
 ];
