@@ -23,6 +23,8 @@ struct Stacked<R> {
     wt: Vec<Vec<R>>,
     /// ∇L_s,t(θ) per task.
     grads: Vec<Vec<R>>,
+    /// The support labels, stacked.
+    ys: Vec<R>,
 }
 
 /// Rows of task `t` in a stacked array of `width` columns, `n` rows per task.
@@ -70,6 +72,7 @@ impl Mlp {
             wt: vec![Vec::new(); nl],
             grads: vec![vec![R::default(); self.n_params()]; tasks.len()],
             acts: Vec::new(),
+            ys: Vec::new(),
         };
         for li in (0..nl).rev() {
             let l = self.layers[li];
@@ -91,20 +94,14 @@ impl Mlp {
             }
         }
         s.acts = acts;
+        s.ys = y;
         s
     }
 
     /// Σ_t H_s,t(θ) v_t over the tasks of the stacked support pass `s`, the Hessian of each
     /// task's own support loss along its own vector `vs[t]` (Pearlmutter's R-operator, as
     /// [`Mlp::hvp_on_tape`], with the shared-θ products stacked).
-    fn hvp_sum<R: Real>(
-        &self,
-        params: &[R],
-        s: &Stacked<R>,
-        ys: &[R],
-        n: usize,
-        vs: &[Vec<R>],
-    ) -> Vec<R> {
+    fn hvp_sum<R: Real>(&self, params: &[R], s: &Stacked<R>, n: usize, vs: &[Vec<R>]) -> Vec<R> {
         let (zero, one, two) = (R::default(), R::from_f64(1.0), R::from_f64(2.0));
         let nl = self.layers.len();
         let tasks = vs.len();
@@ -144,7 +141,7 @@ impl Mlp {
             }
             r_acts.push(rz);
         }
-        let mut r_delta = r_output_delta(&acts[nl], ys, &r_acts[nl], n);
+        let mut r_delta = r_output_delta(&acts[nl], &s.ys, &r_acts[nl], n);
         let mut hv = vec![zero; self.n_params()];
         for li in (0..nl).rev() {
             let l = self.layers[li];
@@ -216,12 +213,7 @@ impl Mlp {
                 v
             })
             .collect();
-        let d_out = self.d_out();
-        let mut ys = Vec::with_capacity(tasks.len() * n * d_out);
-        for t in tasks {
-            ys.extend_from_slice(&t.support.y[..n * d_out]);
-        }
-        let hv = self.hvp_sum(params, &s, &ys, n, &vs);
+        let hv = self.hvp_sum(params, &s, n, &vs);
         for (g, h) in sum_v.iter_mut().zip(&hv) {
             *g -= a * *h;
         }
