@@ -1,7 +1,7 @@
 //! The exact Hessian-vector product H(θ) v of the loss: Pearlmutter's R-operator (the
 //! directional derivative along v) applied to the forward and the backward pass.
 
-use crate::kernel::{accumulate_grad, affine, back_transposed, transpose};
+use crate::kernel::{accumulate_grad, affine, back};
 use crate::mlp::{Batch, Mlp, Tape};
 use crate::real::Real;
 
@@ -86,10 +86,9 @@ impl Mlp {
             if li > 0 {
                 let back_d = &tape.back[li];
                 let mut back_rd = vec![zero; n * l.din];
-                back_transposed(&r_delta, &tape.wt[li], n, l.din, l.dout, &mut back_rd);
+                back(&r_delta, &params[l.w..l.b], n, l.din, l.dout, &mut back_rd);
                 let mut back_dv = vec![zero; n * l.din];
-                let vt = transpose(&v[l.w..l.b], l.din, l.dout);
-                back_transposed(delta, &vt, n, l.din, l.dout, &mut back_dv);
+                back(delta, &v[l.w..l.b], n, l.din, l.dout, &mut back_dv);
                 let a = &acts[li];
                 let ra = &r_acts[li];
                 // δ_{l-1} = (δ Wᵀ) t', t' = 1 − a²; R{t'} = −2 a R{a}.

@@ -4,8 +4,9 @@
 //! The network's forward pass, backward pass and exact Hessian-vector product (Pearlmutter's
 //! R-operator applied to the backward pass) are written here by hand, because no Rust
 //! autodiff crate offers second-order gradients; every one of them is tested against finite
-//! differences and against the JAX peer's golden vectors (`peers/meta`). The library knows
-//! nothing of simulated users or of iceoryx2.
+//! differences and against the JAX peer's golden vectors (`peers/meta`). Their dense products
+//! are faer's matrix multiply ([`kernel`]). The library knows nothing of simulated users or of
+//! iceoryx2.
 //!
 //! Parameters are one flat vector laid out as the peer lays them out: layer by layer, the
 //! weight matrix W (`[fan_in, fan_out]`, row-major) then the bias b.
@@ -23,7 +24,6 @@ pub mod mlp;
 pub mod online;
 pub mod real;
 pub mod train;
-mod transpose;
 pub mod weights;
 
 pub use dataset::{Split, TaskSet};

@@ -5,13 +5,13 @@
 //! gradient (θ'_t differs per task), the query pass at θ'_t and the products with v_t.
 
 use crate::hvp::r_output_delta;
-use crate::kernel::{accumulate_grad, affine, back_transposed, transpose};
+use crate::kernel::{accumulate_grad, affine, affine_add, back, back_add};
 use crate::maml::Task;
 use crate::mlp::{activate, output_delta, tanh_backward, Mlp};
 use crate::real::Real;
 
-/// The stacked support pass of a group: activations, δ, δWᵀ and Wᵀ per layer, and each
-/// task's support gradient.
+/// The stacked support pass of a group: activations, δ and δWᵀ per layer, and each task's
+/// support gradient.
 struct Stacked<R> {
     /// Activations `[x, a_1, ..., a_L]`, the tasks' rows one after another.
     acts: Vec<Vec<R>>,
@@ -19,8 +19,6 @@ struct Stacked<R> {
     deltas: Vec<Vec<R>>,
     /// δ_l W_lᵀ (layers after the first), stacked.
     back: Vec<Vec<R>>,
-    /// W_lᵀ (layers after the first).
-    wt: Vec<Vec<R>>,
     /// ∇L_s,t(θ) per task.
     grads: Vec<Vec<R>>,
     /// The support labels, stacked.
@@ -69,7 +67,6 @@ impl Mlp {
         let mut s = Stacked {
             deltas: vec![Vec::new(); nl],
             back: vec![Vec::new(); nl],
-            wt: vec![Vec::new(); nl],
             grads: vec![vec![R::default(); self.n_params()]; tasks.len()],
             acts: Vec::new(),
             ys: Vec::new(),
@@ -82,12 +79,17 @@ impl Mlp {
                 accumulate_grad(a, rows(&delta, t, n, l.dout), n, l.din, l.dout, gw, gb);
             }
             if li > 0 {
-                let wt = transpose(&params[l.w..l.b], l.din, l.dout);
-                let mut back = vec![R::default(); rows_all * l.din];
-                back_transposed(&delta, &wt, rows_all, l.din, l.dout, &mut back);
-                let prev = tanh_backward(&back, &acts[li]);
-                s.wt[li] = wt;
-                s.back[li] = back;
+                let mut back_d = vec![R::default(); rows_all * l.din];
+                back(
+                    &delta,
+                    &params[l.w..l.b],
+                    rows_all,
+                    l.din,
+                    l.dout,
+                    &mut back_d,
+                );
+                let prev = tanh_backward(&back_d, &acts[li]);
+                s.back[li] = back_d;
                 s.deltas[li] = std::mem::replace(&mut delta, prev);
             } else {
                 s.deltas[li] = std::mem::take(&mut delta);
@@ -122,14 +124,15 @@ impl Mlp {
                     &mut rz,
                 );
             }
-            let mut extra = vec![zero; n * l.dout];
             for (t, v) in vs.iter().enumerate() {
                 let a = rows(&acts[li], t, n, l.din);
-                let vb = &v[l.b..l.b + l.dout];
-                affine(a, &v[l.w..l.b], Some(vb), n, l.din, l.dout, &mut extra);
-                for (r, e) in rows_mut(&mut rz, t, n, l.dout).iter_mut().zip(&extra) {
-                    *r += *e;
+                let rz_t = rows_mut(&mut rz, t, n, l.dout);
+                for row in rz_t.chunks_exact_mut(l.dout) {
+                    row.iter_mut()
+                        .zip(&v[l.b..l.b + l.dout])
+                        .for_each(|(r, vb)| *r += *vb);
                 }
+                affine_add(a, &v[l.w..l.b], n, l.din, l.dout, rz_t);
             }
             for (r, a) in rz.iter_mut().zip(&acts[li + 1]) {
                 let fprime = if li == nl - 1 {
@@ -156,14 +159,18 @@ impl Mlp {
             accumulate_grad(&acts[li], &r_delta, rows_all, l.din, l.dout, hw, hb);
             if li > 0 {
                 let mut back_r = vec![zero; rows_all * l.din];
-                back_transposed(&r_delta, &s.wt[li], rows_all, l.din, l.dout, &mut back_r);
+                back(
+                    &r_delta,
+                    &params[l.w..l.b],
+                    rows_all,
+                    l.din,
+                    l.dout,
+                    &mut back_r,
+                );
                 for (t, v) in vs.iter().enumerate() {
-                    let vt = transpose(&v[l.w..l.b], l.din, l.dout);
-                    let mut dv = vec![zero; n * l.din];
-                    back_transposed(rows(delta, t, n, l.dout), &vt, n, l.din, l.dout, &mut dv);
-                    for (r, d) in rows_mut(&mut back_r, t, n, l.din).iter_mut().zip(&dv) {
-                        *r += *d;
-                    }
+                    let d_t = rows(delta, t, n, l.dout);
+                    let out = rows_mut(&mut back_r, t, n, l.din);
+                    back_add(d_t, &v[l.w..l.b], n, l.din, l.dout, out);
                 }
                 let (a, ra, back_d) = (&acts[li], &r_acts[li], &s.back[li]);
                 // δ_{l-1} = (δ Wᵀ) t', t' = 1 − a²; R{t'} = −2 a R{a}.

@@ -4,7 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::kernel::{accumulate_grad, affine, back_transposed, transpose};
+use crate::kernel::{accumulate_grad, affine, back};
 use crate::real::Real;
 
 /// A batch of `n` samples: inputs `x` (`n × d_in`, row-major) and labels `y` (`n × d_out`).
@@ -37,8 +37,6 @@ pub struct Tape<R> {
     pub(crate) deltas: Vec<Vec<R>>,
     /// δ_l W_lᵀ (layers after the first), before the tanh derivative.
     pub(crate) back: Vec<Vec<R>>,
-    /// W_lᵀ (layers after the first).
-    pub(crate) wt: Vec<Vec<R>>,
 }
 
 /// The architecture (layer sizes); parameters are a separate flat vector.
@@ -209,7 +207,6 @@ impl Mlp {
         let mut tape = Tape {
             deltas: vec![Vec::new(); nl],
             back: vec![Vec::new(); nl],
-            wt: vec![Vec::new(); nl],
             acts: Vec::new(),
         };
         for li in (0..nl).rev() {
@@ -217,12 +214,10 @@ impl Mlp {
             let (gw, gb) = grad[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
             accumulate_grad(&acts[li], &delta, n, l.din, l.dout, gw, gb);
             if li > 0 {
-                let wt = transpose(&params[l.w..l.b], l.din, l.dout);
-                let mut back = vec![R::default(); n * l.din];
-                back_transposed(&delta, &wt, n, l.din, l.dout, &mut back);
-                let prev = tanh_backward(&back, &acts[li]);
-                tape.wt[li] = wt;
-                tape.back[li] = back;
+                let mut back_d = vec![R::default(); n * l.din];
+                back(&delta, &params[l.w..l.b], n, l.din, l.dout, &mut back_d);
+                let prev = tanh_backward(&back_d, &acts[li]);
+                tape.back[li] = back_d;
                 tape.deltas[li] = std::mem::replace(&mut delta, prev);
             } else {
                 tape.deltas[li] = std::mem::take(&mut delta);

@@ -5,6 +5,8 @@ use core::fmt::Debug;
 use core::iter::Sum;
 use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
+use crate::kernel::Operand;
+
 /// f32 or f64.
 pub trait Real:
     Copy
@@ -37,6 +39,19 @@ pub trait Real:
     fn mul_add(self, a: Self, b: Self) -> Self;
     /// tanh of a whole layer in place (f32: the vectorised [`crate::activation`] tanh).
     fn tanh_in_place(xs: &mut [Self]);
+    /// c = a b, or c += a b when `add`, for the row-major `shape.0 × shape.1` matrix `c`
+    /// (faer's matrix multiply, one thread).
+    fn gemm(c: &mut [Self], shape: (usize, usize), a: Operand<Self>, b: Operand<Self>, add: bool);
+}
+
+/// The faer view of an operand.
+fn view<T>(o: Operand<'_, T>) -> faer::MatRef<'_, T> {
+    let m = faer::MatRef::from_row_major_slice(&o.data[..o.rows * o.cols], o.rows, o.cols);
+    if o.transposed {
+        m.transpose()
+    } else {
+        m
+    }
 }
 
 macro_rules! real {
@@ -65,6 +80,25 @@ macro_rules! real {
             #[inline(always)]
             fn tanh_in_place(xs: &mut [Self]) {
                 $tanh_in_place(xs)
+            }
+            fn gemm(
+                c: &mut [Self],
+                shape: (usize, usize),
+                a: Operand<Self>,
+                b: Operand<Self>,
+                add: bool,
+            ) {
+                let c = faer::MatMut::from_row_major_slice_mut(
+                    &mut c[..shape.0 * shape.1],
+                    shape.0,
+                    shape.1,
+                );
+                let accum = if add {
+                    faer::Accum::Add
+                } else {
+                    faer::Accum::Replace
+                };
+                faer::linalg::matmul::matmul(c, accum, view(a), view(b), 1.0, faer::Par::Seq);
             }
         }
     };
