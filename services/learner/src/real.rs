@@ -44,6 +44,22 @@ pub trait Real:
     fn gemm(c: &mut [Self], shape: (usize, usize), a: Operand<Self>, b: Operand<Self>, add: bool);
 }
 
+/// Clears the upper halves of the AVX registers after faer's kernels, which leave them set:
+/// otherwise every SSE instruction after them (libm's tanh and exp among them) waits on the
+/// dirty state, and the f64 passes ran 15x slower.
+#[inline(always)]
+fn clear_upper_halves() {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx") {
+        #[target_feature(enable = "avx")]
+        unsafe fn zero_upper() {
+            std::arch::x86_64::_mm256_zeroupper();
+        }
+        // SAFETY: the CPU has AVX (checked above).
+        unsafe { zero_upper() }
+    }
+}
+
 /// The faer view of an operand.
 fn view<T>(o: Operand<'_, T>) -> faer::MatRef<'_, T> {
     let m = faer::MatRef::from_row_major_slice(&o.data[..o.rows * o.cols], o.rows, o.cols);
@@ -99,6 +115,7 @@ macro_rules! real {
                     faer::Accum::Replace
                 };
                 faer::linalg::matmul::matmul(c, accum, view(a), view(b), 1.0, faer::Par::Seq);
+                clear_upper_halves();
             }
         }
     };
