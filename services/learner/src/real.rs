@@ -46,7 +46,7 @@ pub trait Real:
 
 /// Clears the upper halves of the AVX registers after faer's kernels, which leave them set:
 /// otherwise every SSE instruction after them (libm's tanh and exp among them) waits on the
-/// dirty state, and the f64 passes ran 15x slower.
+/// dirty state, and the f64 adaptation step ran 6x slower.
 #[inline(always)]
 fn clear_upper_halves() {
     #[cfg(target_arch = "x86_64")]
