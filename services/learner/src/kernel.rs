@@ -147,10 +147,11 @@ mod tests {
         }
     }
 
-    /// Every product against the plain triple loops, over shapes with odd sizes.
+    /// Every product against the plain triple loops, over shapes with odd sizes and no rows.
     #[test]
     fn products_equal_the_plain_loops() {
         for &(n, din, dout) in &[
+            (0, 3, 4),
             (1, 1, 1),
             (3, 5, 7),
             (10, 20, 64),
