@@ -2,7 +2,8 @@
 //! pass and the Hessian-vector product's products with W) run once on the tasks' rows stacked,
 //! and the Hessian-vector products are summed inside one weight-gradient product, since only
 //! the meta-batch's sum Σ_t (I − α H_s,t) ∇L_q,t is needed. Per task remain the support
-//! gradient (θ'_t differs per task), the query pass at θ'_t and the products with v_t.
+//! gradient (θ'_t differs per task), the query pass at θ'_t and the products with v_t. A group's
+//! sums are in the group's precision R (the training loop adds the groups up in f64).
 
 use crate::hvp::r_output_delta;
 use crate::kernel::{accumulate_grad, affine, affine_add, back, back_add};

@@ -116,7 +116,7 @@ impl Default for TrainConfig {
 
 /// Tasks whose one-step MAML passes are stacked into one group ([`Mlp::maml_sum_one_step`]);
 /// a meta-batch of 10 makes two groups, one per core of a 2-core machine.
-const MAML_GROUP: usize = 5;
+pub const MAML_GROUP: usize = 5;
 
 /// What the training loop reports after each step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -264,7 +264,8 @@ fn train_in<R: Real>(
                     })
                     .collect()
             };
-            let scale = 1.0 / per_task.len() as f64;
+            // The mean over the meta-batch's tasks (an entry of a MAML group sums 5 of them).
+            let scale = 1.0 / batch.len() as f64;
             let mut grad = vec![0.0; m.n_params()];
             let mut loss = 0.0;
             for (l, g) in &per_task {
@@ -322,14 +323,12 @@ mod tests {
     use super::*;
     use crate::dataset::Split;
 
-    /// A seed gives the same weights on 1 and on 3 threads, for stacked MAML and the others.
-    #[test]
-    fn the_weights_do_not_depend_on_the_thread_count() {
-        let (users, k, q) = (23, 10, 6);
+    /// `users` tasks of `k` support and `q` query samples, 5 inputs and 3 outputs.
+    fn small_set(users: usize, k: usize, q: usize) -> TaskSet {
         let wave = |n: usize, f: f64| -> Vec<f64> {
             (0..n).map(|i| 0.5 + 0.4 * (f * i as f64).sin()).collect()
         };
-        let data = TaskSet {
+        TaskSet {
             d_in: 5,
             d_out: 3,
             train: Split {
@@ -343,7 +342,43 @@ mod tests {
                 ..Split::default()
             },
             ..TaskSet::default()
+        }
+    }
+
+    /// One MAML step reports the mean of its tasks' query losses, and moves θ by Adam's first
+    /// step along the mean meta-gradient: the stacked groups sum, the step averages.
+    #[test]
+    fn a_maml_step_averages_over_the_tasks_of_its_meta_batch() {
+        let data = small_set(7, 10, 6);
+        let m = Mlp::new(&[5, 8, 3]);
+        let cfg = TrainConfig {
+            steps: 1,
+            eval_every: 0,
+            meta_batch: 7,
+            ..TrainConfig::default()
         };
+        let mut reported = f64::NAN;
+        let after = train(&m, &data, &cfg, |p| reported = p.loss);
+        let theta = m.glorot(cfg.seed);
+        let arrays = Arrays::<f64>::of(&data);
+        let (mut loss, mut grad) = (0.0, vec![0.0; m.n_params()]);
+        for u in 0..7 {
+            let (l, g) = maml_gradient(&m, &theta, &arrays.task(u), cfg.alpha, 1);
+            loss += l / 7.0;
+            grad.iter_mut().zip(&g).for_each(|(a, b)| *a += b / 7.0);
+        }
+        assert!((reported - loss).abs() < 1e-12, "{reported} vs {loss}");
+        let mut want = theta.clone();
+        Adam::new(cfg.outer_lr, m.n_params()).step(&mut want, &grad);
+        for (i, (a, b)) in after.iter().zip(&want).enumerate() {
+            assert!((a - b).abs() < 1e-9, "parameter {i}: {a} vs {b}");
+        }
+    }
+
+    /// A seed gives the same weights on 1 and on 3 threads, for stacked MAML and the others.
+    #[test]
+    fn the_weights_do_not_depend_on_the_thread_count() {
+        let data = small_set(23, 10, 6);
         let m = Mlp::new(&[5, 8, 3]);
         for algo in [Algo::Maml, Algo::Fomaml, Algo::Reptile] {
             let cfg = TrainConfig {

@@ -216,6 +216,9 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
             med32 / j
         );
     }
+    if let Some(t) = jax_train {
+        println!("| maml outer steps/s, f32 gradients, sustained (both: the training loop, {steps} steps) | {maml32:.0} | {t:.0} | {:.2} |", maml32 / t);
+    }
     if let Some(j) = thr
         .iter()
         .find(|v| {
@@ -225,9 +228,6 @@ pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> a
         })
         .and_then(|v| v["steps_per_s"].as_f64())
     {
-        if let Some(t) = jax_train {
-            println!("| maml outer steps/s, f32 gradients, sustained (both: the training loop, {steps} steps) | {maml32:.0} | {t:.0} | {:.2} |", maml32 / t);
-        }
         println!("| maml outer steps/s, f32 gradients (Rust sustained, JAX median single jitted step) | {maml32:.0} | {j:.0} | {:.2} |", maml32 / j);
         println!("| maml outer steps/s, f32 gradients (both: median single step) | {maml32_single:.0} | {j:.0} | {:.2} |", maml32_single / j);
     }
