@@ -3,6 +3,10 @@
 //! by the clearance margin, overlaps the cell, plus that margin), and a conservative
 //! line-of-sight test that checks every cell a segment touches.
 
+mod margin_cache;
+
+pub use margin_cache::MarginCache;
+
 use mpl_physics::site::footprint::Rect;
 use mpl_physics::site::{Domain, Site};
 use mpl_physics::world::R_BODY;
@@ -118,6 +122,25 @@ fn overlap(a: &Rect, b: &Rect) -> bool {
     true
 }
 
+/// Whether a piece at distance `dist` from a cell's square blocks it under margin `m`: closer
+/// than the margin; touching footprints block only with a margin of 0.
+fn blocks(dist: f64, m: f64) -> bool {
+    if m > 0.0 {
+        dist < m
+    } else {
+        dist == 0.0
+    }
+}
+
+/// A margin as [`Occupancy::from_site`] takes it: a negative or non-finite one counts as 0.
+fn normalised_margin(margin: f64) -> f64 {
+    if margin.is_finite() {
+        margin.max(0.0)
+    } else {
+        0.0
+    }
+}
+
 impl Occupancy {
     /// Rasterises `site` exactly: a cell is blocked at altitude z when some piece, grown by
     /// `margin` horizontally, overlaps the cell's square and the piece's top + margin > z, and at
@@ -131,11 +154,7 @@ impl Occupancy {
         } else {
             DEFAULT_CELL
         };
-        let margin = if config.margin.is_finite() {
-            config.margin.max(0.0)
-        } else {
-            0.0
-        };
+        let margin = normalised_margin(config.margin);
         let d = site.domain;
         let origin = [d.lower[0], d.lower[1]];
         let extent = |k: usize| {
@@ -196,12 +215,7 @@ impl Occupancy {
     /// Raises the floor of every cell the grown footprint of `o` overlaps.
     fn block_obstacle(&mut self, o: Obstacle) {
         let m = self.margin;
-        let [x0, y0, x1, y1] = o.footprint.aabb();
-        let index = |v: f64, k: usize, n: usize| {
-            (((v - self.origin[k]) / self.cell).floor()).clamp(0.0, n as f64 - 1.0) as usize
-        };
-        let (c0, c1) = (index(x0 - m, 0, self.cols), index(x1 + m, 0, self.cols));
-        let (r0, r1) = (index(y0 - m, 1, self.rows), index(y1 + m, 1, self.rows));
+        let [c0, c1, r0, r1] = self.reach_range(&o, m);
         let level = o.top + m;
         for row in r0..=r1 {
             for col in c0..=c1 {
@@ -209,20 +223,37 @@ impl Occupancy {
                 if self.floor[i] >= level {
                     continue;
                 }
-                let [sx0, sy0, sx1, sy1] = self.square(Cell { col, row });
-                let sq = Rect {
-                    center: [(sx0 + sx1) / 2.0, (sy0 + sy1) / 2.0],
-                    half: [self.cell / 2.0; 2],
-                    yaw: 0.0,
-                };
-                let dist = polygon_distance(&o.footprint, &sq);
-                // Touching footprints block only with a margin of 0.
-                let blocked = if m > 0.0 { dist < m } else { dist == 0.0 };
-                if blocked {
+                if blocks(self.square_distance(&o, Cell { col, row }), m) {
                     self.floor[i] = level;
                 }
             }
         }
+    }
+
+    /// Columns c0..=c1 and rows r0..=r1 of the cells that the footprint of `o` grown by `m`
+    /// may reach (its bounding box, grown, clamped to the grid).
+    fn reach_range(&self, o: &Obstacle, m: f64) -> [usize; 4] {
+        let [x0, y0, x1, y1] = o.footprint.aabb();
+        let index = |v: f64, k: usize, n: usize| {
+            (((v - self.origin[k]) / self.cell).floor()).clamp(0.0, n as f64 - 1.0) as usize
+        };
+        [
+            index(x0 - m, 0, self.cols),
+            index(x1 + m, 0, self.cols),
+            index(y0 - m, 1, self.rows),
+            index(y1 + m, 1, self.rows),
+        ]
+    }
+
+    /// Distance from the square of cell `c` to the footprint of `o`, m.
+    fn square_distance(&self, o: &Obstacle, c: Cell) -> f64 {
+        let [sx0, sy0, sx1, sy1] = self.square(c);
+        let sq = Rect {
+            center: [(sx0 + sx1) / 2.0, (sy0 + sy1) / 2.0],
+            half: [self.cell / 2.0; 2],
+            yaw: 0.0,
+        };
+        polygon_distance(&o.footprint, &sq)
     }
 
     /// Cell side, m.

@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, DVector, Matrix3};
 use crate::astar::PathError;
 use crate::feasibility::{max_inner_distance, speed_limit, ShillBraking};
 use crate::iris::{self, BoxObstacle, Problem};
-use crate::occupancy::{Occupancy, OccupancyConfig};
+use crate::occupancy::{MarginCache, Occupancy, OccupancyConfig};
 use crate::route::{plan_route, Route};
 
 /// Vehicle radius r_body, m (spec/flocking.md 3.5).
@@ -85,6 +85,8 @@ pub struct TeamPlanner {
     site: Site,
     config: Config,
     grid: Option<Occupancy>,
+    /// Built on the first change of margin: the grids of the whole safety range.
+    margins: Option<MarginCache>,
 }
 
 /// A route's waypoints at the wanted height, its speed limits and its narrowest half width.
@@ -103,6 +105,7 @@ impl TeamPlanner {
             site,
             config,
             grid: None,
+            margins: None,
         }
     }
 
@@ -111,11 +114,25 @@ impl TeamPlanner {
         &self.site
     }
 
-    /// The occupancy grid for safety distance `h_s` (rebuilt when the margin changes).
+    /// The occupancy grid for safety distance `h_s` (rebuilt when the margin changes: from
+    /// the site the first time, then from a [`MarginCache`] of the safety range).
     fn grid(&mut self, h_s: f64) -> &Occupancy {
         let want = OccupancyConfig::for_safety(h_s, self.config.cell);
-        if self.grid.as_ref().is_none_or(|g| g.margin() != want.margin) {
-            self.grid = Some(Occupancy::from_site(&self.site, want));
+        match &self.grid {
+            None => self.grid = Some(Occupancy::from_site(&self.site, want)),
+            Some(g) if g.margin() != want.margin => {
+                let cell = self.config.cell;
+                let site = &self.site;
+                let cache = self
+                    .margins
+                    .get_or_insert_with(|| MarginCache::new(site, cell, SAFETY_TOP + R_BODY));
+                self.grid = Some(
+                    cache
+                        .grid(want.margin)
+                        .unwrap_or_else(|| Occupancy::from_site(site, want)),
+                );
+            }
+            Some(_) => {}
         }
         self.grid.as_ref().expect("just built")
     }
