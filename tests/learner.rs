@@ -314,6 +314,17 @@ fn a_killed_learner_resumes_its_user_and_the_run_is_unchanged() {
         summary["interventions"]["user"],
         reference["interventions"]["user"]
     );
+    // A new run in a reused directory starts its user afresh: the checkpoint of the killed
+    // run's learner is not resumed, and the run equals the reference.
+    let again = launch(&repo_launch(), &run_dir, &args);
+    assert!(again.status.success());
+    let again = json(&run_dir.join("summary.json"));
+    let learner = &again["services"]["learner"];
+    assert!(
+        learner["report"]["resumed_at_update"].is_null(),
+        "{learner}"
+    );
+    assert_eq!(again["interventions"], reference["interventions"]);
 }
 
 /// `--states flights`: users sampled over a bank of states recorded from simulated flights

@@ -136,8 +136,10 @@ pub fn run_loaded(
         .iter()
         .map(|n| Supervised::new(n, loaded.service(n).cloned().unwrap_or_default()))
         .collect();
-    // Journals serve restarts within one run: none of an earlier run in a reused directory.
+    // Journals and the learner's checkpoint serve restarts within one run: none of an earlier
+    // run in a reused directory (a learner would resume that run's user).
     remove_journals(&run_dir, &services);
+    let _ = std::fs::remove_file(crate::service::learner::checkpoint_path(&run_dir));
     let outcome = {
         let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
         let mut health = rt.subscriber_with_buffer::<Health>(

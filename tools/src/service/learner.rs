@@ -15,7 +15,7 @@ use crate::launch_file::Loaded;
 const RECENT: usize = 256;
 
 /// Where the learner keeps the running user's adapted state (written after every update).
-fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
+pub(crate) fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
     run_dir.join("services").join("learner-checkpoint.json")
 }
 

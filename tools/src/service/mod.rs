@@ -2,7 +2,7 @@
 
 pub(crate) mod flocking;
 pub(crate) mod journal;
-mod learner;
+pub(crate) mod learner;
 mod logger;
 mod oracle;
 pub(crate) mod physics;
