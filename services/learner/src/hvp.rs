@@ -1,8 +1,8 @@
 //! The exact Hessian-vector product H(θ) v of the loss: Pearlmutter's R-operator (the
 //! directional derivative along v) applied to the forward and the backward pass.
 
-use crate::kernel::{accumulate_grad, affine, back};
-use crate::mlp::{Batch, Mlp, Tape};
+use crate::kernel::{accumulate_grad, accumulate_weights, affine, back};
+use crate::mlp::{activation_slope, Batch, Mlp, Tape};
 use crate::real::Real;
 
 /// R{δ_L} of δ_L = e σ', e = (a − y)/n: R{a}/n σ' + e (1 − 2a) R{a}, for `n` samples per task.
@@ -55,12 +55,7 @@ impl Mlp {
             let mut extra = vec![zero; n * l.dout];
             affine(&acts[li], &v[l.w..l.b], None, n, l.din, l.dout, &mut extra);
             for ((r, e), a) in rz.iter_mut().zip(&extra).zip(&acts[li + 1]) {
-                let fprime = if li == nl - 1 {
-                    *a * (one - *a)
-                } else {
-                    one - *a * *a
-                };
-                *r = (*r + *e) * fprime;
+                *r = (*r + *e) * activation_slope(li == nl - 1, *a);
             }
             r_acts.push(rz);
         }
@@ -73,15 +68,7 @@ impl Mlp {
             let delta = &tape.deltas[li];
             let (hw, hb) = hv[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
             // R{g_W} = R{a_{l-1}}ᵀ δ + a_{l-1}ᵀ R{δ}; R{g_b} = Σ R{δ}.
-            accumulate_grad(
-                &r_acts[li],
-                delta,
-                n,
-                l.din,
-                l.dout,
-                hw,
-                &mut vec![zero; l.dout],
-            );
+            accumulate_weights(&r_acts[li], delta, n, l.din, l.dout, hw);
             accumulate_grad(&acts[li], &r_delta, n, l.din, l.dout, hw, hb);
             if li > 0 {
                 let back_d = &tape.back[li];

@@ -85,6 +85,23 @@ pub fn accumulate_grad<R: Real>(
     gw: &mut [R],
     gb: &mut [R],
 ) {
+    accumulate_weights(a, d, n, din, dout, gw);
+    for row in d[..n * dout].chunks_exact(dout) {
+        for (g, dij) in gb.iter_mut().zip(row) {
+            *g += *dij;
+        }
+    }
+}
+
+/// gW += aᵀ d alone (a term of a weight gradient whose bias part comes elsewhere).
+pub fn accumulate_weights<R: Real>(
+    a: &[R],
+    d: &[R],
+    n: usize,
+    din: usize,
+    dout: usize,
+    gw: &mut [R],
+) {
     R::gemm(
         &mut gw[..din * dout],
         (din, dout),
@@ -92,11 +109,6 @@ pub fn accumulate_grad<R: Real>(
         Operand::plain(d, n, dout),
         true,
     );
-    for row in d[..n * dout].chunks_exact(dout) {
-        for (g, dij) in gb.iter_mut().zip(row) {
-            *g += *dij;
-        }
-    }
 }
 
 /// out = d Wᵀ (`d`: n × dout, `w`: din × dout, `out`: n × din), the step of δ back through a

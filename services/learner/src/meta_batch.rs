@@ -6,9 +6,9 @@
 //! sums are in the group's precision R (the training loop adds the groups up in f64).
 
 use crate::hvp::r_output_delta;
-use crate::kernel::{accumulate_grad, affine, affine_add, back, back_add};
+use crate::kernel::{accumulate_grad, accumulate_weights, affine, affine_add, back, back_add};
 use crate::maml::Task;
-use crate::mlp::{activate, output_delta, tanh_backward, Mlp};
+use crate::mlp::{activate, activation_slope, output_delta, tanh_backward, Mlp};
 use crate::real::Real;
 
 /// The stacked support pass of a group: activations, δ and δWᵀ per layer, and each task's
@@ -136,12 +136,7 @@ impl Mlp {
                 affine_add(a, &v[l.w..l.b], n, l.din, l.dout, rz_t);
             }
             for (r, a) in rz.iter_mut().zip(&acts[li + 1]) {
-                let fprime = if li == nl - 1 {
-                    *a * (one - *a)
-                } else {
-                    one - *a * *a
-                };
-                *r *= fprime;
+                *r *= activation_slope(li == nl - 1, *a);
             }
             r_acts.push(rz);
         }
@@ -154,8 +149,7 @@ impl Mlp {
             // Σ_t R{g_W,t} = Σ_t R{a}ᵀ δ + aᵀ R{δ}: the tasks' rows stacked, summed in one
             // product (R{a_0} = 0 adds nothing); R{g_b} = Σ R{δ}.
             if li > 0 {
-                let mut unused = vec![zero; l.dout];
-                accumulate_grad(&r_acts[li], delta, rows_all, l.din, l.dout, hw, &mut unused);
+                accumulate_weights(&r_acts[li], delta, rows_all, l.din, l.dout, hw);
             }
             accumulate_grad(&acts[li], &r_delta, rows_all, l.din, l.dout, hw, hb);
             if li > 0 {

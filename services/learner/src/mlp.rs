@@ -60,6 +60,17 @@ pub(crate) fn activate<R: Real>(output_layer: bool, z: &mut [R]) {
     }
 }
 
+/// f'(z) of the layer's activation from its output a: σ' = a(1 − a) on the output layer,
+/// tanh' = 1 − a² on the hidden ones.
+pub(crate) fn activation_slope<R: Real>(output_layer: bool, a: R) -> R {
+    let one = R::from_f64(1.0);
+    if output_layer {
+        a * (one - a)
+    } else {
+        one - a * a
+    }
+}
+
 /// δ_L = (a_L − y)/n ⊙ σ'(z_L), σ' = a(1 − a), for `n` samples per task.
 pub(crate) fn output_delta<R: Real>(out: &[R], y: &[R], n: usize) -> Vec<R> {
     let (inv_n, one) = (R::from_f64(1.0 / n as f64), R::from_f64(1.0));
