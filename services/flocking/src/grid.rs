@@ -30,6 +30,17 @@ fn by_distance(a: &Near, b: &Near) -> std::cmp::Ordering {
         .then(a.index.cmp(&b.index))
 }
 
+/// Keeps the k nearest of `out` (any order); `by_distance` is a total order, so the set is
+/// unique.
+fn keep_nearest(out: &mut Vec<Near>, k: usize) {
+    if k == 0 {
+        out.clear();
+    } else if out.len() > k {
+        out.select_nth_unstable_by(k - 1, by_distance);
+        out.truncate(k);
+    }
+}
+
 /// The k nearest neighbours of `own` (agent `i`) among `points` within `r_c`, nearest first
 /// (ties by index), by checking every point.
 pub fn brute_force(
@@ -50,8 +61,8 @@ pub fn brute_force(
             out.push(Near { index: j, distance });
         }
     }
-    out.sort_by(by_distance);
-    out.truncate(k);
+    keep_nearest(out, k);
+    out.sort_unstable_by(by_distance);
 }
 
 /// Agents bucketed by horizontal cell: a dense array of cells over the agents' bounding box
@@ -151,9 +162,10 @@ impl NeighbourGrid {
             }
             // Every unvisited point is at least ring · cell away.
             let reach = ring as f64 * self.cell;
-            if out.len() >= k {
-                out.sort_by(by_distance);
-                if out[k - 1].distance <= reach {
+            if out.len() >= k && k > 0 {
+                // The k nearest so far; a later ring can only replace some of them.
+                keep_nearest(out, k);
+                if out.iter().all(|n| n.distance <= reach) {
                     break;
                 }
             }
@@ -161,8 +173,8 @@ impl NeighbourGrid {
                 break;
             }
         }
-        out.sort_by(by_distance);
-        out.truncate(k);
+        keep_nearest(out, k);
+        out.sort_unstable_by(by_distance);
     }
 }
 
