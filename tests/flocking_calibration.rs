@@ -14,12 +14,21 @@ use nalgebra::Vector3;
 /// Steady state starts here, s.
 const T_STEADY: f64 = 20.0;
 
+/// The oracle's instruction period in ticks (1 s at 20 Hz): it judges R averaged over it.
+const PERIOD_TICKS: usize = 20;
+
 struct Flight {
-    /// ⟨R⟩ in physical units: spacing, altitude, horizontal speed, min clearance.
+    /// ⟨R⟩ in physical units: spacing, altitude, horizontal speed, min body clearance.
     mean: [f64; 4],
-    /// ⟨|R − H|⟩ normalised, per behaviour (safety: over the steady part too).
+    /// ⟨|R̄ − H|⟩ normalised, per behaviour, R̄ the mean of R over one instruction period
+    /// (as the oracle judges it), averaged over the periods of the steady part.
     abs_err: [f64; 4],
+    /// |⟨R⟩ − H| normalised: where the behaviour settles, against the preference.
+    settled: [f64; 4],
     min_pair: f64,
+    /// ⟨|v_x|⟩: mean speed along x (along the test building's face), m/s.
+    along: f64,
+    /// Smallest centre-to-surface distance of the flight (below r_body is contact), m.
     min_clearance: f64,
 }
 
@@ -49,7 +58,8 @@ fn fly(
     .unwrap();
     let params = Params::default();
     let h = pref.normalised();
-    let (mut sum, mut abs, mut k) = ([0.0; 4], [0.0; 4], 0.0);
+    let (mut sum, mut abs, mut k, mut along) = ([0.0; 4], [0.0; 4], 0.0, 0.0);
+    let (mut period, mut periods) = ([0.0; 4], 0.0);
     let (mut min_pair, mut min_clearance) = (f64::INFINITY, f64::INFINITY);
     let ticks = (seconds / tick_s) as u64;
     for tick in 0..ticks {
@@ -96,22 +106,33 @@ fn fly(
         if (tick + 1) as f64 * tick_s < T_STEADY {
             continue;
         }
+        // As physics senses R[3]: the clearance of the body, not of the robot's centre.
         let r = [
             nn,
             pos.iter().map(|p| p.z).sum::<f64>() / n,
             vel.iter().map(|v| v.xy().norm()).sum::<f64>() / n,
-            clearance,
+            clearance - params.r_body,
         ];
+        along += vel.iter().map(|v| v.x.abs()).sum::<f64>() / n;
         for b in 0..4 {
             sum[b] += r[b];
-            abs[b] += (norm(b, r[b]) - h[b]).abs();
+            period[b] += r[b] / PERIOD_TICKS as f64;
         }
         k += 1.0;
+        if (k as usize).is_multiple_of(PERIOD_TICKS) {
+            for b in 0..4 {
+                abs[b] += (norm(b, period[b]) - h[b]).abs();
+            }
+            periods += 1.0;
+            period = [0.0; 4];
+        }
     }
     Flight {
         mean: sum.map(|s| s / k),
-        abs_err: abs.map(|s| s / k),
+        abs_err: abs.map(|s| s / periods),
+        settled: std::array::from_fn(|b| (norm(b, sum[b] / k) - h[b]).abs()),
         min_pair,
+        along: along / k,
         min_clearance,
     }
 }
@@ -171,16 +192,17 @@ fn long_building() -> Site {
 #[test]
 fn clearance_next_to_a_building_matches_the_safety_preference() {
     let site = long_building();
-    println!("| h_s m | h_v m/s | approach | R clearance m | err safety | min clearance m | min pair m |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| h_s m | h_v m/s | approach | ⟨R⟩ clearance m | settled error | period error | speed along m/s | min clearance m | min pair m |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut seed = 100;
-    let mut worst_calibrated = 0.0f64;
-    for safety in [0.0, 0.75, 1.5, 2.25, 3.0] {
+    let (mut worst, mut worst_period, mut contacts) = (0.0f64, 0.0f64, Vec::new());
+    for safety in [0.0, 0.3, 0.6, 0.75, 1.5, 2.25, 3.0] {
         for speed in [3.0, 4.25, 5.5, 6.75, 8.0] {
-            // Sliding along the building (goal 45° into it, far away), and pressed straight
-            // at it (goal behind it).
+            // From 15 m off the face: sliding along it (goal 45° into it, far away), grazing
+            // it (goal 15° into it) and pressed straight at it (goal behind it).
             for (name, wp) in [
                 ("sliding", [1000.0, -1100.0, 0.0]),
+                ("grazing", [1000.0, -280.0, 0.0]),
                 ("head-on", [-100.0, -60.0, 0.0]),
             ] {
                 let pref = HumanPreference {
@@ -192,21 +214,41 @@ fn clearance_next_to_a_building_matches_the_safety_preference() {
                 seed += 1;
                 let f = fly(&pref, &site, [-100.0, 15.0, 10.0], wp, 50.0, seed);
                 println!(
-                    "| {safety} | {speed} | {name} | {:.2} | {:.3} | {:.2} | {:.2} |",
-                    f.mean[3], f.abs_err[3], f.min_clearance, f.min_pair
+                    "| {safety} | {speed} | {name} | {:.2} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} |",
+                    f.mean[3],
+                    f.settled[3],
+                    f.abs_err[3],
+                    f.along,
+                    f.min_clearance,
+                    f.min_pair
                 );
-                assert!(
-                    f.min_clearance > 0.5,
-                    "robot-building contact at {pref:?} {name}"
-                );
-                assert!(f.min_pair > 1.0, "robot-robot contact at {pref:?} {name}");
-                // The calibrated region: sliding, h_s at or above 1.5 m, h_v up to 6.75 m/s.
-                if name == "sliding" && safety >= 1.5 && speed <= 6.75 {
-                    worst_calibrated = worst_calibrated.max(f.abs_err[3]);
+                if f.min_clearance <= 0.5 || f.min_pair <= 1.0 {
+                    contacts.push(format!(
+                        "{pref:?} {name}: {:.2} m, pair {:.2} m",
+                        f.min_clearance, f.min_pair
+                    ));
+                }
+                if safety >= CALIBRATED_FROM {
+                    worst = worst.max(f.settled[3]);
+                    worst_period = worst_period.max(f.abs_err[3]);
                 }
             }
         }
     }
-    println!("worst safety error in the calibrated region: {worst_calibrated:.3}");
-    assert!(worst_calibrated <= 0.055, "{worst_calibrated}");
+    println!(
+        "worst safety error for h_s >= {CALIBRATED_FROM} m: settled {worst:.3}, per period {worst_period:.3}"
+    );
+    assert!(contacts.is_empty(), "contact: {contacts:#?}");
+    assert!(worst <= 0.05, "settled clearance error {worst}");
+    // Around where it settles, the clearance of a period stays inside the oracle's
+    // tolerance (it instructs beyond 0.1).
+    assert!(worst_period < 0.1, "period clearance error {worst_period}");
+}
+
+/// The smallest safety preference whose clearance the calibration realises within 0.05, m.
+const CALIBRATED_FROM: f64 = 0.6;
+
+#[test]
+fn the_law_and_physics_agree_on_the_body_radius() {
+    assert_eq!(Params::default().r_body, mpl_physics::world::R_BODY);
 }

@@ -217,7 +217,7 @@ fn a_12_m_street_is_passed_at_8_m_s() {
 fn street_speed_limit(gap: f64, pref: &HumanPreference, p: &Params) -> f64 {
     let fits = |v: f64| {
         let s = Setpoints::of(&HumanPreference { speed: v, ..*pref }, p);
-        s.r0_sh + stopping_distance(v, p.shill.a_sh, p.shill.p_sh) <= gap / 2.0
+        s.r0_sh.largest() + stopping_distance(v, p.shill.a_sh, p.shill.p_sh) <= gap / 2.0
     };
     let mut v = 8.0;
     while v > 3.0 && !fits(v) {

@@ -21,14 +21,14 @@ pub fn goal_velocity(pos: &Vector3<f64>, waypoint: &Vector3<f64>, speed: f64) ->
 }
 
 /// Obstacle sliding: for every shill with outward normal n at distance r, weight
-/// w = clamp(1 − (r − r0_sh)/L, 0, 1); when v_flock · n < 0 replace v_flock by
-/// v_flock − w (v_flock · n) n, shill by shill in order.
-pub fn slide(v_flock: Vector3<f64>, shills: &[Shill], r0_sh: f64, l: f64) -> Vector3<f64> {
+/// w = clamp(1 − (r − r0_sh)/L, 0, 1) (`r0_sh[k]` is shill k's radius); when v_flock · n < 0
+/// replace v_flock by v_flock − w (v_flock · n) n, shill by shill in order.
+pub fn slide(v_flock: Vector3<f64>, shills: &[Shill], r0_sh: &[f64], l: f64) -> Vector3<f64> {
     let mut v = v_flock;
-    for s in shills {
+    for (s, r0) in shills.iter().zip(r0_sh) {
         let along = v.dot(&s.normal);
         if along < 0.0 {
-            let w = (1.0 - (s.distance - r0_sh) / l).clamp(0.0, 1.0);
+            let w = (1.0 - (s.distance - r0) / l).clamp(0.0, 1.0);
             v -= s.normal * (w * along);
         }
     }
@@ -53,14 +53,14 @@ mod tests {
             normal: n,
         };
         // At r0_sh: the whole normal part goes.
-        let s = slide(v, &[at(1.0)], 1.0, 5.0);
+        let s = slide(v, &[at(1.0)], &[1.0], 5.0);
         assert!((s - Vector3::new(3.0, 0.0, 0.0)).norm() < 1e-12);
         // Half-way through L: half of it.
-        let h = slide(v, &[at(3.5)], 1.0, 5.0);
+        let h = slide(v, &[at(3.5)], &[1.0], 5.0);
         assert!((h.y + 2.0).abs() < 1e-12 && h.x == 3.0);
         // Beyond L, or moving away: unchanged.
-        assert_eq!(slide(v, &[at(6.5)], 1.0, 5.0), v);
-        assert_eq!(slide(-v, &[at(1.0)], 1.0, 5.0), -v);
+        assert_eq!(slide(v, &[at(6.5)], &[1.0], 5.0), v);
+        assert_eq!(slide(-v, &[at(1.0)], &[1.0], 5.0), -v);
         assert!((sliding_length(5.0, 2.5, 0.1) - 6.5).abs() < 1e-12);
     }
 

@@ -128,9 +128,16 @@ impl Terms {
 
 /// Scratch buffers reused across agents.
 #[derive(Debug, Default)]
-pub struct Scratch {
+struct Scratch {
     near: Vec<Near>,
+    shills: NearShills,
+}
+
+/// The shills near one agent and their radii r0_sh, buffers reused across agents.
+#[derive(Debug, Default)]
+pub struct NearShills {
     shills: Vec<Shill>,
+    radii: Vec<f64>,
 }
 
 /// What every agent's update shares: the set-points of H, the site and the constants.
@@ -151,13 +158,14 @@ pub fn agent_terms(
     near: &[Near],
     waypoint: Option<Goal>,
     ctx: &Context,
-    shills: &mut Vec<Shill>,
+    near_shills: &mut NearShills,
 ) -> Terms {
     let (set, site, params) = (ctx.set, ctx.site, ctx.params);
     let speed = me.vel.xy().norm();
     // A building is ignored above its roof + r0_sh (at least r_body: the calibrated r0_sh
     // can be below it, even negative).
-    let above = set.r0_sh.max(params.r_body);
+    let above = set.r0_sh.largest().max(params.r_body);
+    let NearShills { shills, radii } = near_shills;
     site.shills(&me.pos, set.shill_range(speed, params), above, shills);
     let v_goal = match waypoint {
         Some(g) if g.brake => goal_velocity(&me.pos, &g.point, set.v_flock),
@@ -173,13 +181,21 @@ pub fn agent_terms(
             None => Vector3::zeros(),
         },
     };
+    // r0_sh of each shill, from the own motion along its face and the goal's pull into it.
+    radii.clear();
+    radii.extend(
+        shills
+            .iter()
+            .map(|s| set.r0_sh.along(&me.vel, &v_goal, &s.normal, &params.shill)),
+    );
+    let (shills, r0) = (&shills[..], &radii[..]);
     let pos = |n: &Near| shared[n.index].pos;
     Terms {
-        flock: slide(v_goal, shills, set.r0_sh, set.l_slide),
+        flock: slide(v_goal, shills, r0, set.l_slide),
         rep: slide(
             repulsion(&me.pos, near.iter().map(pos), set.r0_rep, params.p_rep),
             shills,
-            set.r0_sh,
+            r0,
             set.l_slide,
         ),
         att: slide(
@@ -192,7 +208,7 @@ pub fn agent_terms(
                 set.v_att_max,
             ),
             shills,
-            set.r0_sh,
+            r0,
             set.l_slide,
         ),
         ali: alignment(
@@ -202,7 +218,7 @@ pub fn agent_terms(
                 .map(|n| (shared[n.index].pos, shared[n.index].vel)),
             &params.alignment,
         ),
-        saf: shill_avoidance(&me.vel, shills, set.r0_sh, set.v_sh, &params.shill),
+        saf: shill_avoidance(&me.vel, shills, r0, set.v_sh, &params.shill),
         hei: height_keeping(me.pos.z, set.z_t, &params.height),
     }
 }
@@ -350,7 +366,7 @@ mod tests {
                 site: &site,
                 params: &p,
             },
-            &mut Vec::new(),
+            &mut NearShills::default(),
         );
         assert!(t.flock.x > 0.0, "tangential part kept");
         assert!(t.saf.y > 0.0, "shill pushes out");

@@ -8,6 +8,7 @@ use crate::goal::sliding_length;
 use crate::height::height_target;
 use crate::law::Params;
 use crate::preference::HumanPreference;
+use crate::shill::ShillRadius;
 
 /// An affine calibration x ↦ offset + slope · x.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,15 +41,12 @@ pub struct Calibration {
     pub speed: Affine,
     /// h_v ↦ v_cap (final cap), m/s.
     pub cap: Affine,
-    /// Stand-off table: (h_v, δ) with δ how far beyond r0_sh a robot sliding along a building
-    /// settles, m; r0_sh = max(h_s, clearance_floor) − δ(h_v), δ interpolated linearly.
+    /// Stand-off table: (h_v, k) with k the share of the modelled settling offset
+    /// ([`crate::shill::settling_offset`]) that a robot with the AirSim-like flaws realises;
+    /// r0_sh = max(h_s, clearance_floor) + r_body − k(h_v) · x, k interpolated linearly.
     pub stand_off: [(f64, f64); 5],
-    /// Head-on stand-off table (h_v, δ_head): where a robot pushed straight at a building
-    /// settles beyond r0_sh. r0_sh is never below clearance_floor − δ_head(h_v), so that even
-    /// head-on the clearance stays at the floor (safety before calibration).
-    pub head_on: [(f64, f64); 5],
-    /// Smallest clearance (robot centre to surface) the law aims for whatever h_s, m
-    /// (spec section 8.7: h_s = 0 does not mean touching).
+    /// Smallest clearance the law aims for whatever h_s, m. Like h_s and physics' R[3] it is
+    /// the clearance of the vehicle body (robot centre to surface, less r_body).
     pub clearance_floor: f64,
 }
 
@@ -66,15 +64,14 @@ fn interpolate(t: &[(f64, f64); 5], x: f64) -> f64 {
 }
 
 impl Calibration {
-    /// δ(h_v): the stand-off beyond r0_sh, interpolated in the table (clamped at its ends).
+    /// k(h_v): the stand-off factor, interpolated in the table (clamped at its ends).
     pub fn stand_off(&self, h_v: f64) -> f64 {
         interpolate(&self.stand_off, h_v)
     }
 
-    /// r0_sh for preference (h_s, h_v).
-    pub fn shill_radius(&self, h_s: f64, h_v: f64) -> f64 {
-        let floor = self.clearance_floor - interpolate(&self.head_on, h_v);
-        (h_s.max(self.clearance_floor) - self.stand_off(h_v)).max(floor)
+    /// The body clearance the law aims for at safety preference h_s: max(h_s, floor), m.
+    pub fn clearance(&self, h_s: f64) -> f64 {
+        h_s.max(self.clearance_floor)
     }
 }
 
@@ -86,14 +83,7 @@ impl Calibration {
             inner: Affine::IDENTITY,
             speed: Affine::IDENTITY,
             cap: Affine::IDENTITY,
-            stand_off: [
-                (3.0, -0.5),
-                (4.0, -0.5),
-                (5.0, -0.5),
-                (6.0, -0.5),
-                (7.0, -0.5),
-            ],
-            head_on: [(3.0, 0.0), (4.0, 0.0), (5.0, 0.0), (6.0, 0.0), (7.0, 0.0)],
+            stand_off: [(3.0, 0.0), (4.0, 0.0), (5.0, 0.0), (6.0, 0.0), (7.0, 0.0)],
             clearance_floor: 0.0,
         }
     }
@@ -101,8 +91,8 @@ impl Calibration {
     /// The calibration measured for the AirSim-like flaws, 5 robots (project default; see
     /// README.md "Flocking calibration" and tests/flocking_calibration.rs):
     /// r0_rep = 1.145 h_in − 0.127 m (5 robots with attraction settle at 0.89–0.92 r0_rep);
-    /// v_flock = v_cap = h_v (with neighbour extrapolation no drag is left); δ(h_v) measured
-    /// sliding along a building at 45°.
+    /// v_flock = v_cap = h_v (with neighbour extrapolation no drag is left); the stand-off
+    /// factor k(h_v) and the clearance floor measured next to a long building.
     pub fn airsim() -> Self {
         Self {
             inner: Affine {
@@ -112,20 +102,13 @@ impl Calibration {
             speed: Affine::IDENTITY,
             cap: Affine::IDENTITY,
             stand_off: [
-                (3.0, 0.80),
-                (4.25, 1.36),
-                (5.5, 2.31),
-                (6.75, 3.52),
-                (8.0, 5.07),
+                (3.0, 0.684),
+                (4.25, 0.731),
+                (5.5, 0.782),
+                (6.75, 0.828),
+                (8.0, 0.869),
             ],
-            head_on: [
-                (3.0, 0.60),
-                (4.25, 0.98),
-                (5.5, 1.77),
-                (6.75, 2.88),
-                (8.0, 3.91),
-            ],
-            clearance_floor: 1.1,
+            clearance_floor: 0.45,
         }
     }
 }
@@ -153,8 +136,8 @@ pub struct Setpoints {
     pub v_cap: f64,
     /// Height target z_t, m.
     pub z_t: f64,
-    /// Shill radius r0_sh, m.
-    pub r0_sh: f64,
+    /// Shill radius r0_sh as a function of the speed along the face, m.
+    pub r0_sh: ShillRadius,
     /// Shill speed v_sh = k_sh h_v, m/s.
     pub v_sh: f64,
     /// Sliding length L, m.
@@ -168,6 +151,8 @@ impl Setpoints {
         let r0_rep = c.inner.at(h.inner).max(0.0);
         let v = c.speed.at(h.speed).max(0.0);
         let v_cap = c.cap.at(h.speed).max(v);
+        let v_sh = p.k_sh * h.speed;
+        let l_slide = sliding_length(h.speed, p.shill.a_sh, p.t_del);
         Self {
             r0_rep,
             r0_att: r0_rep + p.b_att,
@@ -176,9 +161,14 @@ impl Setpoints {
             v_flock: v,
             v_cap,
             z_t: height_target(h.height, &p.height),
-            r0_sh: c.shill_radius(h.safety, h.speed),
-            v_sh: p.k_sh * h.speed,
-            l_slide: sliding_length(h.speed, p.shill.a_sh, p.t_del),
+            r0_sh: ShillRadius {
+                settle: c.clearance(h.safety) + p.r_body,
+                factor: c.stand_off(h.speed),
+                v_sh,
+                l_slide,
+            },
+            v_sh,
+            l_slide,
         }
     }
 
@@ -186,7 +176,7 @@ impl Setpoints {
     /// larger of the sliding range and r0_sh + S(speed + v_sh; a_sh, p_sh).
     pub fn shill_range(&self, speed: f64, p: &Params) -> f64 {
         let s = stopping_distance(speed + self.v_sh, p.shill.a_sh, p.shill.p_sh);
-        self.r0_sh + self.l_slide.max(s) + 1e-9
+        self.r0_sh.largest() + self.l_slide.max(s) + 1e-9
     }
 }
 
@@ -210,15 +200,21 @@ mod tests {
         assert_eq!((s.r0_rep, s.r0_att), (3.0, 4.0));
         assert_eq!((s.v_flock, s.v_cap, s.v_sh), (6.0, 6.0, 6.0));
         assert_eq!(s.z_t, 1.0, "h_z = 0 is z_min");
-        assert_eq!(s.r0_sh, 0.5, "h_s = 0 keeps r_body");
-        let c = Calibration::airsim();
-        assert!((c.stand_off(2.0) - 0.80).abs() < 1e-12, "clamped below");
-        assert!((c.stand_off(3.625) - 1.08).abs() < 1e-12, "interpolated");
-        assert!((c.stand_off(9.0) - 5.07).abs() < 1e-12, "clamped above");
-        assert!((c.shill_radius(3.0, 5.5) - (3.0 - 2.31)).abs() < 1e-12);
-        assert!(
-            (c.shill_radius(0.0, 8.0) - (1.1 - 3.91)).abs() < 1e-12,
-            "h_s below the floor: the head-on floor binds"
+        assert_eq!(
+            (s.r0_sh.settle, s.r0_sh.factor),
+            (0.5, 0.0),
+            "h_s = 0 keeps r_body"
         );
+        // The calibrated mapping: the body clearance max(h_s, floor) plus r_body, the factor
+        // interpolated in h_v and clamped at the table's ends.
+        let p = Params::default();
+        let c = &p.calibration;
+        assert!((c.stand_off(2.0) - 0.684).abs() < 1e-12, "clamped below");
+        assert!((c.stand_off(3.625) - 0.7075).abs() < 1e-12, "interpolated");
+        assert!((c.stand_off(9.0) - 0.869).abs() < 1e-12, "clamped above");
+        let at = |safety: f64| Setpoints::of(&HumanPreference { safety, ..h }, &p).r0_sh;
+        assert_eq!(at(2.0).settle, 2.5);
+        assert_eq!(at(0.0).settle, c.clearance_floor + 0.5, "below the floor");
+        assert_eq!(at(2.0).l_slide, s.l_slide);
     }
 }

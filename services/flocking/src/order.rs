@@ -51,7 +51,7 @@ pub struct OrderReport {
     pub wall_violation: f64,
     /// φ_obs: mean penetration of the vehicle body into obstacles, max(0, r_body − c_i), m.
     pub obstacle_violation: f64,
-    /// φ_safe: fraction of robot-samples with clearance below h_s.
+    /// φ_safe: fraction of robot-samples whose body clearance c_i − r_body is below h_s.
     pub safety_violation: f64,
     /// N_disc: mean number of robots alone in their cluster.
     pub disconnected: f64,
@@ -68,13 +68,15 @@ pub struct OrderReport {
     /// Fraction of robot-samples with |v_i| ≤ 1.05 h_v.
     pub speed_compliance: f64,
     /// Preference compliance |R − H| (normalised, spec/mpl.md section 1) per behaviour,
-    /// averaged: inner distance, height, speed; safety over samples near an obstacle.
+    /// averaged: inner distance, height, speed; safety (the smallest body clearance, as
+    /// physics' R[3]) over samples near an obstacle.
     pub compliance: [f64; 4],
     /// Samples near an obstacle (safety compliance).
     pub near_obstacle_samples: u64,
     /// Smallest pair distance over the run, m (whole run).
     pub min_pair_distance: f64,
-    /// Smallest clearance to an obstacle over the run, m (whole run; infinite: none).
+    /// Smallest clearance c_i (robot centre to obstacle surface) over the run, m (whole run;
+    /// infinite: none; below r_body is contact).
     pub min_clearance: f64,
     /// Simulated time when the last waypoint was reached, s (None: never).
     pub mission_time: Option<f64>,
@@ -213,7 +215,12 @@ impl OrderAccumulator {
             .map(|c| (params.r_body - c).max(0.0))
             .sum::<f64>()
             / nf;
-        s.safety_violation += clearance.iter().filter(|c| **c < pref.safety).count() as f64 / nf;
+        // h_s and physics' R[3] are body clearances: centre distance less r_body.
+        s.safety_violation += clearance
+            .iter()
+            .filter(|c| **c - params.r_body < pref.safety)
+            .count() as f64
+            / nf;
         let sizes: Vec<usize> = (0..n).filter(|&i| roots[i] == i).map(|i| size[i]).collect();
         s.disconnected += sizes.iter().filter(|k| **k == 1).count() as f64;
         s.cluster_max += *sizes.iter().max().unwrap_or(&0) as f64;
@@ -242,7 +249,7 @@ impl OrderAccumulator {
         s.compliance[1] += (norm(1, r_z) - h[1]).abs();
         s.compliance[2] += (norm(2, r_v) - h[2]).abs();
         if min_c < self.cfg.near_obstacle {
-            self.near_sum += (norm(3, min_c) - h[3]).abs();
+            self.near_sum += (norm(3, min_c - params.r_body) - h[3]).abs();
             s.near_obstacle_samples += 1;
         }
     }
@@ -342,6 +349,49 @@ mod tests {
         // nn = 3, 3, 3, 400 (horizontal): e_in = 397 / 4.
         assert!((r.spacing_error - 397.0 / 4.0).abs() < 1e-9);
         assert_eq!(r.near_obstacle_samples, 1);
+        // Safety is judged on the body clearance, 4 − r_body = 3.5 m, as physics' R[3]:
+        // h_s = 3.2 m is kept, h_s = 3.7 m is violated by the three near the building.
+        for (safety, violation) in [(3.2, 0.0), (3.7, 0.75)] {
+            let pref = HumanPreference { safety, ..pref };
+            let mut acc = OrderAccumulator::new(OrderConfig::default());
+            acc.observe(10.0, &pos, &vel, &pref, &site, &params);
+            let r = acc.report(4.0);
+            assert!(
+                (r.safety_violation - violation).abs() < 1e-12,
+                "h_s {safety}"
+            );
+        }
+    }
+
+    #[test]
+    fn safety_compliance_reads_the_body_clearance_as_physics_does() {
+        let params = Params::default();
+        // One robot 2 m from the +y face (y = 0) of a long building: body clearance 1.5 m.
+        let site = Site::new(
+            &[ConvexObstacle::cuboid(
+                [0.0, -5.0, 10.0],
+                [100.0, 5.0, 10.0],
+                0.0,
+            )],
+            None,
+        )
+        .unwrap();
+        let pos = vec![Vector3::new(0.0, 2.0, 5.0)];
+        let vel = vec![Vector3::new(1.0, 0.0, 0.0)];
+        for (safety, error) in [(1.5, 0.0), (2.1, 0.2)] {
+            let pref = HumanPreference {
+                safety,
+                ..HumanPreference::default()
+            };
+            let mut acc = OrderAccumulator::new(OrderConfig::default());
+            acc.observe(10.0, &pos, &vel, &pref, &site, &params);
+            let r = acc.report(4.0);
+            assert!(
+                (r.compliance[3] - error).abs() < 1e-9,
+                "h_s {safety}: {r:?}"
+            );
+            assert_eq!(r.safety_violation, if error > 0.0 { 1.0 } else { 0.0 });
+        }
     }
 
     #[test]
