@@ -2,7 +2,8 @@
 //! preference type through the multi-process pipeline (equal to the in-process run), and
 //! around hand-made buildings (the physics crate's site is not used: these tests fly the
 //! flocking library against the physics World with a known set of boxes) at safety distance
-//! 0 and 3 m, and through 12 m and 8 m streets.
+//! 0 and 3 m, through the streets of a generated site (the pipeline again) at 0 and 3 m, and
+//! through 12 m and 8 m streets.
 
 mod common;
 
@@ -46,6 +47,58 @@ fn each_named_type_flies_the_route_and_realises_its_preference() {
         // The in-process simulation of the same file computes the same order parameters.
         let sim = simulate(&file, &[]);
         assert_eq!(&sim["flocking"], order, "{name}");
+    }
+}
+
+/// A hand-made route through the streets of generated site 0 (seed 0): from its start area
+/// north into the 18 m street along y = 55, west to the 20 m street along x = 174, north to
+/// the street along y = 116 and west along it, below the roofs (8 m) so that the buildings
+/// on both sides are in range.
+fn generated_site_route(pref: [f64; 4]) -> String {
+    format!(
+        "name = \"flock-streets\"\nseed = 5\n[run]\nticks = 4400\n[scenario]\nsite = {{ seed = 0 }}\n\
+         robots = 5\nspacing = 3.5\n\
+         waypoints = [[373.0, 55.0, 0.0], [174.0, 55.0, 0.0], [174.0, 116.0, 0.0], [60.0, 116.0, 0.0]]\n\
+         [physics]\npreset = \"airsim\"\n[preference]\nfixed = {pref:?}\n\
+         [services.physics]\n[services.flocking]\ndepends_on = [\"physics\"]\n"
+    )
+}
+
+#[test]
+fn named_types_fly_the_streets_of_a_generated_site_at_safety_0_and_3_m() {
+    for (name, values) in mpl_tools_named() {
+        for safety in [0.0, 3.0] {
+            let pref = [values[0], 8.0, values[2], safety];
+            let dir = temp_dir(&format!("streets-{name}-{safety}"));
+            let file = write_launch(&dir, "launch.toml", &generated_site_route(pref));
+            let out = launch(&file, &dir.join("run"), &[]);
+            assert_exit(&out, 0);
+            let services = dir.join("run").join("services");
+            let report = json(&services.join("flocking.json"));
+            let order = &report["order"];
+            let what = format!("{name} h_s {safety}: {order}");
+            assert_eq!(report["waypoint_index"], 3, "route not finished, {what}");
+            assert!(order["mission_time"].is_number(), "{what}");
+            let physics = json(&services.join("physics.json"));
+            let contacts = &physics["mission"]["collisions"];
+            assert_eq!(contacts["robot_robot"], 0, "{what}");
+            assert_eq!(contacts["robot_obstacle"], 0, "{what}");
+            assert!(order["min_clearance"].as_f64().unwrap() > 0.5, "{what}");
+            assert!(order["min_pair_distance"].as_f64().unwrap() > 1.0, "{what}");
+            // Spacing and height keep the open-terrain bound in the streets too. Speed does not
+            // (0.04–0.16 at h_v 4.55–6.95 m/s): the walls damp motion along them (spec 3.5)
+            // and the route turns three times. The clearance in an 18–20 m street is set by
+            // the street, not pressed against a face: tests/flocking_calibration.rs holds
+            // the clearance bound.
+            for (b, behaviour) in ["inner distance", "height"].iter().enumerate() {
+                let e = order["compliance"][b].as_f64().unwrap();
+                assert!(e <= 0.05, "{behaviour} error {e}, {what}");
+            }
+            println!(
+                "{name} h_s {safety}: compliance {} mission {} s",
+                order["compliance"], order["mission_time"]
+            );
+        }
     }
 }
 
