@@ -136,10 +136,12 @@ pub fn run_loaded(
         .iter()
         .map(|n| Supervised::new(n, loaded.service(n).cloned().unwrap_or_default()))
         .collect();
-    // Journals and the learner's checkpoint serve restarts within one run: none of an earlier
-    // run in a reused directory (a learner would resume that run's user).
+    // Journals and the learner's and flocking's checkpoints serve restarts within one run:
+    // none of an earlier run in a reused directory (a learner would resume that run's user,
+    // flocking its position on the route).
     remove_journals(&run_dir, &services);
     let _ = std::fs::remove_file(crate::service::learner::checkpoint_path(&run_dir));
+    let _ = std::fs::remove_file(crate::service::flocking::checkpoint::path(&run_dir));
     let outcome = {
         let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
         let mut health = rt.subscriber_with_buffer::<Health>(

@@ -229,10 +229,11 @@ impl PlanFeed {
 
 /// The route position of the flocking process, kept in the run directory so that a restarted
 /// process resumes it.
-mod checkpoint {
+pub(crate) mod checkpoint {
     use std::path::{Path, PathBuf};
 
-    fn path(run_dir: &Path) -> PathBuf {
+    /// Where the waypoint index is kept (the launcher removes it before a run starts).
+    pub(crate) fn path(run_dir: &Path) -> PathBuf {
         run_dir.join("services").join("flocking.route")
     }
 
