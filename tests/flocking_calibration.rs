@@ -23,6 +23,8 @@ struct Flight {
     /// ⟨|R̄ − H|⟩ normalised, per behaviour, R̄ the mean of R over one instruction period
     /// (as the oracle judges it), averaged over the periods of the steady part.
     abs_err: [f64; 4],
+    /// ⟨|R − H|⟩ normalised, tick by tick over the steady part.
+    tick_err: [f64; 4],
     /// |⟨R⟩ − H| normalised: where the behaviour settles, against the preference.
     settled: [f64; 4],
     min_pair: f64,
@@ -59,7 +61,7 @@ fn fly(
     let params = Params::default();
     let h = pref.normalised();
     let (mut sum, mut abs, mut k, mut along) = ([0.0; 4], [0.0; 4], 0.0, 0.0);
-    let (mut period, mut periods) = ([0.0; 4], 0.0);
+    let (mut period, mut periods, mut tick_abs) = ([0.0; 4], 0.0, [0.0; 4]);
     let (mut min_pair, mut min_clearance) = (f64::INFINITY, f64::INFINITY);
     let ticks = (seconds / tick_s) as u64;
     for tick in 0..ticks {
@@ -117,6 +119,7 @@ fn fly(
         for b in 0..4 {
             sum[b] += r[b];
             period[b] += r[b] / PERIOD_TICKS as f64;
+            tick_abs[b] += (norm(b, r[b]) - h[b]).abs();
         }
         k += 1.0;
         if (k as usize).is_multiple_of(PERIOD_TICKS) {
@@ -130,6 +133,7 @@ fn fly(
     Flight {
         mean: sum.map(|s| s / k),
         abs_err: abs.map(|s| s / periods),
+        tick_err: tick_abs.map(|s| s / k),
         settled: std::array::from_fn(|b| (norm(b, sum[b] / k) - h[b]).abs()),
         min_pair,
         along: along / k,
@@ -139,7 +143,7 @@ fn fly(
 
 #[test]
 fn open_terrain_behaviour_matches_the_preference() {
-    let mut worst = [0.0f64; 3];
+    let (mut worst, mut worst_tick) = ([0.0f64; 3], [0.0f64; 3]);
     println!("| h_in m | h_z m | h_v m/s | R spacing m | R height m | R speed m/s | err inner | err height | err speed | min pair m |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut seed = 1;
@@ -159,19 +163,25 @@ fn open_terrain_behaviour_matches_the_preference() {
                     "| {inner} | {height} | {speed} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {:.2} |",
                     f.mean[0], f.mean[1], f.mean[2], f.abs_err[0], f.abs_err[1], f.abs_err[2], f.min_pair
                 );
-                for (w, e) in worst.iter_mut().zip(f.abs_err) {
-                    *w = w.max(e);
+                for b in 0..3 {
+                    worst[b] = worst[b].max(f.abs_err[b]);
+                    worst_tick[b] = worst_tick[b].max(f.tick_err[b]);
                 }
                 assert!(f.min_pair > 1.0, "robot-robot contact at {pref:?}");
             }
         }
     }
     println!(
-        "worst <|R - H|> (normalised): inner {:.3}, height {:.3}, speed {:.3}",
-        worst[0], worst[1], worst[2]
+        "worst <|R - H|> (normalised) per period: inner {:.3}, height {:.3}, speed {:.3}; per tick: {:.3}, {:.3}, {:.3}",
+        worst[0], worst[1], worst[2], worst_tick[0], worst_tick[1], worst_tick[2]
     );
     for (b, name) in ["inner distance", "height", "speed"].iter().enumerate() {
-        assert!(worst[b] <= 0.05, "{name}: worst error {}", worst[b]);
+        assert!(worst[b] <= 0.05, "{name}: worst period error {}", worst[b]);
+        assert!(
+            worst_tick[b] <= 0.05,
+            "{name}: worst tick error {}",
+            worst_tick[b]
+        );
     }
 }
 
@@ -199,11 +209,14 @@ fn clearance_next_to_a_building_matches_the_safety_preference() {
     for safety in [0.0, 0.3, 0.6, 0.75, 1.5, 2.25, 3.0] {
         for speed in [3.0, 4.25, 5.5, 6.75, 8.0] {
             // From 15 m off the face: sliding along it (goal 45° into it, far away), grazing
-            // it (goal 15° into it) and pressed straight at it (goal behind it).
-            for (name, wp) in [
-                ("sliding", [1000.0, -1100.0, 0.0]),
-                ("grazing", [1000.0, -280.0, 0.0]),
-                ("head-on", [-100.0, -60.0, 0.0]),
+            // it (goal 15° into it) and pressed straight at it (goal behind it). And from 6 m
+            // off it, flying parallel to it: nothing pulls the flock to the face, so there is
+            // no clearance to settle at, only contact to avoid.
+            for (name, start, wp) in [
+                ("sliding", [-100.0, 15.0, 10.0], [1000.0, -1100.0, 0.0]),
+                ("grazing", [-100.0, 15.0, 10.0], [1000.0, -280.0, 0.0]),
+                ("head-on", [-100.0, 15.0, 10.0], [-100.0, -60.0, 0.0]),
+                ("parallel", [-100.0, 6.0, 10.0], [3000.0, 6.0, 0.0]),
             ] {
                 let pref = HumanPreference {
                     inner: 3.5,
@@ -212,7 +225,7 @@ fn clearance_next_to_a_building_matches_the_safety_preference() {
                     safety,
                 };
                 seed += 1;
-                let f = fly(&pref, &site, [-100.0, 15.0, 10.0], wp, 50.0, seed);
+                let f = fly(&pref, &site, start, wp, 50.0, seed);
                 println!(
                     "| {safety} | {speed} | {name} | {:.2} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} |",
                     f.mean[3],
@@ -228,7 +241,7 @@ fn clearance_next_to_a_building_matches_the_safety_preference() {
                         f.min_clearance, f.min_pair
                     ));
                 }
-                if safety >= CALIBRATED_FROM {
+                if safety >= CALIBRATED_FROM && name != "parallel" {
                     worst = worst.max(f.settled[3]);
                     worst_period = worst_period.max(f.abs_err[3]);
                 }

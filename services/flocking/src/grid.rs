@@ -139,6 +139,9 @@ impl NeighbourGrid {
             return brute_force(i, own, points, k, r_c, out);
         }
         out.clear();
+        if k == 0 {
+            return;
+        }
         let (cx, cy) = key(own, self.cell);
         let max_ring = (r_c / self.cell).ceil() as i64 + 1;
         for ring in 0..=max_ring {
@@ -162,7 +165,7 @@ impl NeighbourGrid {
             }
             // Every unvisited point is at least ring · cell away.
             let reach = ring as f64 * self.cell;
-            if out.len() >= k && k > 0 {
+            if out.len() >= k {
                 // The k nearest so far; a later ring can only replace some of them.
                 keep_nearest(out, k);
                 if out.iter().all(|n| n.distance <= reach) {
@@ -211,5 +214,29 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn ties_keep_the_lower_index_and_k_zero_finds_none() {
+        // A square lattice of 2 m: many neighbours at exactly the same distance, so the
+        // index decides which of them are among the k nearest and in which order.
+        let pts: Vec<Vector3<f64>> = (0..400)
+            .map(|j| Vector3::new((j % 20) as f64 * 2.0, (j / 20) as f64 * 2.0, 10.0))
+            .collect();
+        let g = NeighbourGrid::new(&pts, 5.0);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for k in [0, 1, 3, 4, 6, 10] {
+            for i in [0, 21, 210, 399] {
+                g.nearest(i, &pts[i], &pts, k, 100.0, &mut a);
+                brute_force(i, &pts[i], &pts, k, 100.0, &mut b);
+                assert_eq!(a, b, "agent {i} k {k}");
+                assert_eq!(a.len(), k);
+                assert!(a.windows(2).all(|w| by_distance(&w[0], &w[1]).is_lt()));
+            }
+        }
+        // Agent 210 (column 10, row 10): its four nearest, all at 2 m, in index order.
+        g.nearest(210, &pts[210], &pts, 4, 100.0, &mut a);
+        let idx: Vec<usize> = a.iter().map(|n| n.index).collect();
+        assert_eq!(idx, [190, 209, 211, 230]);
     }
 }

@@ -162,9 +162,8 @@ pub fn agent_terms(
 ) -> Terms {
     let (set, site, params) = (ctx.set, ctx.site, ctx.params);
     let speed = me.vel.xy().norm();
-    // A building is ignored above its roof + r0_sh (at least r_body: the calibrated r0_sh
-    // can be below it, even negative).
-    let above = set.r0_sh.largest().max(params.r_body);
+    // A building is ignored above its roof + r0_sh (the largest r0_sh of any motion).
+    let above = set.r0_sh.largest();
     let NearShills { shills, radii } = near_shills;
     site.shills(&me.pos, set.shill_range(speed, params), above, shills);
     let v_goal = match waypoint {
@@ -181,36 +180,32 @@ pub fn agent_terms(
             None => Vector3::zeros(),
         },
     };
+    let pos = |n: &Near| shared[n.index].pos;
+    let v_rep = repulsion(&me.pos, near.iter().map(pos), set.r0_rep, params.p_rep);
+    let v_att = attraction(
+        &me.pos,
+        near.iter().map(pos),
+        set.r0_att,
+        params.r_c,
+        set.p_att,
+        set.v_att_max,
+    );
     // r0_sh of each shill, from the own motion along its face and the goal's pull into it.
+    // (The pull of goal, repulsion and attraction together predicted the settled clearance
+    // worse: between approaches at one speed it spread by up to 0.56 m, the goal's by up to
+    // 0.09 m; tests/flocking_calibration.rs also flies along a face with no pull at all.)
+    let pull = v_goal;
     radii.clear();
     radii.extend(
         shills
             .iter()
-            .map(|s| set.r0_sh.along(&me.vel, &v_goal, &s.normal, &params.shill)),
+            .map(|s| set.r0_sh.along(&me.vel, &pull, &s.normal, &params.shill)),
     );
     let (shills, r0) = (&shills[..], &radii[..]);
-    let pos = |n: &Near| shared[n.index].pos;
     Terms {
         flock: slide(v_goal, shills, r0, set.l_slide),
-        rep: slide(
-            repulsion(&me.pos, near.iter().map(pos), set.r0_rep, params.p_rep),
-            shills,
-            r0,
-            set.l_slide,
-        ),
-        att: slide(
-            attraction(
-                &me.pos,
-                near.iter().map(pos),
-                set.r0_att,
-                params.r_c,
-                set.p_att,
-                set.v_att_max,
-            ),
-            shills,
-            r0,
-            set.l_slide,
-        ),
+        rep: slide(v_rep, shills, r0, set.l_slide),
+        att: slide(v_att, shills, r0, set.l_slide),
         ali: alignment(
             &me.pos,
             &me.vel,

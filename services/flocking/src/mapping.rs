@@ -102,13 +102,13 @@ impl Calibration {
             speed: Affine::IDENTITY,
             cap: Affine::IDENTITY,
             stand_off: [
-                (3.0, 0.684),
-                (4.25, 0.731),
-                (5.5, 0.782),
-                (6.75, 0.828),
-                (8.0, 0.869),
+                (3.0, 0.696),
+                (4.25, 0.729),
+                (5.5, 0.785),
+                (6.75, 0.839),
+                (8.0, 0.860),
             ],
-            clearance_floor: 0.45,
+            clearance_floor: 0.5,
         }
     }
 }
@@ -136,7 +136,7 @@ pub struct Setpoints {
     pub v_cap: f64,
     /// Height target z_t, m.
     pub z_t: f64,
-    /// Shill radius r0_sh as a function of the speed along the face, m.
+    /// Shill radius r0_sh, m, per shill from the speed along its face and the pull into it.
     pub r0_sh: ShillRadius,
     /// Shill speed v_sh = k_sh h_v, m/s.
     pub v_sh: f64,
@@ -163,7 +163,7 @@ impl Setpoints {
             z_t: height_target(h.height, &p.height),
             r0_sh: ShillRadius {
                 settle: c.clearance(h.safety) + p.r_body,
-                factor: c.stand_off(h.speed),
+                factor: c.stand_off(h.speed).clamp(0.0, 1.0),
                 v_sh,
                 l_slide,
             },
@@ -209,9 +209,9 @@ mod tests {
         // interpolated in h_v and clamped at the table's ends.
         let p = Params::default();
         let c = &p.calibration;
-        assert!((c.stand_off(2.0) - 0.684).abs() < 1e-12, "clamped below");
-        assert!((c.stand_off(3.625) - 0.7075).abs() < 1e-12, "interpolated");
-        assert!((c.stand_off(9.0) - 0.869).abs() < 1e-12, "clamped above");
+        assert!((c.stand_off(2.0) - 0.696).abs() < 1e-12, "clamped below");
+        assert!((c.stand_off(3.625) - 0.7125).abs() < 1e-12, "interpolated");
+        assert!((c.stand_off(9.0) - 0.860).abs() < 1e-12, "clamped above");
         let at = |safety: f64| Setpoints::of(&HumanPreference { safety, ..h }, &p).r0_sh;
         assert_eq!(at(2.0).settle, 2.5);
         assert_eq!(at(0.0).settle, c.clearance_floor + 0.5, "below the floor");

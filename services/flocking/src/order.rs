@@ -17,8 +17,9 @@ pub struct OrderConfig {
     pub t0: f64,
     /// Collision distance r_coll between robot centres, m.
     pub r_coll: f64,
-    /// Clearance below which a robot counts as near an obstacle for the safety compliance, m
-    /// (the oracle's near_obs: 9 m).
+    /// Centre-to-surface distance of the nearest robot below which a sample counts as near an
+    /// obstacle for the safety compliance, m (9 m, the distance of the oracle's near_obs,
+    /// which physics measures from the team's centroid).
     pub near_obstacle: f64,
 }
 

@@ -2,7 +2,7 @@
 
 use nalgebra::Vector3;
 
-use crate::braking_curve::braking_speed;
+use crate::braking_curve::{braking_speed, stopping_distance};
 use crate::site::Shill;
 
 /// Shill constants (not mapped from H).
@@ -27,27 +27,39 @@ impl Default for ShillGains {
 }
 
 /// Where an agent that does not move toward a face settles beyond r0_sh, m: the x ≥ 0 at
-/// which the shill's outward push (v_is − D(x)) v_sh / v_is balances what obstacle sliding
-/// leaves of a goal pull `pull` into the face, pull · x / L (spec/flocking.md 3.1 and 3.5).
-/// v_is = |(v_t, v_sh)| is the relative speed of an agent moving at v_t along the face.
-/// Without pull it is S(v_is), the edge of the shill's reach.
+/// which the shill's outward push C_sh (v_is − D(x)) v_sh / v_is balances what obstacle
+/// sliding leaves of a pull `pull` into the face, pull · min(x / L, 1) (spec/flocking.md 3.1
+/// and 3.5). v_is = |(v_t, v_sh)| is the relative speed of an agent moving at v_t along the
+/// face. Without pull it is S(v_is), the edge of the shill's reach.
 pub fn settling_offset(v_t: f64, v_sh: f64, pull: f64, l_slide: f64, g: &ShillGains) -> f64 {
     let v_is = (v_t * v_t + v_sh * v_sh).sqrt();
     if v_is <= 0.0 {
         return 0.0;
     }
-    // D(x) = v_is − c x on the branch where it holds.
-    let c = pull.max(0.0) * v_is / (l_slide * v_sh.max(1e-9));
     let (a, p) = (g.a_sh, g.p_sh);
-    let linear = v_is / (p + c);
-    if linear <= a / (p * p) {
-        return linear;
+    let pull = pull.max(0.0);
+    // Push per unit of pull: C_sh v_sh / v_is.
+    let gain = g.c_sh * v_sh / v_is;
+    if gain <= 0.0 {
+        return 0.0;
     }
-    // 2 a x − a²/p² = (v_is − c x)²: c² x² − b x + k = 0, the smaller root (where
-    // v_is − c x ≥ 0) in the form that stays exact as c → 0, where it is S(v_is).
-    let b = 2.0 * a + 2.0 * v_is * c;
-    let k = v_is * v_is + a * a / (p * p);
-    2.0 * k / (b + (b * b - 4.0 * c * c * k).max(0.0).sqrt())
+    // Within L: D(x) = v_is − c x.
+    let c = pull / (l_slide * gain);
+    let linear = v_is / (p + c);
+    let x = if linear <= a / (p * p) {
+        linear
+    } else {
+        // 2 a x − a²/p² = (v_is − c x)²: c² x² − b x + k = 0, the smaller root (where
+        // v_is − c x ≥ 0) in the form that stays exact as c → 0, where it is S(v_is).
+        let b = 2.0 * a + 2.0 * v_is * c;
+        let k = v_is * v_is + a * a / (p * p);
+        2.0 * k / (b + (b * b - 4.0 * c * c * k).max(0.0).sqrt())
+    };
+    if x <= l_slide {
+        return x;
+    }
+    // Beyond L sliding leaves the whole pull: D(x) = v_is − pull / gain.
+    stopping_distance((v_is - pull / gain).max(0.0), a, p).max(l_slide)
 }
 
 /// The shill radius of the calibrated law: r0_sh = settle − factor · x, with x the
@@ -77,12 +89,12 @@ impl ShillRadius {
         }
     }
 
-    /// r0_sh at the shill of outward normal `normal` for an agent with velocity `vel` whose
-    /// goal term (before sliding) is `goal`.
+    /// r0_sh at the shill of outward normal `normal` for an agent with velocity `vel` pulled
+    /// by `pull` (the law passes its goal term before sliding).
     pub fn along(
         &self,
         vel: &Vector3<f64>,
-        goal: &Vector3<f64>,
+        pull: &Vector3<f64>,
         normal: &Vector3<f64>,
         g: &ShillGains,
     ) -> f64 {
@@ -91,12 +103,14 @@ impl ShillRadius {
         }
         let v = Vector3::new(vel.x, vel.y, 0.0);
         let v_t = (v - normal * v.dot(normal)).norm();
-        let pull = -goal.dot(normal);
+        let pull = -pull.dot(normal);
         self.settle - self.factor * settling_offset(v_t, self.v_sh, pull, self.l_slide, g)
     }
 
-    /// The largest r0_sh over all motions, m.
+    /// The largest r0_sh over all motions, m (`settle`: the offset and the factor are never
+    /// negative).
     pub fn largest(&self) -> f64 {
+        debug_assert!(self.factor >= 0.0, "a negative stand-off factor");
         self.settle
     }
 }
@@ -127,7 +141,6 @@ pub fn shill_avoidance(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::braking_curve::stopping_distance;
 
     fn wall(distance: f64) -> Shill {
         Shill {
@@ -171,27 +184,34 @@ mod tests {
 
     #[test]
     fn the_settling_offset_balances_push_and_pull() {
-        let g = ShillGains::default();
         let l = 5.0;
-        for (v_t, v_sh, pull) in [
-            (0.0, 3.0, 3.0),
-            (2.0, 3.0, 2.1),
-            (6.0, 8.0, 2.0),
-            (0.0, 0.5, 3.0),
+        // Push and what sliding leaves of the pull at x, for the oracle.
+        let balance = |x: f64, v_t: f64, v_sh: f64, pull: f64, g: &ShillGains| {
+            let v_is = f64::hypot(v_t, v_sh);
+            let push = g.c_sh * (v_is - braking_speed(x, g.a_sh, g.p_sh)) * v_sh / v_is;
+            push - pull.max(0.0) * (x / l).min(1.0)
+        };
+        let unit = ShillGains::default();
+        let strong = ShillGains { c_sh: 1.7, ..unit };
+        for (v_t, v_sh, pull, g) in [
+            (0.0, 3.0, 3.0, unit),   // pressed, square-root branch
+            (2.0, 3.0, 2.1, unit),   // sliding
+            (6.0, 8.0, 2.0, unit),   // fast, within L
+            (8.0, 8.0, 0.5, unit),   // little pull: beyond L
+            (0.0, 0.5, 3.0, unit),   // linear branch
+            (2.0, 3.0, 2.1, strong), // C_sh counts
         ] {
             let x = settling_offset(v_t, v_sh, pull, l, &g);
-            let v_is = f64::hypot(v_t, v_sh);
-            let push = (v_is - braking_speed(x, g.a_sh, g.p_sh)) * v_sh / v_is;
             assert!(
-                (push - pull * x / l).abs() < 1e-9,
+                balance(x, v_t, v_sh, pull, &g).abs() < 1e-9,
                 "{v_t} {v_sh} {pull}: x {x}"
             );
             // Bisection on the balance (the oracle) finds the same root.
-            let (mut lo, mut hi) = (0.0, stopping_distance(v_is, g.a_sh, g.p_sh));
+            let reach = stopping_distance(f64::hypot(v_t, v_sh), g.a_sh, g.p_sh);
+            let (mut lo, mut hi) = (0.0, reach);
             for _ in 0..200 {
                 let m = 0.5 * (lo + hi);
-                let f = (v_is - braking_speed(m, g.a_sh, g.p_sh)) * v_sh / v_is - pull * m / l;
-                if f > 0.0 {
+                if balance(m, v_t, v_sh, pull, &g) > 0.0 {
                     lo = m
                 } else {
                     hi = m
@@ -199,12 +219,22 @@ mod tests {
             }
             assert!((x - lo).abs() < 1e-9, "{x} against {lo}");
         }
-        let reach = stopping_distance(5.0, g.a_sh, g.p_sh);
+        let reach = stopping_distance(5.0, unit.a_sh, unit.p_sh);
         assert!(
-            (settling_offset(3.0, 4.0, 0.0, l, &g) - reach).abs() < 1e-12,
+            (settling_offset(3.0, 4.0, 0.0, l, &unit) - reach).abs() < 1e-12,
             "no pull"
         );
-        assert_eq!(settling_offset(0.0, 0.0, 1.0, l, &g), 0.0);
+        assert_eq!(
+            settling_offset(3.0, 4.0, -2.0, l, &unit),
+            settling_offset(3.0, 4.0, 0.0, l, &unit),
+            "a pull away from the face is none"
+        );
+        assert_eq!(settling_offset(0.0, 0.0, 1.0, l, &unit), 0.0);
+        assert_eq!(
+            settling_offset(3.0, 0.0, 1.0, l, &unit),
+            0.0,
+            "no shill speed"
+        );
     }
 
     #[test]
