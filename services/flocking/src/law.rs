@@ -194,12 +194,11 @@ pub fn agent_terms(
     // (The pull of goal, repulsion and attraction together predicted the settled clearance
     // worse: between approaches at one speed it spread by up to 0.56 m, the goal's by up to
     // 0.09 m; tests/flocking_calibration.rs also flies along a face with no pull at all.)
-    let pull = v_goal;
     radii.clear();
     radii.extend(
         shills
             .iter()
-            .map(|s| set.r0_sh.along(&me.vel, &pull, &s.normal, &params.shill)),
+            .map(|s| set.r0_sh.along(&me.vel, &v_goal, &s.normal, &params.shill)),
     );
     let (shills, r0) = (&shills[..], &radii[..]);
     Terms {
