@@ -8,18 +8,14 @@
 use crate::hvp::r_output_delta;
 use crate::kernel::{accumulate_grad, accumulate_weights, affine, affine_add, back, back_add};
 use crate::maml::Task;
-use crate::mlp::{activate, activation_slope, output_delta, tanh_backward, Mlp};
+use crate::mlp::{activation_slope, output_delta, Mlp, Tape};
 use crate::real::Real;
 
 /// The stacked support pass of a group: activations, δ and δWᵀ per layer, and each task's
 /// support gradient.
 struct Stacked<R> {
-    /// Activations `[x, a_1, ..., a_L]`, the tasks' rows one after another.
-    acts: Vec<Vec<R>>,
-    /// δ_l per layer, stacked.
-    deltas: Vec<Vec<R>>,
-    /// δ_l W_lᵀ (layers after the first), stacked.
-    back: Vec<Vec<R>>,
+    /// Activations, δ_l and δ_l W_lᵀ of every layer, the tasks' rows one after another.
+    tape: Tape<R>,
     /// ∇L_s,t(θ) per task.
     grads: Vec<Vec<R>>,
     /// The support labels, stacked.
@@ -48,28 +44,11 @@ impl Mlp {
             x.extend_from_slice(&t.support.x[..n * d_in]);
             y.extend_from_slice(&t.support.y[..n * d_out]);
         }
-        let mut acts = vec![x];
-        for (li, l) in self.layers.iter().enumerate() {
-            let mut z = vec![R::default(); rows_all * l.dout];
-            let b = &params[l.b..l.b + l.dout];
-            affine(
-                &acts[li],
-                &params[l.w..l.b],
-                Some(b),
-                rows_all,
-                l.din,
-                l.dout,
-                &mut z,
-            );
-            activate(li == nl - 1, &mut z);
-            acts.push(z);
-        }
+        let acts = self.trace(params, &x, rows_all);
         let mut delta = output_delta(&acts[nl], &y, n);
         let mut s = Stacked {
-            deltas: vec![Vec::new(); nl],
-            back: vec![Vec::new(); nl],
+            tape: Tape::of_layers(nl),
             grads: vec![vec![R::default(); self.n_params()]; tasks.len()],
-            acts: Vec::new(),
             ys: Vec::new(),
         };
         for li in (0..nl).rev() {
@@ -79,24 +58,9 @@ impl Mlp {
                 let a = rows(&acts[li], t, n, l.din);
                 accumulate_grad(a, rows(&delta, t, n, l.dout), n, l.din, l.dout, gw, gb);
             }
-            if li > 0 {
-                let mut back_d = vec![R::default(); rows_all * l.din];
-                back(
-                    &delta,
-                    &params[l.w..l.b],
-                    rows_all,
-                    l.din,
-                    l.dout,
-                    &mut back_d,
-                );
-                let prev = tanh_backward(&back_d, &acts[li]);
-                s.back[li] = back_d;
-                s.deltas[li] = std::mem::replace(&mut delta, prev);
-            } else {
-                s.deltas[li] = std::mem::take(&mut delta);
-            }
+            self.step_back(li, params, rows_all, &acts, &mut delta, &mut s.tape);
         }
-        s.acts = acts;
+        s.tape.acts = acts;
         s.ys = y;
         s
     }
@@ -109,7 +73,7 @@ impl Mlp {
         let nl = self.layers.len();
         let tasks = vs.len();
         let rows_all = tasks * n;
-        let acts = &s.acts;
+        let acts = &s.tape.acts;
         // Forward: R{z_l} = R{a_{l-1}} W_l + a_{l-1} V_W + V_b, R{a_0} = 0; R{a_l} = f'(z_l) R{z_l}.
         let mut r_acts: Vec<Vec<R>> = vec![Vec::new()];
         for (li, l) in self.layers.iter().enumerate() {
@@ -144,7 +108,7 @@ impl Mlp {
         let mut hv = vec![zero; self.n_params()];
         for li in (0..nl).rev() {
             let l = self.layers[li];
-            let delta = &s.deltas[li];
+            let delta = &s.tape.deltas[li];
             let (hw, hb) = hv[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
             // Σ_t R{g_W,t} = Σ_t R{a}ᵀ δ + aᵀ R{δ}: the tasks' rows stacked, summed in one
             // product (R{a_0} = 0 adds nothing); R{g_b} = Σ R{δ}.
@@ -167,7 +131,7 @@ impl Mlp {
                     let out = rows_mut(&mut back_r, t, n, l.din);
                     back_add(d_t, &v[l.w..l.b], n, l.din, l.dout, out);
                 }
-                let (a, ra, back_d) = (&acts[li], &r_acts[li], &s.back[li]);
+                let (a, ra, back_d) = (&acts[li], &r_acts[li], &s.tape.back[li]);
                 // δ_{l-1} = (δ Wᵀ) t', t' = 1 − a²; R{t'} = −2 a R{a}.
                 r_delta = (0..rows_all * l.din)
                     .map(|k| {

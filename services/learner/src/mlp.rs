@@ -39,6 +39,17 @@ pub struct Tape<R> {
     pub(crate) back: Vec<Vec<R>>,
 }
 
+impl<R: Clone> Tape<R> {
+    /// A tape for `nl` layers, before the backward pass fills it.
+    pub(crate) fn of_layers(nl: usize) -> Self {
+        Self {
+            acts: Vec::new(),
+            deltas: vec![Vec::new(); nl],
+            back: vec![Vec::new(); nl],
+        }
+    }
+}
+
 /// The architecture (layer sizes); parameters are a separate flat vector.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Mlp {
@@ -215,27 +226,38 @@ impl Mlp {
             / n as f64;
         let mut grad = vec![R::default(); self.n_params()];
         let mut delta = output_delta(out, batch.y, n);
-        let mut tape = Tape {
-            deltas: vec![Vec::new(); nl],
-            back: vec![Vec::new(); nl],
-            acts: Vec::new(),
-        };
+        let mut tape = Tape::of_layers(nl);
         for li in (0..nl).rev() {
             let l = self.layers[li];
             let (gw, gb) = grad[l.w..l.b + l.dout].split_at_mut(l.din * l.dout);
             accumulate_grad(&acts[li], &delta, n, l.din, l.dout, gw, gb);
-            if li > 0 {
-                let mut back_d = vec![R::default(); n * l.din];
-                back(&delta, &params[l.w..l.b], n, l.din, l.dout, &mut back_d);
-                let prev = tanh_backward(&back_d, &acts[li]);
-                tape.back[li] = back_d;
-                tape.deltas[li] = std::mem::replace(&mut delta, prev);
-            } else {
-                tape.deltas[li] = std::mem::take(&mut delta);
-            }
+            self.step_back(li, params, n, &acts, &mut delta, &mut tape);
         }
         tape.acts = acts;
         (loss, grad, tape)
+    }
+
+    /// Moves δ of layer `li` (over `n` rows) one layer back, δ ← f'(a_li) ⊙ δ W_liᵀ, and
+    /// keeps on `tape` the layer's δ and δ W_liᵀ (the first layer keeps δ alone).
+    pub(crate) fn step_back<R: Real>(
+        &self,
+        li: usize,
+        params: &[R],
+        n: usize,
+        acts: &[Vec<R>],
+        delta: &mut Vec<R>,
+        tape: &mut Tape<R>,
+    ) {
+        if li == 0 {
+            tape.deltas[0] = std::mem::take(delta);
+            return;
+        }
+        let l = self.layers[li];
+        let mut back_d = vec![R::default(); n * l.din];
+        back(delta, &params[l.w..l.b], n, l.din, l.dout, &mut back_d);
+        let prev = tanh_backward(&back_d, &acts[li]);
+        tape.back[li] = back_d;
+        tape.deltas[li] = std::mem::replace(delta, prev);
     }
 
     /// The gradient ∇L(θ) alone.
