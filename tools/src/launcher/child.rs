@@ -126,6 +126,11 @@ impl Supervised {
             .arg(run_id)
             .arg("--base-dir")
             .arg(base_dir);
+        if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
+            // The planner's conic fallback calls LAPACK on 6 x 6 matrices: OpenBLAS's worker
+            // threads only spin (sched_yield) on the cores the other services need.
+            cmd.env("OPENBLAS_NUM_THREADS", "1");
+        }
         cmd.stdin(Stdio::null())
             .stdout(Stdio::from(log))
             .stderr(Stdio::from(err))

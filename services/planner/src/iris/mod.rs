@@ -4,6 +4,7 @@
 //! ellipsoid inscribed in the polytope so far), in the order Drake's `Iris()` uses so that the
 //! regions match the Drake peer (`shared/peers/iris`) face for face.
 
+mod barrier;
 mod closest;
 mod intersect;
 mod mvie;

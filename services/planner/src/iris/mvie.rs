@@ -6,13 +6,16 @@
 //!                      t_i <= log Z_ii                     (an exponential cone each)
 //!
 //! whose optimum has sum_i log Z_ii = log det C. The polytope is first shifted to a point
-//! inside it and scaled so that the unknowns are of order one, and the solver's optimum is
+//! inside it and scaled so that the unknowns are of order one. The program is first solved by
+//! a barrier method on the same objective and faces ([`super::barrier`], much faster on these
+//! small problems); clarabel solves it when that method does not converge. Either optimum is
 //! refined by a Newton polish on the optimality conditions ([`super::polish`]).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, DVector};
 
+use super::barrier;
 use super::polish::polish;
 use super::region::Ellipsoid;
 use super::IrisError;
@@ -144,8 +147,15 @@ pub(crate) fn mvie_from(
     }
     // Scale: the geometric mean of the slacks.
     let scale = (rows.iter().map(|(_, s)| s.ln()).sum::<f64>() / rows.len().max(1) as f64).exp();
-    let (mut cmat, mut dvec, _) = solve_scaled(n, &rows, scale)?;
     let scaled: Vec<(Vec<f64>, f64)> = rows.iter().map(|(a, s)| (a.clone(), s / scale)).collect();
+    // The barrier method first (a tenth of the time); the conic program when it gives up.
+    let (mut cmat, mut dvec) = match barrier::solve(n, &scaled) {
+        Some(found) => found,
+        None => {
+            let (c, d, _) = solve_scaled(n, &rows, scale)?;
+            (c, d)
+        }
+    };
     if let Some((pc, pd)) = polish(&scaled, &cmat, &dvec) {
         cmat = pc;
         dvec = pd;
@@ -288,6 +298,65 @@ fn solve_scaled(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A random polytope about the origin in dimension `n`: `m` unit rows with slacks in
+    /// [0.2, 3] (bounded: the rows include +-e_k), shifted into the form the solvers take.
+    fn random_rows(n: usize, m: usize, seed: u64) -> Vec<(Vec<f64>, f64)> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut rows = Vec::new();
+        for k in 0..n {
+            for sign in [1.0, -1.0] {
+                let mut a = vec![0.0; n];
+                a[k] = sign;
+                rows.push((a, rng.random_range(0.5..3.0)));
+            }
+        }
+        while rows.len() < m {
+            let a: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if norm < 0.1 {
+                continue;
+            }
+            rows.push((
+                a.iter().map(|v| v / norm).collect(),
+                rng.random_range(0.2..3.0),
+            ));
+        }
+        rows
+    }
+
+    /// The barrier method against clarabel on the conic form, the independent oracle: on 60
+    /// random polytopes in 2-D and 3-D both reach the same log det C (to 1e-6) and, polished,
+    /// the same ellipsoid (to 1e-8).
+    #[test]
+    fn the_barrier_method_finds_clarabels_ellipsoid() {
+        let mut polished = 0;
+        for seed in 0..60u64 {
+            let n = 2 + (seed % 2) as usize;
+            let rows = random_rows(n, 6 + (seed % 15) as usize, seed);
+            let (cb, db) = barrier::solve(n, &rows).expect("the barrier method converges");
+            let (cc, dc, logdet) = solve_scaled(n, &rows, 1.0).unwrap();
+            let ld_barrier = cb.determinant().ln();
+            assert!(
+                (ld_barrier - logdet).abs() < 1e-6,
+                "seed {seed}: log det {ld_barrier} (barrier) vs {logdet} (clarabel)"
+            );
+            assert!(
+                (&cb - &cc).abs().max() < 1e-3,
+                "seed {seed}: C {cb} vs {cc}"
+            );
+            assert!((&db - &dc).norm() < 1e-3, "seed {seed}: d {db} vs {dc}");
+            if let (Some((pb, qb)), Some((pc, qc))) =
+                (polish(&rows, &cb, &db), polish(&rows, &cc, &dc))
+            {
+                polished += 1;
+                assert!((&pb - &pc).abs().max() < 1e-8, "seed {seed}: {pb} vs {pc}");
+                assert!((&qb - &qc).norm() < 1e-8, "seed {seed}");
+            }
+        }
+        assert!(polished >= 40, "only {polished} of 60 polished both ways");
+    }
 
     #[test]
     fn the_unit_square_holds_the_unit_disc() {
