@@ -47,16 +47,17 @@ pub fn finite(message: &'static str, field: &str, values: &[f64]) -> Result<(), 
     }
 }
 
-/// Fails unless every 3-vector is finite.
+/// Fails unless every 3-vector is finite (the field is named only when one is not: a valid
+/// message is checked without allocating).
 pub fn finite3(
     message: &'static str,
     field: &str,
     values: &[[f64; 3]],
 ) -> Result<(), ValidationError> {
-    for (i, v) in values.iter().enumerate() {
-        finite(message, &format!("{field}[{i}]"), v)?;
+    match values.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
+        None => Ok(()),
+        Some(i) => finite(message, &format!("{field}[{i}]"), &values[i]),
     }
-    Ok(())
 }
 
 /// Fails unless `0 <= count <= max`.

@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use super::message;
 use crate::limits::{MAX_ROBOTS, N_BEHAVIOURS, N_FEATURES};
-use crate::validate::{count, finite, finite3, Validate, ValidationError};
+use crate::validate::{count, finite, Validate, ValidationError};
 use crate::{describe, Header};
 
 /// Bits of [`RobotState::flags`].
@@ -88,18 +88,20 @@ impl Validate for State {
         count(M, "n_robots", self.n_robots, MAX_ROBOTS)?;
         finite(M, "sim_time", &[self.sim_time])?;
         for (i, r) in self.active().iter().enumerate() {
-            finite3(
-                M,
-                &format!("robots[{i}]"),
-                &[
-                    r.pos,
-                    r.vel,
-                    r.meas_pos,
-                    r.meas_vel,
-                    r.shared_pos,
-                    r.shared_vel,
-                ],
-            )?;
+            let vectors = [
+                ("pos", &r.pos),
+                ("vel", &r.vel),
+                ("meas_pos", &r.meas_pos),
+                ("meas_vel", &r.meas_vel),
+                ("shared_pos", &r.shared_pos),
+                ("shared_vel", &r.shared_vel),
+            ];
+            // Named (and so allocated) only when a value is not finite.
+            for (name, v) in vectors {
+                if !v.iter().all(|x| x.is_finite()) {
+                    finite(M, &format!("robots[{i}].{name}"), v)?;
+                }
+            }
             if r.flags & !robot_flags::ALL != 0 {
                 return Err(ValidationError::new(
                     M,
@@ -110,5 +112,31 @@ impl Validate for State {
         }
         finite(M, "behaviour", &self.behaviour)?;
         finite(M, "features", &self.features)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_nan_is_refused_naming_the_robot_the_vector_and_the_component() {
+        let mut st = crate::zeroed_box::<State>();
+        st.n_robots = 3;
+        st.header.source = crate::SourceId::Physics as u32;
+        assert_eq!(st.validate(), Ok(()));
+        st.robots[2].meas_vel[1] = f64::NAN;
+        let e = st.validate().unwrap_err();
+        assert_eq!(
+            (e.message, e.field.as_str()),
+            ("State", "robots[2].meas_vel[1]")
+        );
+        st.robots[2].meas_vel[1] = 0.0;
+        st.robots[1].pos[0] = f64::INFINITY;
+        assert_eq!(st.validate().unwrap_err().field, "robots[1].pos[0]");
+        // Robots past n_robots are not in use and not checked.
+        st.robots[1].pos[0] = 0.0;
+        st.robots[3].vel[2] = f64::NAN;
+        assert_eq!(st.validate(), Ok(()));
     }
 }

@@ -179,6 +179,46 @@ impl NeighbourGrid {
         keep_nearest(out, k);
         out.sort_unstable_by(by_distance);
     }
+
+    /// Every agent j != i within horizontal distance `r` of `own` (agent `i`), in no
+    /// particular order; by checking every point when the grid was not built.
+    pub fn within(
+        &self,
+        i: usize,
+        own: &Vector3<f64>,
+        points: &[Vector3<f64>],
+        r: f64,
+        out: &mut Vec<Near>,
+    ) {
+        out.clear();
+        let mut visit = |j: usize| {
+            if j != i {
+                let distance = (own.xy() - points[j].xy()).norm();
+                if distance <= r {
+                    out.push(Near { index: j, distance });
+                }
+            }
+        };
+        if self.n < BRUTE_FORCE_BELOW {
+            (0..points.len()).for_each(visit);
+            return;
+        }
+        // A point within r lies at most ceil(r / cell) cells away on each axis; only cells of
+        // the grid (the agents' bounding box) are visited.
+        let (cx, cy) = key(own, self.cell);
+        let reach = (r / self.cell).ceil().min(i64::MAX as f64 / 4.0) as i64;
+        let (x0, y0) = self.origin;
+        let (x1, y1) = (x0 + self.dims.0 - 1, y0 + self.dims.1 - 1);
+        for y in (cy.saturating_sub(reach)).max(y0)..=(cy.saturating_add(reach)).min(y1) {
+            for x in (cx.saturating_sub(reach)).max(x0)..=(cx.saturating_add(reach)).min(x1) {
+                if let Some(s) = self.slot((x, y)) {
+                    self.members[self.start[s]..self.start[s + 1]]
+                        .iter()
+                        .for_each(|&j| visit(j));
+                }
+            }
+        }
+    }
 }
 
 fn key(p: &Vector3<f64>, cell: f64) -> (i64, i64) {
@@ -211,6 +251,36 @@ mod tests {
                     g.nearest(i, &own, &pts, k, r_c, &mut a);
                     brute_force(i, &own, &pts, k, r_c, &mut b);
                     assert_eq!(a, b, "n {n} agent {i} k {k}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn within_finds_every_point_in_the_radius() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for n in [5usize, 40, 300] {
+            let pts: Vec<Vector3<f64>> = (0..n)
+                .map(|_| {
+                    Vector3::new(
+                        rng.random_range(-50.0..100.0),
+                        rng.random_range(0.0..60.0),
+                        rng.random_range(0.0..30.0),
+                    )
+                })
+                .collect();
+            let g = NeighbourGrid::new(&pts, 6.0);
+            let mut got = Vec::new();
+            for r in [0.0, 2.5, 6.0, 17.3, 1e9] {
+                for (i, p) in pts.iter().enumerate() {
+                    let own = p + Vector3::new(-0.4, 0.7, 3.0);
+                    g.within(i, &own, &pts, r, &mut got);
+                    let mut found: Vec<usize> = got.iter().map(|m| m.index).collect();
+                    found.sort_unstable();
+                    let want: Vec<usize> = (0..n)
+                        .filter(|&j| j != i && (own.xy() - pts[j].xy()).norm() <= r)
+                        .collect();
+                    assert_eq!(found, want, "n {n} agent {i} r {r}");
                 }
             }
         }

@@ -9,6 +9,7 @@ pub mod alignment;
 pub mod attraction;
 pub mod braking_curve;
 pub mod cap;
+pub mod cluster;
 pub mod goal;
 pub mod grid;
 pub mod height;

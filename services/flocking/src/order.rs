@@ -1,10 +1,14 @@
 //! Order parameters (spec/flocking.md section 6): evaluated on true states every metric step
 //! and time-averaged over the steady part t ≥ t_0.
 
+use std::collections::BTreeSet;
+
 use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::braking_curve::stopping_distance;
+use crate::cluster;
+use crate::grid::NeighbourGrid;
 use crate::law::Params;
 use crate::mapping::Setpoints;
 use crate::preference::{HumanPreference, RANGES};
@@ -90,7 +94,8 @@ pub struct OrderAccumulator {
     sums: OrderReport,
     near_sum: f64,
     min_count: u64,
-    in_contact: Vec<bool>,
+    /// Pairs (i < j) closer than r_coll at the last step.
+    in_contact: BTreeSet<(usize, usize)>,
 }
 
 fn norm(i: usize, x: f64) -> f64 {
@@ -110,7 +115,7 @@ impl OrderAccumulator {
             },
             near_sum: 0.0,
             min_count: 0,
-            in_contact: Vec::new(),
+            in_contact: BTreeSet::new(),
         }
     }
 
@@ -141,32 +146,37 @@ impl OrderAccumulator {
                 + params.alignment.r0_fr
                 + stopping_distance(set.v_flock, params.alignment.a_fr, params.alignment.p_fr),
         );
-        if self.in_contact.len() != n * n {
-            self.in_contact = vec![false; n * n];
-        }
-        let mut parent: Vec<usize> = (0..n).collect();
+        // Nearest neighbours, contacts and the closest pair: only pairs within a horizontal
+        // radius R = max(r_coll, d_0) matter, with d_0 the 3-D distance of some agent to its
+        // horizontal nearest neighbour (no closer pair lies further apart horizontally).
+        let grid = NeighbourGrid::new(pos, self.cfg.r_coll.max(1.0));
+        let span = bounding_span(pos) + 1.0;
+        let mut near = Vec::new();
         let mut nn = vec![f64::INFINITY; n];
-        let mut colliding = 0u64;
+        let mut d0 = f64::INFINITY;
         for i in 0..n {
-            for j in (i + 1)..n {
+            grid.nearest(i, &pos[i], pos, 1, span, &mut near);
+            if let Some(m) = near.first() {
+                nn[i] = m.distance;
+                d0 = d0.min((pos[i] - pos[m.index]).norm());
+            }
+        }
+        let radius = self.cfg.r_coll.max(if d0.is_finite() { d0 } else { 0.0 });
+        let mut touching = BTreeSet::new();
+        for i in 0..n {
+            grid.within(i, &pos[i], pos, radius, &mut near);
+            for j in near.iter().map(|m| m.index).filter(|&j| j > i) {
                 let d = (pos[i] - pos[j]).norm();
-                let h = (pos[i].xy() - pos[j].xy()).norm();
-                nn[i] = nn[i].min(h);
-                nn[j] = nn[j].min(h);
                 self.sums.min_pair_distance = self.sums.min_pair_distance.min(d);
-                let touching = d < self.cfg.r_coll;
-                if touching && !self.in_contact[i * n + j] {
-                    self.sums.collision_events += 1;
-                }
-                self.in_contact[i * n + j] = touching;
-                colliding += u64::from(touching);
-                if d < r_cl {
-                    let (a, b) = (find(&mut parent, i), find(&mut parent, j));
-                    parent[a.max(b)] = a.min(b);
+                if d < self.cfg.r_coll {
+                    touching.insert((i, j));
                 }
             }
         }
-        let roots: Vec<usize> = (0..n).map(|i| find(&mut parent, i)).collect();
+        self.sums.collision_events += touching.difference(&self.in_contact).count() as u64;
+        let colliding = touching.len() as u64;
+        self.in_contact = touching;
+        let roots = cluster::roots(pos, r_cl);
         let mut size = vec![0usize; n];
         for &r in &roots {
             size[r] += 1;
@@ -188,22 +198,24 @@ impl OrderAccumulator {
         } else {
             0.0
         };
-        // Velocity correlation inside clusters, per agent.
+        // Velocity correlation inside clusters, per agent: the mean of û_i . û_j over the
+        // others j of its cluster (û = 0 for an agent at rest), from the cluster's sum of û.
+        let unit: Vec<Vector3<f64>> = vel
+            .iter()
+            .zip(&speeds)
+            .map(|(v, s)| if *s > 0.0 { v / *s } else { Vector3::zeros() })
+            .collect();
+        let mut unit_sum = vec![Vector3::zeros(); n];
+        for i in 0..n {
+            unit_sum[roots[i]] += unit[i];
+        }
         let (mut corr, mut counted) = (0.0, 0usize);
         for i in 0..n {
             let k = size[roots[i]];
             if k < 2 {
                 continue;
             }
-            let mut c = 0.0;
-            for j in 0..n {
-                if j != i && roots[j] == roots[i] {
-                    let d = speeds[i] * speeds[j];
-                    if d > 0.0 {
-                        c += vel[i].dot(&vel[j]) / d;
-                    }
-                }
-            }
+            let c = unit[i].dot(&(unit_sum[roots[i]] - unit[i]));
             corr += c / (k - 1) as f64;
             counted += 1;
         }
@@ -285,12 +297,17 @@ impl OrderAccumulator {
     }
 }
 
-fn find(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
+/// The diagonal of the agents' horizontal bounding box: no two are further apart.
+fn bounding_span(pos: &[Vector3<f64>]) -> f64 {
+    let (mut lo, mut hi) = (
+        Vector3::repeat(f64::INFINITY),
+        Vector3::repeat(f64::NEG_INFINITY),
+    );
+    for p in pos {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
     }
-    i
+    (hi.xy() - lo.xy()).norm()
 }
 
 #[cfg(test)]
