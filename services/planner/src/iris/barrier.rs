@@ -190,7 +190,11 @@ impl<const N: usize, const P: usize> Faces<N, P> {
 /// origin) by the barrier method; None when it does not converge within [`MAX_STEPS`]
 /// Newton steps (or n > 3).
 pub(crate) fn solve(n: usize, rows: &[(Vec<f64>, f64)]) -> Option<(DMatrix<f64>, DVector<f64>)> {
-    if rows.is_empty() || rows.iter().any(|(a, s)| a.len() != n || s.is_nan() || *s <= 0.0) {
+    if rows.is_empty()
+        || rows
+            .iter()
+            .any(|(a, s)| a.len() != n || s.is_nan() || *s <= 0.0)
+    {
         return None;
     }
     fn dynamic<const N: usize, const P: usize>(
