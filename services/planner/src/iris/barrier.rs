@@ -32,23 +32,17 @@ fn c_index(j: usize, k: usize) -> usize {
 /// rows a_i with slacks s_i > 0 at d = 0.
 struct Faces<const N: usize, const P: usize> {
     rows: Vec<(SVector<f64, N>, f64)>,
-    /// The symmetric basis matrices E_q of C's upper-triangle entries q < N (N + 1) / 2.
-    basis: Vec<SMatrix<f64, N, N>>,
 }
 
 impl<const N: usize, const P: usize> Faces<N, P> {
     const TRI: usize = N * (N + 1) / 2;
 
     fn new(rows: &[(Vec<f64>, f64)]) -> Self {
-        let basis = (0..Self::TRI)
-            .map(|q| SMatrix::from_fn(|j, k| if c_index(j, k) == q { 1.0 } else { 0.0 }))
-            .collect();
         Self {
             rows: rows
                 .iter()
                 .map(|(a, s)| (SVector::from_column_slice(a), *s))
                 .collect(),
-            basis,
         }
     }
 
@@ -89,21 +83,45 @@ impl<const N: usize, const P: usize> Faces<N, P> {
         x: &SVector<f64, P>,
     ) -> Option<(SVector<f64, P>, SMatrix<f64, P, P>)> {
         let (c, d) = Self::unpack(x);
-        let c_inv = c.cholesky()?.inverse();
+        let g_inv = c.cholesky()?.inverse();
         let mut grad = SVector::<f64, P>::zeros();
         let mut hess = SMatrix::<f64, P, P>::zeros();
-        // -log det C: gradient -tr(C^-1 E_q), Hessian tr(C^-1 E_q C^-1 E_r).
-        let m: Vec<SMatrix<f64, N, N>> = self.basis.iter().map(|e| c_inv * e).collect();
-        for q in 0..Self::TRI {
-            grad[q] = -m[q].trace();
-            for r in 0..=q {
-                let h = (m[q] * m[r]).trace();
-                hess[(q, r)] = h;
-                hess[(r, q)] = h;
+        // -log det C: gradient -tr(C^-1 E_q), Hessian tr(C^-1 E_q C^-1 E_r), where E_q is
+        // e_j e_k^T + e_k e_j^T (or e_j e_j^T on the diagonal) and
+        // tr(G e_a e_b^T G e_c e_d^T) = G_da G_bc.
+        for k in 0..N {
+            for j in 0..=k {
+                let q = c_index(j, k);
+                grad[q] = if j == k {
+                    -g_inv[(j, j)]
+                } else {
+                    -2.0 * g_inv[(j, k)]
+                };
+                for l in 0..N {
+                    for i in 0..=l {
+                        let r = c_index(i, l);
+                        if r > q {
+                            continue;
+                        }
+                        let h = match (j == k, i == l) {
+                            (true, true) => g_inv[(j, i)] * g_inv[(j, i)],
+                            (true, false) => 2.0 * g_inv[(j, i)] * g_inv[(j, l)],
+                            (false, true) => 2.0 * g_inv[(i, j)] * g_inv[(i, k)],
+                            (false, false) => {
+                                2.0 * (g_inv[(k, i)] * g_inv[(j, l)]
+                                    + g_inv[(k, l)] * g_inv[(j, i)])
+                            }
+                        };
+                        hess[(q, r)] = h;
+                    }
+                }
             }
         }
-        // Each face: u = s - a.d and w = C a, barrier -log(u^2 - |w|^2) / t, with the rows
-        // ju = du/dx and jw = dw/dx.
+        // Each face: u = s - a.d and w = C a, barrier -log(u^2 - |w|^2) / t. With z = (u, w),
+        // Q = diag(1, -1, ..., -1) and J = dz/dx: gradient -2 J^T Q z / g, Hessian
+        // 4 (J^T Q z)(J^T Q z)^T / g^2 - 2 J^T Q J / g. J is sparse: du/dd_k = -a_k and
+        // dw_j/dC_jk = a_k, so J^T Q z and J^T Q J are formed entry by entry.
+        let tri = Self::TRI;
         for (a, s) in &self.rows {
             let w = c * a;
             let u = s - a.dot(&d);
@@ -111,21 +129,40 @@ impl<const N: usize, const P: usize> Faces<N, P> {
             if u <= 0.0 || g <= 0.0 {
                 return None;
             }
-            let mut ju = SVector::<f64, P>::zeros();
-            let mut jw = SMatrix::<f64, N, P>::zeros();
+            let mut v = SVector::<f64, P>::zeros();
             for k in 0..N {
-                ju[Self::TRI + k] = -a[k];
+                v[tri + k] = -a[k] * u;
                 for j in 0..N {
-                    jw[(j, c_index(j, k))] += a[k];
+                    v[c_index(j, k)] -= a[k] * w[j];
                 }
             }
-            // With z = (u, w) and Q = diag(1, -1, ..., -1): gradient -2 J^T Q z / g, Hessian
-            // 4 (J^T Q z)(J^T Q z)^T / g^2 - 2 J^T Q J / g.
-            let jt_qz = ju * u - jw.transpose() * w;
-            grad -= jt_qz * (2.0 / (g * t));
-            hess += jt_qz * jt_qz.transpose() * (4.0 / (g * g * t));
-            hess -= (ju * ju.transpose() - jw.transpose() * jw) * (2.0 / (g * t));
+            let outer = 4.0 / (g * g * t);
+            let inner = 2.0 / (g * t);
+            grad -= v * inner;
+            for q in 0..P {
+                for r in 0..=q {
+                    hess[(q, r)] += outer * v[q] * v[r];
+                }
+            }
+            // -(2 / g t) (ju ju^T - jw^T jw): the d block a a^T, the C block sum over rows j.
+            for k in 0..N {
+                for l in 0..=k {
+                    hess[(tri + k, tri + l)] -= inner * a[k] * a[l];
+                }
+            }
+            for j in 0..N {
+                for k in 0..N {
+                    let q = c_index(j, k);
+                    for l in 0..N {
+                        let r = c_index(j, l);
+                        if r <= q {
+                            hess[(q, r)] += inner * a[k] * a[l];
+                        }
+                    }
+                }
+            }
         }
+        hess.fill_upper_triangle_with_lower_triangle();
         Some((grad, hess))
     }
 
@@ -145,7 +182,8 @@ impl<const N: usize, const P: usize> Faces<N, P> {
         let mut t = 1.0;
         let mut steps = 0;
         loop {
-            // Centre for this t.
+            // Centre for this t (F_t at x, once known, is kept for the line search).
+            let mut f_x = None;
             loop {
                 let (grad, hess) = self.derivatives(t, &x)?;
                 let step = hess.cholesky()?.solve(&(-grad));
@@ -161,13 +199,17 @@ impl<const N: usize, const P: usize> Faces<N, P> {
                     return None;
                 }
                 // Backtracking: stay inside, then ask for an Armijo decrease.
-                let f0 = self.value(t, &x)?;
+                let f0 = match f_x {
+                    Some(f) => f,
+                    None => self.value(t, &x)?,
+                };
                 let mut alpha = 1.0;
                 loop {
                     let next = x + step * alpha;
                     if let Some(f) = self.value(t, &next) {
                         if f <= f0 - 0.25 * alpha * decrement {
                             x = next;
+                            f_x = Some(f);
                             break;
                         }
                     }
@@ -264,6 +306,56 @@ mod tests {
             "{}",
             c.determinant()
         );
+    }
+
+    /// The gradient and Hessian against central differences of F_t and of the gradient, in
+    /// 2-D and 3-D at points off the central path.
+    #[test]
+    fn the_derivatives_are_those_of_the_barrier() {
+        fn check<const N: usize, const P: usize>(rows: &[(Vec<f64>, f64)], x: SVector<f64, P>) {
+            let faces = Faces::<N, P>::new(rows);
+            let t = 3.7;
+            let (grad, hess) = faces.derivatives(t, &x).expect("x is inside");
+            let h = 1e-6;
+            for q in 0..P {
+                let mut up = x;
+                let mut down = x;
+                up[q] += h;
+                down[q] -= h;
+                let fd =
+                    (faces.value(t, &up).unwrap() - faces.value(t, &down).unwrap()) / (2.0 * h);
+                assert!(
+                    (fd - grad[q]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "grad[{q}]: {} vs {fd}",
+                    grad[q]
+                );
+                let (g_up, _) = faces.derivatives(t, &up).unwrap();
+                let (g_down, _) = faces.derivatives(t, &down).unwrap();
+                for r in 0..P {
+                    let fd = (g_up[r] - g_down[r]) / (2.0 * h);
+                    let got = hess[(r, q)];
+                    assert!(
+                        (fd - got).abs() < 1e-5 * (1.0 + fd.abs()),
+                        "hess[{r},{q}]: {got} vs {fd}"
+                    );
+                }
+            }
+        }
+        let s3 = 3f64.sqrt();
+        let tetra = [
+            (vec![0.0, 0.0, -1.0], 1.0),
+            (vec![2.0 * 2f64.sqrt() / 3.0, 0.0, 1.0 / 3.0], 1.2),
+            (vec![-2f64.sqrt() / 3.0, 2f64.sqrt() / s3, 1.0 / 3.0], 0.9),
+            (vec![-2f64.sqrt() / 3.0, -2f64.sqrt() / s3, 1.0 / 3.0], 1.1),
+        ];
+        // C = [[0.3, 0.05, -0.02], [0.05, 0.25, 0.04], [-0.02, 0.04, 0.2]], d = (0.05, -0.03, 0.02).
+        let x3 = SVector::<f64, 9>::from_column_slice(&[
+            0.3, 0.05, 0.25, -0.02, 0.04, 0.2, 0.05, -0.03, 0.02,
+        ]);
+        check::<3, 9>(&tetra, x3);
+        let square = box_rows(&[1.0, 0.7]);
+        let x2 = SVector::<f64, 5>::from_column_slice(&[0.4, 0.1, 0.3, 0.1, -0.05]);
+        check::<2, 5>(&square, x2);
     }
 
     #[test]
