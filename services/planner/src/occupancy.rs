@@ -196,20 +196,24 @@ impl Occupancy {
 
     /// Blocks the cells whose square reaches closer than the margin to the domain's side.
     fn block_edges(&mut self) {
-        let d = self.domain;
-        let eps = 1e-9 * self.cell;
         for row in 0..self.rows {
             for col in 0..self.cols {
-                let [x0, y0, x1, y1] = self.square(Cell { col, row });
-                if x0 < d.lower[0] + self.margin - eps
-                    || y0 < d.lower[1] + self.margin - eps
-                    || x1 > d.upper[0] - self.margin + eps
-                    || y1 > d.upper[1] - self.margin + eps
-                {
+                if self.near_edge(Cell { col, row }) {
                     self.floor[row * self.cols + col] = f64::INFINITY;
                 }
             }
         }
+    }
+
+    /// Whether the square of cell `c` reaches closer than the margin to the domain's side.
+    fn near_edge(&self, c: Cell) -> bool {
+        let d = self.domain;
+        let eps = 1e-9 * self.cell;
+        let [x0, y0, x1, y1] = self.square(c);
+        x0 < d.lower[0] + self.margin - eps
+            || y0 < d.lower[1] + self.margin - eps
+            || x1 > d.upper[0] - self.margin + eps
+            || y1 > d.upper[1] - self.margin + eps
     }
 
     /// Raises the floor of every cell the grown footprint of `o` overlaps.

@@ -14,6 +14,9 @@ pub struct MarginCache {
     /// Per piece: (column, row, distance) of the cells its footprint grown by the reach may
     /// touch.
     near: Vec<Vec<(usize, usize, f64)>>,
+    /// The cells near the domain's side at the reach: the only ones a smaller margin may
+    /// block there.
+    edge: Vec<Cell>,
 }
 
 impl MarginCache {
@@ -37,7 +40,11 @@ impl MarginCache {
                     .collect()
             })
             .collect();
-        Self { grid, near }
+        let edge = (0..grid.rows)
+            .flat_map(|row| (0..grid.cols).map(move |col| Cell { col, row }))
+            .filter(|&c| grid.near_edge(c))
+            .collect();
+        Self { grid, near, edge }
     }
 
     /// The largest margin served, m.
@@ -52,12 +59,24 @@ impl MarginCache {
         if m > self.grid.margin {
             return None;
         }
+        let base = &self.grid;
         let mut g = Occupancy {
+            origin: base.origin,
+            cell: base.cell,
             margin: m,
-            floor: vec![f64::NEG_INFINITY; self.grid.floor.len()],
-            ..self.grid.clone()
+            cols: base.cols,
+            rows: base.rows,
+            floor: vec![f64::NEG_INFINITY; base.floor.len()],
+            domain: base.domain,
+            obstacles: base.obstacles.clone(),
         };
-        g.block_edges();
+        // What block_edges would block: near the side at m implies near it at the reach.
+        for &c in &self.edge {
+            if g.near_edge(c) {
+                let i = g.index(c);
+                g.floor[i] = f64::INFINITY;
+            }
+        }
         for (o, near) in g.obstacles.iter().zip(&self.near) {
             // The cells from_site visits for this margin, then the same test and level.
             let [c0, c1, r0, r1] = g.reach_range(o, m);
