@@ -11,6 +11,43 @@ use crate::site::{Site, SiteBox};
 /// Side of a grid cell, m.
 const CELL: f64 = 10.0;
 
+/// Slack added to a footprint's bounds before they reject a point, m (far above rounding).
+const BOUNDS_SLACK: f64 = 1e-6;
+
+/// A footprint's containment test with its trigonometry done once.
+#[derive(Debug, Clone, Copy)]
+struct CoverTest {
+    bounds: [f64; 4],
+    sin_cos: (f64, f64),
+}
+
+impl CoverTest {
+    fn new(f: &crate::site::footprint::Rect) -> Self {
+        let a = f.aabb();
+        Self {
+            bounds: [
+                a[0] - BOUNDS_SLACK,
+                a[1] - BOUNDS_SLACK,
+                a[2] + BOUNDS_SLACK,
+                a[3] + BOUNDS_SLACK,
+            ],
+            sin_cos: f.yaw.sin_cos(),
+        }
+    }
+
+    /// [`Rect::contains`](crate::site::footprint::Rect::contains) of `f`, the same arithmetic.
+    fn contains(&self, f: &crate::site::footprint::Rect, [x, y]: [f64; 2]) -> bool {
+        let b = self.bounds;
+        if x < b[0] || y < b[1] || x > b[2] || y > b[3] {
+            return false;
+        }
+        let (s, c) = self.sin_cos;
+        let (dx, dy) = (x - f.center[0], y - f.center[1]);
+        let l = [c * dx + s * dy, -s * dx + c * dy];
+        l[0].abs() <= f.half[0] && l[1].abs() <= f.half[1]
+    }
+}
+
 /// The closest obstacle surface to a query point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Nearest {
@@ -27,6 +64,9 @@ pub struct Nearest {
 pub struct ObstacleField {
     shapes: Vec<(Cuboid, Pose)>,
     footprints: Vec<crate::site::footprint::Rect>,
+    /// Per piece: its footprint's bounds grown by [`BOUNDS_SLACK`] and (sin, cos) of its yaw,
+    /// so that a containment test rejects far points without trigonometry.
+    cover_tests: Vec<CoverTest>,
     origin: [f64; 2],
     cols: usize,
     rows: usize,
@@ -81,6 +121,7 @@ impl ObstacleField {
         starts.push(members.len() as u32);
         Self {
             shapes: site.boxes.iter().map(shape).collect(),
+            cover_tests: footprints.iter().map(CoverTest::new).collect(),
             footprints,
             origin: lo,
             cols,
@@ -193,12 +234,39 @@ impl ObstacleField {
             .min_by(|a, b| a.distance.total_cmp(&b.distance))
     }
 
+    /// How many of the ground `points` lie under some piece (each counted as [`Self::covers`]
+    /// would), testing only the pieces whose bounds meet the points' bounding box.
+    pub fn count_covered(&self, points: &[[f64; 2]]) -> usize {
+        let Some(&first) = points.first() else {
+            return 0;
+        };
+        let (lo, hi) = points.iter().fold((first, first), |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        });
+        let near: Vec<usize> = (0..self.cover_tests.len())
+            .filter(|&i| {
+                let b = self.cover_tests[i].bounds;
+                b[0] <= hi[0] && b[2] >= lo[0] && b[1] <= hi[1] && b[3] >= lo[1]
+            })
+            .collect();
+        points
+            .iter()
+            .filter(|&&p| {
+                near.iter()
+                    .any(|&i| self.cover_tests[i].contains(&self.footprints[i], p))
+            })
+            .count()
+    }
+
     /// True when the ground point `(x, y)` lies under some piece.
     pub fn covers(&self, x: f64, y: f64) -> bool {
         let (c, r) = self.cell_of(x, y);
         self.cell(c, r)
             .iter()
-            .any(|&i| self.footprints[i as usize].contains([x, y]))
+            .any(|&i| self.cover_tests[i as usize].contains(&self.footprints[i as usize], [x, y]))
     }
 }
 
@@ -231,6 +299,49 @@ mod tests {
                 "{p:?}: {a:?} vs {b:?}"
             );
         }
+    }
+
+    /// `covers` answers as `Rect::contains` of every piece: on random points and on points
+    /// on and a rounding step around every footprint's corners and edge midpoints.
+    #[test]
+    fn covers_equals_containment_in_some_footprint() {
+        let site = crate::site::generate(11);
+        let field = ObstacleField::new(&site);
+        let brute = |x: f64, y: f64| site.boxes.iter().any(|b| b.footprint().contains([x, y]));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        let mut points: Vec<[f64; 2]> = (0..20_000)
+            .map(|_| {
+                [
+                    rng.random_range(-20.0..420.0),
+                    rng.random_range(-20.0..420.0),
+                ]
+            })
+            .collect();
+        for b in &site.boxes {
+            let c = b.footprint().corners();
+            for k in 0..4 {
+                let (p, q) = (c[k], c[(k + 1) % 4]);
+                for v in [p, [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0]] {
+                    for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+                        let e = f64::EPSILON * v[0].abs().max(v[1].abs());
+                        points.push([v[0] + dx * e, v[1] + dy * e]);
+                    }
+                }
+            }
+        }
+        let mut covered = 0;
+        for &[x, y] in &points {
+            let want = brute(x, y);
+            assert_eq!(field.covers(x, y), want, "({x}, {y})");
+            covered += usize::from(want);
+        }
+        assert!(covered > 1000, "only {covered} points under a piece");
+        assert_eq!(field.count_covered(&points), covered);
+        for chunk in points.chunks(37) {
+            let want = chunk.iter().filter(|p| brute(p[0], p[1])).count();
+            assert_eq!(field.count_covered(chunk), want);
+        }
+        assert_eq!(field.count_covered(&[]), 0);
     }
 
     #[test]

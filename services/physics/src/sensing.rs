@@ -72,18 +72,24 @@ pub fn density(field: &ObstacleField, x: f64, y: f64) -> f64 {
     if field.is_empty() {
         return 0.0;
     }
+    let points = density_lattice(x, y);
+    field.count_covered(&points) as f64 / points.len() as f64
+}
+
+/// The ground points the density at `(x, y)` is sampled on: the lattice of
+/// [`DENSITY_LATTICE`] within [`DENSITY_RADIUS`].
+fn density_lattice(x: f64, y: f64) -> Vec<[f64; 2]> {
     let k = (DENSITY_RADIUS / DENSITY_LATTICE) as i32;
-    let (mut inside, mut covered) = (0u32, 0u32);
+    let mut points = Vec::with_capacity(((2 * k + 1) * (2 * k + 1)) as usize);
     for i in -k..=k {
         for j in -k..=k {
             let (dx, dy) = (i as f64 * DENSITY_LATTICE, j as f64 * DENSITY_LATTICE);
             if dx * dx + dy * dy <= DENSITY_RADIUS * DENSITY_RADIUS {
-                inside += 1;
-                covered += u32::from(field.covers(x + dx, y + dy));
+                points.push([x + dx, y + dy]);
             }
         }
     }
-    f64::from(covered) / f64::from(inside)
+    points
 }
 
 /// The 20-value feature vector I of spec/mpl.md section 2, each entry clipped to [-1, 1].
@@ -212,6 +218,40 @@ mod tests {
         assert_eq!(
             (f[7], f[11], f[15], f[16], f[17]),
             (0.0, 1.0, 1.0, 0.0, 0.0)
+        );
+    }
+
+    /// The density equals the share of lattice points `covers` finds under a piece, point by
+    /// point, at random centres of a generated site (and a few off it).
+    #[test]
+    fn density_counts_the_lattice_points_under_pieces() {
+        use rand::{Rng, SeedableRng};
+        let site = crate::site::generate(4);
+        let field = ObstacleField::new(&site);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut seen_partial = 0;
+        for _ in 0..300 {
+            let (x, y) = (
+                rng.random_range(-40.0..440.0),
+                rng.random_range(-40.0..440.0),
+            );
+            let (mut inside, mut covered) = (0u32, 0u32);
+            for i in -10..=10 {
+                for j in -10..=10 {
+                    let (dx, dy) = (f64::from(i) * 3.0, f64::from(j) * 3.0);
+                    if dx * dx + dy * dy <= 900.0 {
+                        inside += 1;
+                        covered += u32::from(field.covers(x + dx, y + dy));
+                    }
+                }
+            }
+            let want = f64::from(covered) / f64::from(inside);
+            assert_eq!(density(&field, x, y), want, "at ({x}, {y})");
+            seen_partial += usize::from(want > 0.0 && want < 1.0);
+        }
+        assert!(
+            seen_partial > 50,
+            "only {seen_partial} centres near a piece"
         );
     }
 }
