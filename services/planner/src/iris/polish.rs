@@ -80,17 +80,66 @@ impl Kkt<'_> {
         Some(out)
     }
 
+    /// The Jacobian of [`Kkt::residual`] at x, exact: with G = C^-1, w_i = C a_i, ρ_i = |w_i|
+    /// and u_i = w_i / ρ_i, dG = -G E_q G, du_i = (I - u_i u_i^T) E_q a_i / ρ_i and
+    /// dρ_i = u_i . E_q a_i for the symmetric basis matrix E_q of C's entry q.
     fn jacobian(&self, x: &DVector<f64>) -> Option<DMatrix<f64>> {
+        let n = self.n;
+        let tri = self.tri();
         let m = x.len();
+        let (c, _) = self.unpack(x);
+        let g = c.clone().try_inverse()?;
         let mut jac = DMatrix::zeros(m, m);
-        for col in 0..m {
-            let h = 1e-7 * (1.0 + x[col].abs());
-            let mut hi = x.clone();
-            let mut lo = x.clone();
-            hi[col] += h;
-            lo[col] -= h;
-            let diff = (self.residual(&hi)? - self.residual(&lo)?) / (2.0 * h);
-            jac.set_column(col, &diff);
+        // The entries (j, k), j <= k, of the basis matrices in packing order.
+        let entries: Vec<(usize, usize)> =
+            (0..n).flat_map(|k| (0..=k).map(move |j| (j, k))).collect();
+        let basis_times = |q: usize, v: &DVector<f64>| {
+            // E_q v for E_q = e_j e_k^T + e_k e_j^T (e_j e_j^T on the diagonal).
+            let (j, k) = entries[q];
+            let mut out = DVector::zeros(n);
+            out[j] += v[k];
+            if j != k {
+                out[k] += v[j];
+            }
+            out
+        };
+        for q in 0..tri {
+            let (j, k) = entries[q];
+            // d(C^-1)/dC_q = -G E_q G = -(g_j g_k^T + g_k g_j^T) (halved on the diagonal).
+            for (row, &(r, s)) in entries.iter().enumerate() {
+                let mut v = g[(r, j)] * g[(k, s)] + g[(r, k)] * g[(j, s)];
+                if j == k {
+                    v /= 2.0;
+                }
+                jac[(row, q)] -= v;
+            }
+        }
+        for (i, (a, _)) in self.rows.iter().enumerate() {
+            let a = DVector::from_column_slice(a);
+            let w = &c * &a;
+            let rho = w.norm();
+            if rho == 0.0 {
+                return None;
+            }
+            let u = &w / rho;
+            let lam = x[tri + n + i];
+            let face = tri + n + i;
+            for q in 0..tri {
+                let ea = basis_times(q, &a);
+                let du = (&ea - &u * u.dot(&ea)) / rho;
+                // Stationarity: -λ_i (du a^T + a du^T) / 2.
+                for (row, &(r, s)) in entries.iter().enumerate() {
+                    jac[(row, q)] -= lam * (du[r] * a[s] + a[r] * du[s]) / 2.0;
+                }
+                jac[(face, q)] = u.dot(&ea);
+            }
+            for (row, &(r, s)) in entries.iter().enumerate() {
+                jac[(row, face)] = -(u[r] * a[s] + a[r] * u[s]) / 2.0;
+            }
+            for k in 0..n {
+                jac[(tri + k, face)] = a[k];
+                jac[(face, tri + k)] = a[k];
+            }
         }
         Some(jac)
     }
@@ -174,6 +223,64 @@ pub(crate) fn polish(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Jacobian of the residual by central differences (the oracle of the exact one).
+    fn jacobian_by_differences(kkt: &Kkt, x: &DVector<f64>) -> DMatrix<f64> {
+        let m = x.len();
+        let mut jac = DMatrix::zeros(m, m);
+        for col in 0..m {
+            let h = 1e-6 * (1.0 + x[col].abs());
+            let (mut hi, mut lo) = (x.clone(), x.clone());
+            hi[col] += h;
+            lo[col] -= h;
+            let diff = (kkt.residual(&hi).unwrap() - kkt.residual(&lo).unwrap()) / (2.0 * h);
+            jac.set_column(col, &diff);
+        }
+        jac
+    }
+
+    /// The exact Jacobian equals central differences of the residual at off-optimum points in
+    /// 2-D and 3-D.
+    #[test]
+    fn the_jacobian_is_that_of_the_residual() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for n in [2usize, 3] {
+            for _ in 0..20 {
+                let rows: Vec<(Vec<f64>, f64)> = (0..n + 3)
+                    .map(|_| {
+                        let a: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                        let norm = a.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        (
+                            a.iter().map(|v| v / norm).collect(),
+                            rng.random_range(0.5..2.0),
+                        )
+                    })
+                    .collect();
+                let kkt = Kkt {
+                    n,
+                    rows: rows.iter().collect(),
+                };
+                let tri = kkt.tri();
+                // C = diagonal dominant symmetric, d and λ random.
+                let mut c = DMatrix::from_fn(n, n, |_, _| rng.random_range(-0.1..0.1));
+                c = (&c + c.transpose()) / 2.0 + DMatrix::identity(n, n) * 0.8;
+                let d = DVector::from_fn(n, |_, _| rng.random_range(-0.2..0.2));
+                let mut x = DVector::zeros(tri + n + rows.len());
+                kkt.pack(&c, &d, &mut x);
+                for i in 0..rows.len() {
+                    x[tri + n + i] = rng.random_range(0.1..2.0);
+                }
+                let exact = kkt.jacobian(&x).unwrap();
+                let fd = jacobian_by_differences(&kkt, &x);
+                let err = (&exact - &fd).abs().max();
+                assert!(
+                    err < 1e-7,
+                    "n = {n}: exact and differenced Jacobians differ by {err}"
+                );
+            }
+        }
+    }
 
     /// A rotated 2 x 0.5 rectangle: a perturbed solver point is polished to the exact MVIE
     /// C = R diag(2, 0.5) R^T, d = 0.
