@@ -306,68 +306,130 @@ pub fn find_path(
     let (start, moved_start) = start_cell(g, from, altitude)?;
     let goal = goal_cell(g, to, altitude)?;
     let n = g.dims().0 * g.dims().1;
-    let mut cost = vec![f64::INFINITY; n];
-    let mut parent = vec![usize::MAX; n];
-    let mut closed = vec![false; n];
-    let mut heap = BinaryHeap::new();
-    let (si, gi) = (g.index(start), g.index(goal));
-    cost[si] = 0.0;
-    let h0 = octile(start, goal);
-    heap.push(Entry {
-        f: h0,
-        h: h0,
-        index: si,
-    });
-    let mut expanded = 0;
-    while let Some(Entry { index, .. }) = heap.pop() {
-        if closed[index] {
-            continue;
-        }
-        closed[index] = true;
-        expanded += 1;
-        if index == gi {
-            break;
-        }
-        let c = g.cell_at(index);
-        for (nb, step) in neighbours(g, c, altitude) {
-            let j = g.index(nb);
-            let new = cost[index] + step;
-            if !closed[j] && new < cost[j] {
-                cost[j] = new;
-                parent[j] = index;
-                let h = octile(nb, goal);
-                heap.push(Entry {
-                    f: new + h,
-                    h,
-                    index: j,
-                });
+    SEARCH.with_borrow_mut(|search| {
+        search.begin(n);
+        let (si, gi) = (g.index(start), g.index(goal));
+        search.relax(si, 0.0, usize::MAX);
+        let h0 = octile(start, goal);
+        search.heap.push(Entry {
+            f: h0,
+            h: h0,
+            index: si,
+        });
+        let mut expanded = 0;
+        while let Some(Entry { index, .. }) = search.heap.pop() {
+            if search.closed(index) {
+                continue;
+            }
+            search.close(index);
+            expanded += 1;
+            if index == gi {
+                break;
+            }
+            let c = g.cell_at(index);
+            for (nb, step) in neighbours(g, c, altitude) {
+                let j = g.index(nb);
+                let new = search.cost(index) + step;
+                if !search.closed(j) && new < search.cost(j) {
+                    search.relax(j, new, index);
+                    let h = octile(nb, goal);
+                    search.heap.push(Entry {
+                        f: new + h,
+                        h,
+                        index: j,
+                    });
+                }
             }
         }
-    }
-    if !closed[gi] {
-        return Err(PathError::Unreachable {
-            start: moved_start.map_or(from, |_| g.center_of(start)),
-            goal: to,
+        if !search.closed(gi) {
+            return Err(PathError::Unreachable {
+                start: moved_start.map_or(from, |_| g.center_of(start)),
+                goal: to,
+                altitude,
+                explored: expanded,
+            });
+        }
+        let mut cells = vec![goal];
+        let mut at = gi;
+        while at != si {
+            at = search.parent[at];
+            cells.push(g.cell_at(at));
+        }
+        cells.reverse();
+        Ok(Path {
+            from,
+            to,
             altitude,
-            explored: expanded,
-        });
-    }
-    let mut cells = vec![goal];
-    let mut at = gi;
-    while at != si {
-        at = parent[at];
-        cells.push(g.cell_at(at));
-    }
-    cells.reverse();
-    Ok(Path {
-        from,
-        to,
-        altitude,
-        cells,
-        length: cost[gi] * g.cell_size(),
-        moved_start,
-        expanded,
+            cells,
+            length: search.cost(gi) * g.cell_size(),
+            moved_start,
+            expanded,
+        })
     })
+}
+
+thread_local! {
+    /// The search arrays, kept between calls on this thread (a grid has 40,000 cells).
+    static SEARCH: std::cell::RefCell<Search> = std::cell::RefCell::new(Search::default());
+}
+
+/// Per-cell cost g, parent and closed flag of one search, valid for the cells stamped with
+/// the current generation (the others read as unreached), so a search starts without
+/// clearing the grid.
+#[derive(Debug, Default)]
+struct Search {
+    generation: u32,
+    stamp: Vec<u32>,
+    cost: Vec<f64>,
+    parent: Vec<usize>,
+    closed: Vec<bool>,
+    heap: BinaryHeap<Entry>,
+}
+
+impl Search {
+    /// Starts a search over `n` cells.
+    fn begin(&mut self, n: usize) {
+        self.heap.clear();
+        if self.stamp.len() != n || self.generation == u32::MAX {
+            self.stamp = vec![0; n];
+            self.cost = vec![f64::INFINITY; n];
+            self.parent = vec![usize::MAX; n];
+            self.closed = vec![false; n];
+            self.generation = 0;
+        }
+        self.generation += 1;
+    }
+
+    fn reached(&self, i: usize) -> bool {
+        self.stamp[i] == self.generation
+    }
+
+    fn cost(&self, i: usize) -> f64 {
+        if self.reached(i) {
+            self.cost[i]
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    fn closed(&self, i: usize) -> bool {
+        self.reached(i) && self.closed[i]
+    }
+
+    /// Cell `i` reached at cost `g` from `parent`.
+    fn relax(&mut self, i: usize, g: f64, parent: usize) {
+        if !self.reached(i) {
+            self.stamp[i] = self.generation;
+            self.closed[i] = false;
+        }
+        self.cost[i] = g;
+        self.parent[i] = parent;
+    }
+
+    /// Closes a reached cell.
+    fn close(&mut self, i: usize) {
+        self.closed[i] = true;
+    }
 }
 
 /// Path lengths (m) from the free cell `source` to every cell at `altitude` over the same

@@ -370,3 +370,36 @@ fn an_open_site_is_crossed_in_one_straight_segment() {
     let wps = shortcut(&g, &p);
     assert_eq!(wps, vec![[10.0, 13.0, 10.0], [87.0, 61.0, 10.0]]);
 }
+
+/// A search keeps its arrays between calls on a thread: the paths found after searches on
+/// grids of other sizes (found or not) equal those found on a fresh thread.
+#[test]
+fn a_search_does_not_depend_on_the_searches_before_it() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let cases: Vec<(Occupancy, [f64; 2], [f64; 2])> = (0..40)
+        .map(|_| {
+            let size = rng.random_range(4..20);
+            let g = random_grid(&mut rng, size, 0.3);
+            let pick = |rng: &mut ChaCha8Rng| {
+                g.center_of(Cell {
+                    col: rng.random_range(0..size),
+                    row: rng.random_range(0..size),
+                })
+            };
+            let (a, b) = (pick(&mut rng), pick(&mut rng));
+            (g, a, b)
+        })
+        .collect();
+    let here: Vec<_> = cases
+        .iter()
+        .map(|(g, a, b)| find_path(g, *a, *b, 5.0))
+        .collect();
+    for (case, want) in cases.iter().zip(&here) {
+        let (g, a, b) = case.clone();
+        let fresh = std::thread::spawn(move || find_path(&g, a, b, 5.0))
+            .join()
+            .unwrap();
+        assert_eq!(&fresh, want);
+    }
+    assert!(here.iter().filter(|p| p.is_ok()).count() > 10);
+}
