@@ -11,7 +11,8 @@ use crate::site::{Site, SiteBox};
 /// Side of a grid cell, m.
 const CELL: f64 = 10.0;
 
-/// Slack added to a footprint's bounds before they reject a point, m (far above rounding).
+/// Slack added to a footprint's bounds before they reject a point, m, beside a relative part
+/// of 8 ulps of the footprint's coordinates (both far above the rounding of the test).
 const BOUNDS_SLACK: f64 = 1e-6;
 
 /// A footprint's containment test with its trigonometry done once.
@@ -24,13 +25,10 @@ struct CoverTest {
 impl CoverTest {
     fn new(f: &crate::site::footprint::Rect) -> Self {
         let a = f.aabb();
+        let scale = f.center[0].abs().max(f.center[1].abs()) + f.half[0].max(f.half[1]);
+        let slack = BOUNDS_SLACK + 8.0 * f64::EPSILON * scale;
         Self {
-            bounds: [
-                a[0] - BOUNDS_SLACK,
-                a[1] - BOUNDS_SLACK,
-                a[2] + BOUNDS_SLACK,
-                a[3] + BOUNDS_SLACK,
-            ],
+            bounds: [a[0] - slack, a[1] - slack, a[2] + slack, a[3] + slack],
             sin_cos: f.yaw.sin_cos(),
         }
     }
@@ -99,9 +97,12 @@ impl ObstacleField {
         }
         let cols = ((hi[0] - lo[0]) / CELL).ceil().max(1.0) as usize;
         let rows = ((hi[1] - lo[1]) / CELL).ceil().max(1.0) as usize;
+        let cover_tests: Vec<CoverTest> = footprints.iter().map(CoverTest::new).collect();
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); cols * rows];
-        for (i, f) in footprints.iter().enumerate() {
-            let a = f.aabb();
+        // Each piece goes into the cells its grown bounds meet, so a point any test accepts
+        // lies in a cell that lists the piece.
+        for (i, t) in cover_tests.iter().enumerate() {
+            let a = t.bounds;
             let c0 = (((a[0] - lo[0]) / CELL).floor() as usize).min(cols - 1);
             let r0 = (((a[1] - lo[1]) / CELL).floor() as usize).min(rows - 1);
             let c1 = (((a[2] - lo[0]) / CELL).floor() as usize).min(cols - 1);
@@ -121,7 +122,7 @@ impl ObstacleField {
         starts.push(members.len() as u32);
         Self {
             shapes: site.boxes.iter().map(shape).collect(),
-            cover_tests: footprints.iter().map(CoverTest::new).collect(),
+            cover_tests,
             footprints,
             origin: lo,
             cols,

@@ -469,3 +469,43 @@ pub fn distance_field(g: &Occupancy, source: Cell, altitude: f64) -> Vec<f64> {
     cost.iter_mut().for_each(|c| *c *= s);
     cost
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::occupancy::OccupancyConfig;
+    use mpl_physics::site::generate::generate;
+
+    /// Searches across the wrap of the generation counter find what searches on a fresh
+    /// thread find.
+    #[test]
+    fn searches_across_the_generation_wrap_are_unchanged() {
+        let site = generate(0);
+        let g = Occupancy::from_site(&site, OccupancyConfig::for_safety(1.0, 2.0));
+        let pairs = [
+            ([150.0, 150.0], [250.0, 250.0]),
+            ([120.0, 300.0], [300.0, 120.0]),
+            ([200.0, 60.0], [60.0, 200.0]),
+        ];
+        let fresh: Vec<_> = {
+            let g = g.clone();
+            std::thread::spawn(move || {
+                pairs
+                    .iter()
+                    .map(|(a, b)| find_path(&g, *a, *b, 12.0))
+                    .collect::<Vec<_>>()
+            })
+            .join()
+            .unwrap()
+        };
+        let _ = find_path(&g, pairs[0].0, pairs[0].1, 12.0);
+        SEARCH.with_borrow_mut(|s| s.generation = u32::MAX - 1);
+        let wrapped: Vec<_> = pairs
+            .iter()
+            .map(|(a, b)| find_path(&g, *a, *b, 12.0))
+            .collect();
+        SEARCH.with_borrow(|s| assert!(s.generation < 3, "{}", s.generation));
+        assert_eq!(wrapped, fresh);
+        assert!(fresh.iter().filter(|p| p.is_ok()).count() >= 2, "{fresh:?}");
+    }
+}

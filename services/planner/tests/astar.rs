@@ -371,14 +371,15 @@ fn an_open_site_is_crossed_in_one_straight_segment() {
     assert_eq!(wps, vec![[10.0, 13.0, 10.0], [87.0, 61.0, 10.0]]);
 }
 
-/// A search keeps its arrays between calls on a thread: the paths found after searches on
-/// grids of other sizes (found or not) equal those found on a fresh thread.
+/// A search keeps its arrays between calls on a thread: the paths found after other searches
+/// (on grids of the same size, whose arrays are reused, and of other sizes; found or not)
+/// equal those found on a fresh thread.
 #[test]
 fn a_search_does_not_depend_on_the_searches_before_it() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let cases: Vec<(Occupancy, [f64; 2], [f64; 2])> = (0..40)
-        .map(|_| {
-            let size = rng.random_range(4..20);
+    let cases: Vec<(Occupancy, [f64; 2], [f64; 2])> = (0..60)
+        .map(|k| {
+            let size = if k % 10 == 9 { 7 } else { 14 };
             let g = random_grid(&mut rng, size, 0.3);
             let pick = |rng: &mut ChaCha8Rng| {
                 g.center_of(Cell {
