@@ -230,19 +230,29 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// `n` points with x and y drawn from the ranges and z from 0..30 m.
+    fn random_points(
+        rng: &mut impl Rng,
+        n: usize,
+        x: std::ops::Range<f64>,
+        y: std::ops::Range<f64>,
+    ) -> Vec<Vector3<f64>> {
+        (0..n)
+            .map(|_| {
+                Vector3::new(
+                    rng.random_range(x.clone()),
+                    rng.random_range(y.clone()),
+                    rng.random_range(0.0..30.0),
+                )
+            })
+            .collect()
+    }
+
     #[test]
     fn grid_equals_brute_force() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for n in [5usize, 40, 300] {
-            let pts: Vec<Vector3<f64>> = (0..n)
-                .map(|_| {
-                    Vector3::new(
-                        rng.random_range(0.0..150.0),
-                        rng.random_range(-20.0..60.0),
-                        rng.random_range(0.0..30.0),
-                    )
-                })
-                .collect();
+            let pts = random_points(&mut rng, n, 0.0..150.0, -20.0..60.0);
             let g = NeighbourGrid::new(&pts, 7.0);
             let (mut a, mut b) = (Vec::new(), Vec::new());
             for (k, r_c) in [(10, 100.0), (3, 12.0), (400, 30.0)] {
@@ -260,15 +270,7 @@ mod tests {
     fn within_finds_every_point_in_the_radius() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         for n in [5usize, 40, 300] {
-            let pts: Vec<Vector3<f64>> = (0..n)
-                .map(|_| {
-                    Vector3::new(
-                        rng.random_range(-50.0..100.0),
-                        rng.random_range(0.0..60.0),
-                        rng.random_range(0.0..30.0),
-                    )
-                })
-                .collect();
+            let pts = random_points(&mut rng, n, -50.0..100.0, 0.0..60.0);
             let g = NeighbourGrid::new(&pts, 6.0);
             let mut got = Vec::new();
             for r in [0.0, 2.5, 6.0, 17.3, 1e9] {

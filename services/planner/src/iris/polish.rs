@@ -14,6 +14,18 @@ use nalgebra::{DMatrix, DVector};
 /// Slack below which a face counts as touching the solver's ellipsoid (scaled units).
 const TOUCH: f64 = 1e-5;
 
+/// A face's normal a, ρ = |C a| and u = C a / ρ (None when C a = 0).
+fn touch(c: &DMatrix<f64>, a: &[f64]) -> Option<(DVector<f64>, f64, DVector<f64>)> {
+    let a = DVector::from_column_slice(a);
+    let w = c * &a;
+    let rho = w.norm();
+    if rho == 0.0 {
+        return None;
+    }
+    let u = w / rho;
+    Some((a, rho, u))
+}
+
 struct Kkt<'a> {
     n: usize,
     rows: Vec<&'a (Vec<f64>, f64)>,
@@ -64,13 +76,7 @@ impl Kkt<'_> {
         let mut balance = DVector::zeros(n);
         let mut out = DVector::zeros(tri + n + self.rows.len());
         for (i, (a, b)) in self.rows.iter().enumerate() {
-            let a = DVector::from_column_slice(a);
-            let ca = &c * &a;
-            let norm = ca.norm();
-            if norm == 0.0 {
-                return None;
-            }
-            let u = ca / norm;
+            let (a, norm, u) = touch(&c, a)?;
             let lam = x[tri + n + i];
             grad -= (&u * a.transpose() + &a * u.transpose()) * (lam / 2.0);
             balance += &a * lam;
@@ -115,13 +121,7 @@ impl Kkt<'_> {
             }
         }
         for (i, (a, _)) in self.rows.iter().enumerate() {
-            let a = DVector::from_column_slice(a);
-            let w = &c * &a;
-            let rho = w.norm();
-            if rho == 0.0 {
-                return None;
-            }
-            let u = &w / rho;
+            let (a, rho, u) = touch(&c, a)?;
             let lam = x[tri + n + i];
             let face = tri + n + i;
             for q in 0..tri {
