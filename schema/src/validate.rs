@@ -47,17 +47,30 @@ pub fn finite(message: &'static str, field: &str, values: &[f64]) -> Result<(), 
     }
 }
 
-/// Fails unless every 3-vector is finite (the field is named only when one is not: a valid
-/// message is checked without allocating).
+/// As [`finite`], with the field's name made only when a value is not finite (a valid message
+/// is checked without allocating).
+pub fn finite_named(
+    message: &'static str,
+    field: impl FnOnce() -> String,
+    values: &[f64],
+) -> Result<(), ValidationError> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        finite(message, &field(), values)
+    }
+}
+
+/// Fails unless every 3-vector is finite (named `field[i]` only when one is not).
 pub fn finite3(
     message: &'static str,
     field: &str,
     values: &[[f64; 3]],
 ) -> Result<(), ValidationError> {
-    match values.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
-        None => Ok(()),
-        Some(i) => finite(message, &format!("{field}[{i}]"), &values[i]),
+    for (i, v) in values.iter().enumerate() {
+        finite_named(message, || format!("{field}[{i}]"), v)?;
     }
+    Ok(())
 }
 
 /// Fails unless `0 <= count <= max`.

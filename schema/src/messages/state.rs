@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use super::message;
 use crate::limits::{MAX_ROBOTS, N_BEHAVIOURS, N_FEATURES};
-use crate::validate::{count, finite, Validate, ValidationError};
+use crate::validate::{count, finite, finite_named, Validate, ValidationError};
 use crate::{describe, Header};
 
 /// Bits of [`RobotState::flags`].
@@ -96,11 +96,8 @@ impl Validate for State {
                 ("shared_pos", &r.shared_pos),
                 ("shared_vel", &r.shared_vel),
             ];
-            // Named (and so allocated) only when a value is not finite.
             for (name, v) in vectors {
-                if !v.iter().all(|x| x.is_finite()) {
-                    finite(M, &format!("robots[{i}].{name}"), v)?;
-                }
+                finite_named(M, || format!("robots[{i}].{name}"), v)?;
             }
             if r.flags & !robot_flags::ALL != 0 {
                 return Err(ValidationError::new(
