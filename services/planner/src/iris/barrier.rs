@@ -12,6 +12,8 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
+use super::mvie::c_index;
+
 /// Upper bound on the optimality gap in log det C at which the path is left (2m / t).
 const GAP: f64 = 1e-10;
 /// Factor by which t grows between centring steps.
@@ -21,12 +23,6 @@ const GROWTH: f64 = 20.0;
 const CENTRED: f64 = 1e-12;
 /// Newton steps allowed in all before giving up (the conic solver then runs instead).
 const MAX_STEPS: usize = 200;
-
-/// Index of C_jk (j <= k or not) in the upper triangle, column by column.
-fn c_index(j: usize, k: usize) -> usize {
-    let (lo, hi) = if j <= k { (j, k) } else { (k, j) };
-    hi * (hi + 1) / 2 + lo
-}
 
 /// The problem in dimension N with P = N (N + 1) / 2 + N unknowns, in the scaled frame: unit
 /// rows a_i with slacks s_i > 0 at d = 0.

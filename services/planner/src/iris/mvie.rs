@@ -192,8 +192,9 @@ fn unit_rows(
     Ok(rows)
 }
 
-/// Index of the symmetric variable C_jk.
-fn c_index(j: usize, k: usize) -> usize {
+/// Index of the symmetric variable C_jk (j <= k or not) in the upper triangle, column by
+/// column (the packing of the conic program and of the barrier method).
+pub(super) fn c_index(j: usize, k: usize) -> usize {
     let (lo, hi) = if j <= k { (j, k) } else { (k, j) };
     // Upper triangle, column by column: column hi holds rows 0..=hi.
     hi * (hi + 1) / 2 + lo
