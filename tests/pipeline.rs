@@ -39,6 +39,19 @@ fn lockstep_2000_ticks_is_bit_identical_across_runs_and_matches_in_process() {
         sa["services"]["physics"]["report"]["commands_received"],
         2000
     );
+    // The rate counts the flight only: from physics' first state, after every service's
+    // start-up, so within its wall time.
+    let flying = sa["physics_flying_s"].as_f64().unwrap();
+    let wall = sa["physics_wall_s"].as_f64().unwrap();
+    assert!(
+        flying > 0.0 && flying < wall,
+        "flying {flying} s, wall {wall} s"
+    );
+    let rate = sa["ticks_per_s"].as_f64().unwrap();
+    assert!(
+        (rate - 2000.0 / flying).abs() < 1e-6 * rate,
+        "ticks_per_s {rate}"
+    );
     let fa = final_state(&a);
     assert_eq!(fa.as_array().unwrap().len(), 5);
     assert_eq!(fa, final_state(&b), "same seed, same final state");

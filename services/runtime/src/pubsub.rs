@@ -101,6 +101,29 @@ pub(crate) fn open_topic<T: Message>(
     Ok((pubsub, event))
 }
 
+/// Opens (or creates) the event service of `topic` that is notified only on the ticks that
+/// are multiples of `period` (and whenever a tick repeats or jumps): a reader that needs one
+/// message in `period` listens to it instead of being woken by every message.
+fn open_periodic_event(
+    node: &Node<ipc::Service>,
+    topic: Topic,
+    period: u64,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
+    let s = settings(topic);
+    let name_text = format!("{}/every/{period}", topic.service_name());
+    let name: ServiceName = name_text
+        .as_str()
+        .try_into()
+        .map_err(|e| RuntimeError::transport("name", topic.name(), e))?;
+    node.service_builder(&name)
+        .event()
+        .max_listeners(s.max_subscribers)
+        .max_notifiers(s.max_publishers)
+        .max_nodes(s.max_nodes)
+        .open_or_create()
+        .map_err(|e| RuntimeError::transport("open periodic event", topic.name(), e))
+}
+
 /// Builds the error for a topic whose existing service does not match this build.
 fn schema_error(node: &Node<ipc::Service>, topic: Topic, name: &ServiceName) -> RuntimeError {
     let theirs = ipc::Service::details(name, node.config(), MessagingPattern::PublishSubscribe)
@@ -132,6 +155,34 @@ pub struct Publisher<T: Message> {
     keep: bool,
     /// The last message sent since then, with its tick and origin stamp.
     last: Option<(u64, u64, Box<T>)>,
+    /// The second wakeup, for readers of one message in a period ([`Publisher::wake_every`]).
+    periodic: Option<PeriodicWake>,
+}
+
+/// Notifies a topic's periodic event service on the ticks its readers need.
+struct PeriodicWake {
+    ticks: WakeTicks,
+    notifier: Notifier<ipc::Service>,
+}
+
+/// Which ticks a periodic reader is woken for.
+#[derive(Debug, Clone, Copy)]
+struct WakeTicks {
+    /// The period P, ticks: the notified ticks are k with k mod P = 0.
+    period: u64,
+    /// The tick of the last message sent.
+    last_tick: Option<u64>,
+}
+
+impl WakeTicks {
+    /// True when the message of `tick` is one a periodic reader may be waiting for: a multiple
+    /// of the period, or any tick that does not follow the last one (a message sent again, a
+    /// restart, a new mission), so a reader that joins late or restarts is not left asleep.
+    fn due(&mut self, tick: u64) -> bool {
+        let follows = self.last_tick.is_some_and(|l| tick == l.wrapping_add(1));
+        self.last_tick = Some(tick);
+        tick.is_multiple_of(self.period) || !follows
+    }
 }
 
 impl<T: Message> Publisher<T> {
@@ -164,7 +215,36 @@ impl<T: Message> Publisher<T> {
             seq: 0,
             keep: false,
             last: None,
+            periodic: None,
         })
+    }
+
+    /// Also notifies the topic's periodic event service on every tick that is a multiple of
+    /// `period` (and on any tick that does not follow the last one), for subscribers opened
+    /// with [`crate::Runtime::subscriber_woken_every`] and the same period. Busy polling has
+    /// no events: nothing changes there.
+    pub(crate) fn wake_every(
+        &mut self,
+        node: &Node<ipc::Service>,
+        period: u64,
+        wakeup: Wakeup,
+    ) -> Result<(), RuntimeError> {
+        if wakeup != Wakeup::Event {
+            return Ok(());
+        }
+        let period = period.max(1);
+        let notifier = open_periodic_event(node, self.topic, period)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| RuntimeError::transport("create notifier", self.topic.name(), e))?;
+        self.periodic = Some(PeriodicWake {
+            ticks: WakeTicks {
+                period,
+                last_tick: None,
+            },
+            notifier,
+        });
+        Ok(())
     }
 
     /// Publishes one message for `tick`: `fill` writes the payload in place in shared memory,
@@ -214,6 +294,13 @@ impl<T: Message> Publisher<T> {
         if let Some(n) = &self.notifier {
             n.notify()
                 .map_err(|e| RuntimeError::transport("notify", self.topic.name(), e))?;
+        }
+        if let Some(p) = &mut self.periodic {
+            if p.ticks.due(tick) {
+                p.notifier
+                    .notify()
+                    .map_err(|e| RuntimeError::transport("notify", self.topic.name(), e))?;
+            }
         }
         Ok(publish_ns)
     }
@@ -318,9 +405,14 @@ impl<T: Message> Subscriber<T> {
         topic: Topic,
         wakeup: Wakeup,
         buffer: Option<usize>,
+        wake_period: Option<u64>,
         latency: Option<Arc<Mutex<TopicLatency>>>,
     ) -> Result<Self, RuntimeError> {
         let (pubsub, event) = open_topic::<T>(node, topic)?;
+        let event = match wake_period {
+            Some(period) => open_periodic_event(node, topic, period.max(1))?,
+            None => event,
+        };
         let s = settings(topic);
         let inner = pubsub
             .subscriber_builder()
@@ -404,6 +496,17 @@ impl<T: Message> Subscriber<T> {
         Ok(())
     }
 
+    /// Takes the wakeups signalled to this subscriber since the last wait, without blocking:
+    /// how many notifications were pending (always 0 with busy polling, which has none).
+    pub fn take_wakeups(&self) -> Result<u64, RuntimeError> {
+        match &self.listener {
+            Some(l) => l
+                .try_wait(|_| {})
+                .map_err(|e| RuntimeError::transport("wait", self.topic.name(), e)),
+            None => Ok(0),
+        }
+    }
+
     /// Counters so far.
     pub fn stats(&self) -> SubscriberStats {
         self.stats
@@ -412,5 +515,30 @@ impl<T: Message> Subscriber<T> {
     /// The topic this subscriber reads.
     pub fn topic(&self) -> Topic {
         self.topic
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::WakeTicks;
+
+    #[test]
+    fn the_periodic_wake_is_due_on_multiples_and_on_breaks_in_the_ticks() {
+        let mut w = WakeTicks {
+            period: 5,
+            last_tick: None,
+        };
+        // A run joined mid-way (3), tick 7 sent again, a new mission from 0, a jump to 5.
+        let ticks = [3, 4, 5, 6, 7, 7, 8, 9, 10, 11, 0, 1, 2, 5, 6];
+        let due: Vec<u64> = ticks.into_iter().filter(|&t| w.due(t)).collect();
+        assert_eq!(due, vec![3, 5, 7, 10, 0, 5]);
+        let mut every = WakeTicks {
+            period: 1,
+            last_tick: None,
+        };
+        assert!(
+            (0..10).all(|t| every.due(t)),
+            "period 1 wakes on every tick"
+        );
     }
 }

@@ -137,11 +137,22 @@ impl Runtime {
 
     /// A pipeline subscriber on `topic` (small buffer, the run's wakeup mode).
     pub fn subscriber<T: Message>(&self, topic: Topic) -> Result<Subscriber<T>, RuntimeError> {
+        self.open_subscriber(topic, None, None)
+    }
+
+    /// A subscriber in this run's wakeup mode, with its latency recorder.
+    fn open_subscriber<T: Message>(
+        &self,
+        topic: Topic,
+        buffer: Option<usize>,
+        wake_period: Option<u64>,
+    ) -> Result<Subscriber<T>, RuntimeError> {
         Subscriber::open(
             &self.node,
             topic,
             self.spec.wakeup,
-            None,
+            buffer,
+            wake_period,
             self.recorder(topic),
         )
     }
@@ -192,13 +203,33 @@ impl Runtime {
         topic: Topic,
         buffer: usize,
     ) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(
-            &self.node,
-            topic,
-            self.spec.wakeup,
-            Some(buffer),
-            self.recorder(topic),
-        )
+        self.open_subscriber(topic, Some(buffer), None)
+    }
+
+    /// A subscriber with a chosen buffer depth that is woken only on the ticks that are
+    /// multiples of `period` (and on repeated or out-of-order ticks), for a reader that uses
+    /// one message in `period`, such as the planner's states. The topic's publisher must call
+    /// [`Self::publisher_waking_every`] with the same period; the other messages are still
+    /// queued (and found when it wakes).
+    pub fn subscriber_woken_every<T: Message>(
+        &self,
+        topic: Topic,
+        buffer: usize,
+        period: u64,
+    ) -> Result<Subscriber<T>, RuntimeError> {
+        self.open_subscriber(topic, Some(buffer), Some(period))
+    }
+
+    /// A publisher on `topic` that, beside waking every subscriber, also wakes those of
+    /// [`Self::subscriber_woken_every`] with `period` on their ticks.
+    pub fn publisher_waking_every<T: Message>(
+        &self,
+        topic: Topic,
+        period: u64,
+    ) -> Result<Publisher<T>, RuntimeError> {
+        let mut p = self.publisher(topic)?;
+        p.wake_every(&self.node, period, self.spec.wakeup)?;
+        Ok(p)
     }
 
     /// Announces that every port is open.
@@ -249,6 +280,31 @@ impl Runtime {
         &mut self,
         sub: &mut Subscriber<T>,
         limit: Option<Duration>,
+        wanted: impl FnMut(&T) -> bool,
+    ) -> Result<Received<T>, WaitError> {
+        self.wait_woken_by(sub, None::<&Subscriber<T>>, limit, wanted)
+    }
+
+    /// [`Self::wait_for`], but asleep on `waker`'s wakeups instead of `sub`'s: for a message
+    /// that is always queued before the one `waker` receives (lockstep: the learner answers
+    /// every state, so its Ĥ of tick k means state k is queued). The process then wakes once
+    /// for both instead of twice; `waker`'s messages stay queued. The wait still looks at
+    /// `sub` every [`POLL_SLICE`], so a message without its companion is found all the same.
+    pub fn wait_for_woken_by<T: Message, U: Message>(
+        &mut self,
+        sub: &mut Subscriber<T>,
+        waker: &Subscriber<U>,
+        limit: Option<Duration>,
+        wanted: impl FnMut(&T) -> bool,
+    ) -> Result<Received<T>, WaitError> {
+        self.wait_woken_by(sub, Some(waker), limit, wanted)
+    }
+
+    fn wait_woken_by<T: Message, U: Message>(
+        &mut self,
+        sub: &mut Subscriber<T>,
+        waker: Option<&Subscriber<U>>,
+        limit: Option<Duration>,
         mut wanted: impl FnMut(&T) -> bool,
     ) -> Result<Received<T>, WaitError> {
         let start = std::time::Instant::now();
@@ -264,7 +320,10 @@ impl Runtime {
             }
             match self.spec.wakeup {
                 Wakeup::Event => {
-                    sub.wait_signal(POLL_SLICE)?;
+                    match waker {
+                        Some(w) => w.wait_signal(POLL_SLICE)?,
+                        None => sub.wait_signal(POLL_SLICE)?,
+                    }
                     self.beat()?;
                 }
                 Wakeup::BusyPoll => {

@@ -4,8 +4,8 @@
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
-use mpl_runtime::{RunSpec, Runtime, RuntimeError, Wakeup};
-use mpl_schema::{Command, SourceId, Topic};
+use mpl_runtime::{RunSpec, Runtime, RuntimeError, WaitError, Wakeup};
+use mpl_schema::{Command, Preference, SourceId, Topic};
 
 fn spec(tag: &str, wakeup: Wakeup) -> RunSpec {
     RunSpec::new(&format!("test-{tag}-{}", std::process::id()), wakeup).unwrap()
@@ -121,4 +121,98 @@ fn two_runs_never_see_each_other() {
     a.remove_resources();
     b.remove_resources();
     assert!(a.resources().is_empty() && b.resources().is_empty());
+}
+
+#[test]
+fn a_periodic_subscriber_is_woken_only_on_its_ticks_and_finds_the_others_queued() {
+    let spec = spec("every", Wakeup::Event);
+    {
+        let flocking = Runtime::new(&spec, SourceId::Flocking, "flocking").unwrap();
+        let physics = Runtime::new(&spec, SourceId::Physics, "physics").unwrap();
+        let mut every = physics
+            .subscriber_woken_every::<Command>(Topic::Command, 16, 5)
+            .unwrap();
+        let plain = physics.subscriber::<Command>(Topic::Command).unwrap();
+        let mut publ = flocking
+            .publisher_waking_every::<Command>(Topic::Command, 5)
+            .unwrap();
+        publ.publish(0, 0, |c| c.n_robots = 1).unwrap();
+        assert!(
+            every.take_wakeups().unwrap() > 0,
+            "tick 0 is a multiple of 5"
+        );
+        assert!(plain.take_wakeups().unwrap() > 0);
+        for tick in 1..5 {
+            publ.publish(tick, 0, |c| c.n_robots = 1).unwrap();
+            assert!(
+                plain.take_wakeups().unwrap() > 0,
+                "tick {tick} wakes every reader"
+            );
+        }
+        assert_eq!(
+            every.take_wakeups().unwrap(),
+            0,
+            "ticks 1-4 must not wake it"
+        );
+        publ.publish(5, 0, |c| c.n_robots = 1).unwrap();
+        assert!(every.take_wakeups().unwrap() > 0, "tick 5 must wake it");
+        // Tick 5 again (a resend) wakes it too.
+        publ.publish(5, 0, |c| c.n_robots = 1).unwrap();
+        assert!(
+            every.take_wakeups().unwrap() > 0,
+            "a repeated tick must wake it"
+        );
+        let mut got = Vec::new();
+        while let Some(m) = every.try_recv().unwrap() {
+            got.push(m.header.tick);
+        }
+        assert_eq!(
+            got,
+            vec![0, 1, 2, 3, 4, 5, 5],
+            "every message is still queued"
+        );
+    }
+    spec.remove_resources();
+}
+
+#[test]
+fn a_wait_woken_by_a_companion_takes_its_message_and_leaves_the_companion_queued() {
+    for wakeup in [Wakeup::Event, Wakeup::BusyPoll] {
+        let spec = spec(&format!("woken-by-{}", wakeup.name()), wakeup);
+        {
+            let physics = Runtime::new(&spec, SourceId::Physics, "physics").unwrap();
+            let learner = Runtime::new(&spec, SourceId::Learner, "learner").unwrap();
+            let mut flocking = Runtime::new(&spec, SourceId::Flocking, "flocking").unwrap();
+            let mut states = flocking.subscriber::<Command>(Topic::Command).unwrap();
+            let mut prefs = flocking
+                .subscriber::<Preference>(Topic::Preference)
+                .unwrap();
+            let mut state_pub = physics.publisher::<Command>(Topic::Command).unwrap();
+            let mut pref_pub = learner.publisher::<Preference>(Topic::Preference).unwrap();
+            // The state of tick 3, then the learner's answer to it.
+            state_pub.publish(3, 0, |c| c.n_robots = 1).unwrap();
+            pref_pub.publish(3, 0, |p| p.h = [0.5; 4]).unwrap();
+            let got = flocking
+                .wait_for_woken_by(&mut states, &prefs, Some(Duration::from_secs(5)), |m| {
+                    m.header.tick == 3
+                })
+                .unwrap();
+            assert_eq!(got.header.tick, 3);
+            drop(got);
+            let answer = prefs.try_recv().unwrap().expect("Ĥ must stay queued");
+            assert_eq!((answer.header.tick, answer.h), (3, [0.5; 4]));
+            drop(answer);
+            // Nothing of tick 4 is queued: the wait ends at its limit, with the topic named.
+            match flocking.wait_for_woken_by(
+                &mut states,
+                &prefs,
+                Some(Duration::from_millis(100)),
+                |m| m.header.tick == 4,
+            ) {
+                Err(WaitError::Timeout { topic, .. }) => assert_eq!(topic, "command"),
+                other => panic!("expected a timeout, got {:?}", other.map(|m| m.header.tick)),
+            }
+        }
+        spec.remove_resources();
+    }
 }

@@ -157,18 +157,53 @@ fn end_to_end_p50_us(doc: &Value) -> Option<f64> {
     })
 }
 
-/// `mpl bench lockstep`: ticks per second of lockstep runs, event wakeup and busy polling.
+/// The `--set` overrides that pin the stages of a tick's chain (physics → learner → flocking
+/// and the oracle → physics, and any other service) to CPU 0 and the planner, which works
+/// beside that chain once per period, to CPU 1: the chain's wakeups then hand the core from
+/// stage to stage instead of waking an idle CPU, and no stage waits behind a plan. `None` on a
+/// machine with one CPU or a file without a planner.
+fn pinned_chain(file: &Path) -> anyhow::Result<Option<Vec<String>>> {
+    if crate::launch_file::cpu::online_cpus() < 2 {
+        return Ok(None);
+    }
+    let loaded = crate::launch_file::load(file, &[]).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if !loaded.has("planner") {
+        return Ok(None);
+    }
+    let mut args = Vec::new();
+    for name in loaded.file.services.keys() {
+        let cpu = if name.get_ref() == "planner" { 1 } else { 0 };
+        args.push("--set".to_string());
+        args.push(format!("services.{}.cpu={cpu}", name.get_ref()));
+    }
+    Ok(Some(args))
+}
+
+/// `mpl bench lockstep`: ticks per second of lockstep runs, event wakeup and busy polling,
+/// and event wakeup with the chain pinned (see [`pinned_chain`]).
 pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow::Result<i32> {
     println!(
         "| robots | wakeup | ticks | ticks/s per run | median ticks/s | e2e p50 µs (median run) |"
     );
     println!("|---|---|---|---|---|---|");
     let mut machine = None;
+    let pinned = pinned_chain(file)?;
+    let mut configs: Vec<(&str, &str, Vec<String>)> = vec![
+        ("event", "event", vec![]),
+        ("busy-poll", "busy-poll", vec![]),
+    ];
+    if let Some(pins) = pinned {
+        configs.push((
+            "event",
+            "event, pinned: planner on CPU 1, the rest on 0",
+            pins,
+        ));
+    }
     for &n in robots {
-        for wakeup in ["event", "busy-poll"] {
+        for (wakeup, label, pins) in &configs {
             let mut rates = Vec::new();
             for _ in 0..runs.max(1) {
-                let args: Vec<String> = vec![
+                let mut args: Vec<String> = vec![
                     "--mode".into(),
                     "lockstep".into(),
                     "--ticks".into(),
@@ -178,6 +213,7 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
                     "--set".into(),
                     format!("scenario.robots={n}"),
                 ];
+                args.extend(pins.iter().cloned());
                 let run = launch(file, &args)?;
                 let rate = run.summary["ticks_per_s"].as_f64().unwrap_or(f64::NAN);
                 rates.push((rate, end_to_end_p50_us(&run.latency).unwrap_or(f64::NAN)));
@@ -187,7 +223,7 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
             rates.sort_by(|a, b| a.0.total_cmp(&b.0));
             let (median, e2e) = rates[rates.len() / 2];
             println!(
-                "| {n} | {wakeup} | {ticks} | {} | {median:.0} | {e2e:.1} |",
+                "| {n} | {label} | {ticks} | {} | {median:.0} | {e2e:.1} |",
                 all.join(" / ")
             );
         }

@@ -36,6 +36,9 @@ pub fn write(
     let physics = read_report(run_dir, "physics");
     let ticks = physics["ticks"].as_u64().unwrap_or(0);
     let physics_wall = physics["wall_s"].as_f64().unwrap_or(0.0);
+    // The pipeline's rate: from physics' first state to its end (a replay stand-in, which
+    // has no such stamp, counts from its ready).
+    let flying = physics["flying_s"].as_f64().unwrap_or(physics_wall);
     let mut per_service = serde_json::Map::new();
     for s in services {
         let mut report = read_report(run_dir, &s.name);
@@ -69,7 +72,8 @@ pub fn write(
         "ticks_requested": loaded.file.run.ticks.get_ref(),
         "wall_s": wall_s,
         "physics_wall_s": physics_wall,
-        "ticks_per_s": if physics_wall > 0.0 { ticks as f64 / physics_wall } else { 0.0 },
+        "physics_flying_s": flying,
+        "ticks_per_s": if flying > 0.0 { ticks as f64 / flying } else { 0.0 },
         "success": success,
         "exit_reason": reason,
         "exit_code": outcome.exit_code(),

@@ -90,10 +90,10 @@ impl<T: Message> Live for Subscriber<T> {
     }
 }
 
-fn publisher(rt: &Runtime, t: Topic) -> anyhow::Result<Box<dyn Out>> {
+fn publisher(rt: &Runtime, loaded: &Loaded, t: Topic) -> anyhow::Result<Box<dyn Out>> {
     Ok(match t {
         Topic::Scene => Box::new(rt.publisher::<Scene>(t)?),
-        Topic::State => Box::new(rt.publisher::<State>(t)?),
+        Topic::State => Box::new(crate::service::state_publisher(rt, loaded)?),
         Topic::Plan => Box::new(rt.publisher::<Plan>(t)?),
         Topic::Command => Box::new(rt.publisher::<Command>(t)?),
         Topic::Instruction => Box::new(rt.publisher::<Instruction>(t)?),
@@ -189,7 +189,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
     let mut outs: BTreeMap<Topic, Box<dyn Out>> = BTreeMap::new();
     for t in &topics {
-        outs.insert(*t, publisher(&rt, *t)?);
+        outs.insert(*t, publisher(&rt, loaded, *t)?);
     }
     let mut lives: BTreeMap<Topic, Box<dyn Live>> = BTreeMap::new();
     for t in &live_topics {

@@ -61,7 +61,13 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut scenes_used = 0u64;
     let mut seen_scene = super::SceneSeen::default();
     let outcome = loop {
-        let st = match super::next_state(&mut rt, &mut states, last_tick, f.run.mode) {
+        let st = match super::next_state(
+            &mut rt,
+            &mut states,
+            last_tick,
+            f.run.mode,
+            learned.as_ref(),
+        ) {
             Ok(super::NextState::New(s)) => s,
             Ok(super::NextState::Again(tick)) => match super::answer_again(&mut commands, tick) {
                 Ok(()) => continue,

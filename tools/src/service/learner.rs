@@ -19,6 +19,33 @@ pub(crate) fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
     run_dir.join("services").join("learner-checkpoint.json")
 }
 
+/// What the checkpoint file holds.
+#[derive(serde::Serialize)]
+struct CheckpointFile<'a> {
+    /// The running episode's key (user id, index, seed, method).
+    episode: &'a Option<String>,
+    /// The state tick of the last instruction used.
+    tick: u64,
+    /// The adapted user.
+    state: &'a Checkpoint,
+}
+
+/// Writes the checkpoint after an update, atomically: compact JSON straight from the
+/// checkpoint (some 120 KB of numbers, written on the critical path of its tick).
+fn save_checkpoint(
+    run_dir: &Path,
+    episode: &Option<String>,
+    tick: u64,
+    state: &Checkpoint,
+) -> anyhow::Result<()> {
+    let text = serde_json::to_vec(&CheckpointFile {
+        episode,
+        tick,
+        state,
+    })?;
+    crate::run_dir::write_atomic(&checkpoint_path(run_dir), &text)
+}
+
 /// The checkpoint a previous learner process of this run left: (episode key, state, state
 /// tick of the last instruction it used).
 fn saved_checkpoint(run_dir: &Path) -> Option<(String, Checkpoint, Option<u64>)> {
@@ -61,8 +88,13 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let series = *loaded.file.run.series.get_ref();
     let outcome = (|| -> anyhow::Result<()> {
         loop {
-            let st = match super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
-            {
+            let st = match super::next_state(
+                &mut rt,
+                &mut states,
+                last_tick,
+                loaded.file.run.mode,
+                None,
+            )? {
                 super::NextState::New(st) => st,
                 super::NextState::Again(tick) => {
                     super::answer_again(&mut prefs, tick)?;
@@ -112,13 +144,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                         learner.instruct(x, &ins.ins);
                         used += 1;
                         last_instructed = Some(ins.state_tick);
-                        crate::run_dir::write_json(
-                            &checkpoint_path(run_dir),
-                            &json!({
-                                "episode": tracker.running_key(),
-                                "tick": ins.state_tick,
-                                "state": learner.checkpoint(),
-                            }),
+                        save_checkpoint(
+                            run_dir,
+                            &tracker.running_key(),
+                            ins.state_tick,
+                            &learner.checkpoint(),
                         )?;
                     }
                 }

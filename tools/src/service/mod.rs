@@ -63,6 +63,21 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     }
 }
 
+/// The `state` publisher of a run's physics (or its replay stand-in): beside every reader it
+/// wakes the planner, which reads one state per planning period, on planning ticks only.
+pub(crate) fn state_publisher(
+    rt: &mpl_runtime::Runtime,
+    loaded: &Loaded,
+) -> Result<mpl_runtime::Publisher<mpl_schema::State>, mpl_runtime::RuntimeError> {
+    rt.publisher_waking_every(mpl_schema::Topic::State, planning_period(loaded))
+}
+
+/// The planner's period P in ticks: it plans from the states of ticks k with k mod P = 0.
+pub(crate) fn planning_period(loaded: &Loaded) -> u64 {
+    let f = &loaded.file;
+    f.planner.period_ticks(*f.run.tick_s.get_ref())
+}
+
 /// The learner's Ĥ (normalised) for the state of `tick`: in lockstep exactly that tick's
 /// (waiting for it), in real time the newest one (None until one arrived).
 pub(crate) fn preference_for(
@@ -90,16 +105,23 @@ pub(crate) enum NextState {
 
 /// The next state a downstream service processes: in lockstep the next one (a repeat of
 /// `last_tick` is [`NextState::Again`]), in real time the newest queued.
+///
+/// `answers`: lockstep, the learner's Ĥ when this service waits for it after each state; the
+/// wait then sleeps on Ĥ (published after its state) and the process wakes once per tick.
 pub(crate) fn next_state(
     rt: &mut mpl_runtime::Runtime,
     states: &mut mpl_runtime::Subscriber<mpl_schema::State>,
     last_tick: Option<u64>,
     mode: launch_file::Mode,
+    answers: Option<&mpl_runtime::Subscriber<mpl_schema::Preference>>,
 ) -> anyhow::Result<NextState> {
     let lockstep = mode == launch_file::Mode::Lockstep;
-    let mut st = match rt.wait_for(states, None, |s| {
-        lockstep || Some(s.header.tick) != last_tick
-    }) {
+    let wanted = |s: &mpl_schema::State| lockstep || Some(s.header.tick) != last_tick;
+    let got = match answers.filter(|_| lockstep) {
+        Some(prefs) => rt.wait_for_woken_by(states, prefs, None, wanted),
+        None => rt.wait_for(states, None, wanted),
+    };
+    let mut st = match got {
         Ok(s) => s,
         Err(mpl_runtime::WaitError::Shutdown) => return Ok(NextState::Stop),
         Err(e) => return Err(e.into()),

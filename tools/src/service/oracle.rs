@@ -187,8 +187,13 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             journal = Some(j);
         }
         loop {
-            let st = match super::next_state(&mut rt, &mut states, last_tick, loaded.file.run.mode)?
-            {
+            let st = match super::next_state(
+                &mut rt,
+                &mut states,
+                last_tick,
+                loaded.file.run.mode,
+                learner.then_some(&prefs),
+            )? {
                 super::NextState::New(st) => st,
                 super::NextState::Again(tick) => {
                     super::answer_again(&mut truths, tick)?;

@@ -26,6 +26,9 @@ struct Outputs {
     /// Ticks on which connecting a new `scene` subscriber failed (reported, not fatal: the
     /// next tick tries again).
     scene_connection_errors: u64,
+    /// When the first state went out: the pipeline's rate counts from here, not from the
+    /// start-up of the services.
+    first_state: Option<Instant>,
 }
 
 fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
@@ -34,6 +37,7 @@ fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
         out.scene_connection_errors += 1;
     }
     let tick = world.tick();
+    out.first_state.get_or_insert_with(Instant::now);
     let ns = out.state.publish(tick, 0, |s| {
         s.sim_time = world.sim_time();
         s.n_robots = world.len() as u32;
@@ -185,9 +189,10 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
     scene.publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
     let mut states = Outputs {
-        state: rt.publisher::<State>(Topic::State)?,
+        state: super::state_publisher(&rt, loaded)?,
         scene,
         scene_connection_errors: 0,
+        first_state: None,
     };
     let mut peers = LockstepPeers {
         commands: rt.subscriber::<Command>(Topic::Command)?,
@@ -245,6 +250,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         }
     })();
     let wall = started.elapsed().as_secs_f64();
+    let flying = states.first_state.map(|t| t.elapsed().as_secs_f64());
     rt.missed_deadlines(c.deadline_misses);
     rt.write_latency(run_dir)?;
     let final_state = crate::pipeline::final_state_json(&world);
@@ -256,6 +262,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "ticks": world.tick(),
             "sim_time": world.sim_time(),
             "wall_s": wall,
+            "flying_s": flying,
             "collision_events": world.collision_events(),
             "commands_received": c.commands,
             "command_invalid_dropped": peers.commands.stats().invalid,

@@ -107,13 +107,15 @@ pub fn team_planner(loaded: &Loaded, site: Site) -> TeamPlanner {
 pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
     let tick_s = *f.run.tick_s.get_ref();
-    let period = f.planner.period_ticks(tick_s);
+    let period = super::planning_period(loaded);
     let lead = f.planner.lead_ticks(tick_s);
     let mut pref = crate::pipeline::fixed_preference(loaded)?;
     let mut rt = Runtime::new(spec, SourceId::Planner, "planner")?;
     // Deep buffers: in lockstep physics runs up to L ticks ahead of the state being planned.
+    // Physics wakes the planner only on planning ticks (and repeats); the states between are
+    // queued, and the newest of them are still there when it wakes.
     let depth = mpl_runtime::settings(Topic::State).max_buffer;
-    let mut states = rt.subscriber_with_buffer::<State>(Topic::State, depth)?;
+    let mut states = rt.subscriber_woken_every::<State>(Topic::State, depth, period)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut plans = rt.publisher::<Plan>(Topic::Plan)?;
     let mut learned = if loaded.has_output_of("learner") {
