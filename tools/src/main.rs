@@ -202,6 +202,9 @@ fn main() -> ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
+    // Every subcommand that plans (simulate, eval, the planner service, bench) calls LAPACK on
+    // tiny matrices: OpenBLAS's worker threads would only spin beside it.
+    mpl_planner::openblas::one_thread_unless_set();
     let cli = Cli::parse();
     let result = match cli.command {
         Cmd::Launch {
@@ -285,6 +288,10 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
             return Ok(2);
         }
     };
+    if loaded.has("learner") {
+        // As `mpl launch` does: a missing model is trained on first use.
+        learn::ensure_model(&loaded)?;
+    }
     let sim = pipeline::simulate(&loaded)?;
     let oracle = sim.supervisor.as_ref().map(pipeline::oracle_report);
     let order = sim.flocking.as_ref().map(pipeline::Flocking::order);

@@ -20,12 +20,12 @@ pub const ACTIVATION: &str = "tanh-hidden,sigmoid-out";
 #[derive(Debug, Error)]
 pub enum WeightsError {
     /// The file cannot be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The OS error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Not a valid model file.
     #[error("{path}: not a valid model file: {reason}")]
@@ -70,7 +70,7 @@ impl Model {
     pub fn save(&self, path: &Path) -> Result<(), WeightsError> {
         let io = |source| WeightsError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         };
         let sizes = self.mlp.sizes();
         let mut bytes: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
@@ -121,7 +121,7 @@ impl Model {
     pub fn load(path: &Path, expected: &Mlp) -> Result<Self, WeightsError> {
         let bytes = std::fs::read(path).map_err(|source| WeightsError::Io {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         let bad = |reason: String| WeightsError::Format {
             path: path.to_path_buf(),
@@ -237,5 +237,28 @@ mod tests {
             Err(WeightsError::Format { .. })
         ));
         std::fs::remove_file(&path).ok();
+    }
+
+    #[test]
+    fn a_missing_file_is_named_once_with_its_os_error_once() {
+        let path = std::path::Path::new("/nonexistent/mpl/maml.safetensors");
+        let e = Model::load(path, &Mlp::paper()).unwrap_err();
+        // How a binary prints it (anyhow's `{:#}`): the message, then each source after ": ".
+        let mut shown = e.to_string();
+        let mut cause = std::error::Error::source(&e);
+        while let Some(c) = cause {
+            shown = format!("{shown}: {c}");
+            cause = c.source();
+        }
+        assert!(
+            shown.starts_with("/nonexistent/mpl/maml.safetensors: "),
+            "{shown}"
+        );
+        assert_eq!(shown.matches("maml.safetensors").count(), 1, "{shown}");
+        assert_eq!(
+            shown.matches("No such file or directory").count(),
+            1,
+            "{shown}"
+        );
     }
 }

@@ -8,6 +8,7 @@ pub mod astar;
 pub mod feasibility;
 pub mod iris;
 pub mod occupancy;
+pub mod openblas;
 pub mod passage;
 pub mod route;
 pub mod shortcut;

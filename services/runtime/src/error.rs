@@ -37,12 +37,12 @@ pub enum RuntimeError {
         detail: String,
     },
     /// A latency file could not be written.
-    #[error("cannot write the latency file {path}: {source}")]
+    #[error("cannot write the latency file {path}: {cause}")]
     LatencyFile {
         /// The file.
         path: std::path::PathBuf,
         /// The I/O error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The node could not be created.
     #[error("cannot create the iceoryx2 node '{name}': {detail}")]

@@ -194,7 +194,10 @@ impl Runtime {
         let path = latency_file::path(run_dir, &self.instance);
         self.latency()
             .write_merged(&path)
-            .map_err(|source| RuntimeError::LatencyFile { path, source })
+            .map_err(|source| RuntimeError::LatencyFile {
+                path,
+                cause: source,
+            })
     }
 
     /// A subscriber with a chosen buffer depth (logger, tools).

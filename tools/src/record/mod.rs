@@ -38,12 +38,12 @@ pub const GAP_METADATA: &str = "mpl.gap";
 #[derive(Debug, Error)]
 pub enum RecordError {
     /// The file cannot be created, written or read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The recording.
         path: String,
         /// The OS error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The MCAP library refused the file or a record.
     #[error("{path}: {detail}")]

@@ -32,7 +32,7 @@ impl Recording {
         let shown = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
             path: shown.clone(),
-            source,
+            cause: source,
         })?;
         let mut meta = None;
         let reader = mcap::read::LinearReader::new(&bytes).map_err(|e| RecordError::Mcap {

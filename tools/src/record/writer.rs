@@ -39,7 +39,7 @@ impl Writer {
     ) -> Result<Self, RecordError> {
         let file = File::create(path).map_err(|source| RecordError::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         })?;
         let mcap_err = |e: mcap::McapError| RecordError::Mcap {
             path: path.display().to_string(),
@@ -165,10 +165,13 @@ impl Writer {
             .into_inner()
             .map_err(|e| RecordError::Io {
                 path: path.clone(),
-                source: e.into_error(),
+                cause: e.into_error(),
             })?
             .sync_all()
-            .map_err(|source| RecordError::Io { path, source })?;
+            .map_err(|source| RecordError::Io {
+                path,
+                cause: source,
+            })?;
         Ok(self.counts)
     }
 }

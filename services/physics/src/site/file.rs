@@ -23,12 +23,12 @@ use super::{Domain, IrisOptions, Site, SiteBox, SiteError, StartArea, Target};
 #[derive(Debug, Error)]
 pub enum SceneError {
     /// The file cannot be read or written.
-    #[error("{}: {source}", file.display())]
+    #[error("{}: {cause}", file.display())]
     Io {
         /// The file.
         file: PathBuf,
         /// The OS error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// Not JSON, or JSON of the wrong shape (a missing or unknown key, a wrong type, a
     /// target kind other than victim or fire).
@@ -44,12 +44,12 @@ pub enum SceneError {
         message: String,
     },
     /// Well-formed JSON that breaks a rule of the site.
-    #[error("{}: {source}", file.display())]
+    #[error("{}: {cause}", file.display())]
     Invalid {
         /// The file.
         file: PathBuf,
         /// The rule broken, with the JSON path of the value.
-        source: SiteError,
+        cause: SiteError,
     },
 }
 
@@ -136,7 +136,7 @@ impl Site {
         })?;
         parsed.into_site().map_err(|source| SceneError::Invalid {
             file: file.to_path_buf(),
-            source,
+            cause: source,
         })
     }
 
@@ -144,7 +144,7 @@ impl Site {
     pub fn load(file: &Path) -> Result<Site, SceneError> {
         let text = std::fs::read_to_string(file).map_err(|source| SceneError::Io {
             file: file.to_path_buf(),
-            source,
+            cause: source,
         })?;
         Self::from_json(file, &text)
     }
@@ -158,7 +158,7 @@ impl Site {
     pub fn save(&self, file: &Path) -> Result<(), SceneError> {
         let io = |source| SceneError::Io {
             file: file.to_path_buf(),
-            source,
+            cause: source,
         };
         let name = file
             .file_name()
@@ -223,5 +223,34 @@ mod tests {
         assert!(e.contains("domain.lower") && e.contains("exactly 3"), "{e}");
         let e = err(&GOOD.replace("\"seed\"", "\"sed\""));
         assert!(e.contains("sed"), "{e}");
+    }
+
+    #[test]
+    fn an_error_shows_its_cause_once_in_a_binarys_report() {
+        let missing = Site::load(Path::new("/nonexistent/mpl/s.json")).unwrap_err();
+        let broken = Site::from_json(
+            Path::new("s.json"),
+            &GOOD.replace("[5, 5, 5]", "[5, -5, 5]"),
+        )
+        .unwrap_err();
+        for (e, cause) in [
+            (missing, "No such file or directory"),
+            (broken, "boxes[0].half_extents[1]"),
+        ] {
+            // anyhow's `{:#}`: the message, then each source after ": ".
+            let shown = anyhow_like(&e);
+            assert_eq!(shown.matches(cause).count(), 1, "{shown}");
+        }
+    }
+
+    /// The message and its chain of sources, as anyhow's alternate form prints them.
+    fn anyhow_like(e: &SceneError) -> String {
+        let mut shown = e.to_string();
+        let mut cause = std::error::Error::source(e);
+        while let Some(c) = cause {
+            shown = format!("{shown}: {c}");
+            cause = c.source();
+        }
+        shown
     }
 }
