@@ -72,6 +72,13 @@ fn a_short_realtime_run_has_a_latency_table_with_every_hop() {
         "{}",
         doc["machine"]
     );
+    let driver = std::fs::read_to_string("/sys/devices/system/cpu/cpuidle/current_driver").ok();
+    assert_eq!(
+        doc["machine"]["cpuidle"]["driver"].as_str(),
+        driver.as_deref().map(str::trim),
+        "{}",
+        doc["machine"]
+    );
     let hops = doc["hops"].as_array().unwrap().clone();
     for key in REALTIME_HOPS {
         let h = find(&hops, key).unwrap_or_else(|| panic!("hop {key:?} missing: {hops:?}"));
@@ -154,6 +161,22 @@ fn a_lockstep_run_records_truth_and_end_to_end_hops() {
         assert!(h["count"].as_u64().unwrap() >= 50, "{h}");
     }
     assert_eq!(doc["services"]["physics"]["deadline_misses"], 0);
+
+    // `mpl latency RUN | head -1`: a reader that has gone ends the printer as it ends any
+    // Unix filter (SIGPIPE), without a panic.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = mpl()
+        .arg("latency")
+        .arg(&run)
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{stderr}");
 }
 
 #[test]

@@ -119,9 +119,10 @@ fn the_mcap_of_a_short_run_is_read_by_the_mcap_package_with_every_message_counte
     assert_eq!(got["stats"].as_u64().unwrap(), total, "summary statistics");
 }
 
-/// A run whose recording lost no message, paced (real time at 4x) so that the recorder, which
-/// never slows the pipeline, keeps up even on a busy machine, and in which the oracle and
-/// flocking answered every state, as they do in lockstep.
+/// A run whose recording lost no message, paced (real time at 2x: a 25 ms period) so that the
+/// recorder, which never slows the pipeline, keeps up even on a busy machine, and in which the
+/// oracle and flocking answered every state, as they do in lockstep. (At 4x, a 12.5 ms period,
+/// a 2-vCPU guest stalled a service past a period in about half of the runs, 2026-12-20.)
 fn complete_recording(tag: &str) -> (PathBuf, serde_json::Value) {
     for attempt in 0..3 {
         let (run_dir, summary) = run(
@@ -133,7 +134,7 @@ fn complete_recording(tag: &str) -> (PathBuf, serde_json::Value) {
                 "--mode",
                 "realtime",
                 "--set",
-                "run.speed=4",
+                "run.speed=2",
             ],
         );
         let rec = &summary["services"]["recorder"]["report"];

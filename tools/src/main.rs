@@ -206,6 +206,9 @@ fn main() -> ExitCode {
     // tiny matrices: OpenBLAS's worker threads would only spin beside it.
     mpl_planner::openblas::one_thread_unless_set();
     let cli = Cli::parse();
+    if cli.command.only_prints() {
+        exit_quietly_when_stdout_closes();
+    }
     let result = match cli.command {
         Cmd::Launch {
             file,
@@ -277,6 +280,33 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::from(1)
         }
+    }
+}
+
+impl Cmd {
+    /// Whether the subcommand only reads files and prints (no port, process or file of its
+    /// own to clean up), so that a closed stdout (`mpl latency RUN | head`) may end it at once.
+    fn only_prints(&self) -> bool {
+        matches!(
+            self,
+            Cmd::Latency { png: None, .. }
+                | Cmd::Schema { .. }
+                | Cmd::Simulate { .. }
+                | Cmd::Golden
+                | Cmd::Eval {
+                    what: Some(EvalCmd::Offline(_)),
+                    ..
+                }
+        )
+    }
+}
+
+/// Restores the default SIGPIPE action (Rust ignores it, so `println!` into a closed pipe
+/// panics): the process ends as `head`'s other writers do.
+fn exit_quietly_when_stdout_closes() {
+    // SAFETY: sets this process's SIGPIPE disposition before any other thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

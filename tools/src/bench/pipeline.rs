@@ -61,12 +61,9 @@ fn us(ns: &Value) -> f64 {
 
 /// Markdown line naming the machine of a latency document.
 fn machine_line(doc: &Value) -> String {
-    let m = &doc["machine"];
     format!(
-        "machine: {}, {} CPUs online, Linux {}",
-        m["cpu_model"].as_str().unwrap_or("?"),
-        m["cpus_online"],
-        m["kernel"].as_str().unwrap_or("?")
+        "machine: {}",
+        crate::launcher::latency::machine_text(&doc["machine"])
     )
 }
 

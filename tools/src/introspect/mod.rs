@@ -2,6 +2,7 @@
 
 mod render;
 
+use std::io::Write;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail};
@@ -124,11 +125,17 @@ fn echo_typed<T: Message>(
 ) -> anyhow::Result<i32> {
     let mut sub = rt.subscriber_with_buffer::<T>(topic, mpl_runtime::settings(topic).max_buffer)?;
     let mut printed = 0;
+    let mut out = std::io::stdout().lock();
     while count.is_none_or(|c| printed < c) {
         match rt.wait_for(&mut sub, None, |_| true) {
             Ok(m) => {
-                println!("{}", render::render(topic.message_name(), m.bytes()));
-                printed += 1;
+                let line = render::render(topic.message_name(), m.bytes());
+                match writeln!(out, "{line}").and_then(|()| out.flush()) {
+                    Ok(()) => printed += 1,
+                    // The reader went away (`mpl echo state | head`): stop as asked to.
+                    Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => break,
+                    Err(e) => return Err(e.into()),
+                }
             }
             Err(mpl_runtime::WaitError::Shutdown) => break,
             Err(e) => return Err(e.into()),

@@ -63,16 +63,14 @@ pub fn hops(doc: &Value) -> anyhow::Result<Vec<Hop>> {
 fn context_lines(doc: &Value) -> String {
     let m = &doc["machine"];
     let mut s = format!(
-        "run {}: mode {}, wakeup {}, {} robots, tick {} s x speed {}\nmachine: {}, {} CPUs online, Linux {}\n",
+        "run {}: mode {}, wakeup {}, {} robots, tick {} s x speed {}\nmachine: {}\n",
         doc["run_id"].as_str().unwrap_or("?"),
         doc["mode"].as_str().unwrap_or("?"),
         doc["wakeup"].as_str().unwrap_or("?"),
         doc["robots"],
         doc["tick_s"],
         doc["speed"],
-        m["cpu_model"].as_str().unwrap_or("unknown CPU"),
-        m["cpus_online"],
-        m["kernel"].as_str().unwrap_or("?"),
+        crate::launcher::latency::machine_text(m),
     );
     if let Some(services) = doc["services"].as_object() {
         for (name, v) in services {

@@ -13,7 +13,8 @@ use serde_json::{json, Value};
 
 use crate::launch_file::{cpu, Loaded};
 
-/// The machine the run ran on: CPU model (from /proc/cpuinfo), CPUs online, kernel.
+/// The machine the run ran on: CPU model (from /proc/cpuinfo), CPUs online, kernel and idle
+/// driver (on a KVM guest, whether an idle vCPU polls before it halts sets the wakeup latency).
 pub fn machine() -> Value {
     let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let model = cpuinfo
@@ -24,7 +25,44 @@ pub fn machine() -> Value {
     let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
         .ok()
         .map(|k| k.trim().to_string());
-    json!({"cpu_model": model, "cpus_online": cpu::online_cpus(), "kernel": kernel})
+    json!({"cpu_model": model, "cpus_online": cpu::online_cpus(), "kernel": kernel, "cpuidle": cpuidle()})
+}
+
+/// The cpuidle driver and governor, and the guest's halt-poll limit where the haltpoll driver
+/// has one (`/sys/module/haltpoll/parameters/guest_halt_poll_ns`); null fields where absent.
+fn cpuidle() -> Value {
+    let read = |p: &str| {
+        std::fs::read_to_string(p)
+            .ok()
+            .map(|v| v.trim().to_string())
+    };
+    let sys = "/sys/devices/system/cpu/cpuidle";
+    json!({
+        "driver": read(&format!("{sys}/current_driver")),
+        "governor": read(&format!("{sys}/current_governor_ro"))
+            .or_else(|| read(&format!("{sys}/current_governor"))),
+        "guest_halt_poll_ns": read("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
+            .and_then(|v| v.parse::<u64>().ok()),
+    })
+}
+
+/// One line naming the machine of a latency document's `machine` object, as the tables print
+/// it: "AMD EPYC, 2 CPUs online, Linux 6.1, cpuidle haltpoll (halt poll 0 ns)".
+pub fn machine_text(m: &Value) -> String {
+    let mut s = format!(
+        "{}, {} CPUs online, Linux {}",
+        m["cpu_model"].as_str().unwrap_or("unknown CPU"),
+        m["cpus_online"],
+        m["kernel"].as_str().unwrap_or("?"),
+    );
+    let idle = &m["cpuidle"];
+    if let Some(d) = idle["driver"].as_str() {
+        s.push_str(&format!(", cpuidle {d}"));
+        if let Some(ns) = idle["guest_halt_poll_ns"].as_u64() {
+            s.push_str(&format!(" (halt poll {ns} ns)"));
+        }
+    }
+    s
 }
 
 /// Merges the latency files of `services` into the run's latency document (with buckets).
@@ -111,4 +149,27 @@ pub fn write(
     let mut summary: Value = serde_json::from_str(&text)?;
     summary["latency"] = without_buckets(&doc);
     crate::run_dir::write_json(&summary_path, &summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_machine_line_names_the_idle_driver_and_its_halt_poll() {
+        let m = json!({"cpu_model": "AMD EPYC", "cpus_online": 2, "kernel": "6.1",
+            "cpuidle": {"driver": "haltpoll", "governor": "haltpoll", "guest_halt_poll_ns": 0}});
+        assert_eq!(
+            machine_text(&m),
+            "AMD EPYC, 2 CPUs online, Linux 6.1, cpuidle haltpoll (halt poll 0 ns)"
+        );
+        let m = json!({"cpu_model": null, "cpus_online": 4, "kernel": "6.1",
+            "cpuidle": {"driver": "intel_idle", "governor": "menu", "guest_halt_poll_ns": null}});
+        assert_eq!(
+            machine_text(&m),
+            "unknown CPU, 4 CPUs online, Linux 6.1, cpuidle intel_idle"
+        );
+        // What this machine reports has the same shape.
+        assert!(machine()["cpuidle"].is_object());
+    }
 }
