@@ -68,9 +68,9 @@ impl Model {
 
     /// Writes the model atomically.
     pub fn save(&self, path: &Path) -> Result<(), WeightsError> {
-        let io = |source| WeightsError::Io {
+        let io = |cause| WeightsError::Io {
             path: path.to_path_buf(),
-            cause: source,
+            cause,
         };
         let sizes = self.mlp.sizes();
         let mut bytes: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
@@ -119,9 +119,9 @@ impl Model {
 
     /// Reads a model and checks it against the architecture `expected`.
     pub fn load(path: &Path, expected: &Mlp) -> Result<Self, WeightsError> {
-        let bytes = std::fs::read(path).map_err(|source| WeightsError::Io {
+        let bytes = std::fs::read(path).map_err(|cause| WeightsError::Io {
             path: path.to_path_buf(),
-            cause: source,
+            cause,
         })?;
         let bad = |reason: String| WeightsError::Format {
             path: path.to_path_buf(),

@@ -194,10 +194,7 @@ impl Runtime {
         let path = latency_file::path(run_dir, &self.instance);
         self.latency()
             .write_merged(&path)
-            .map_err(|source| RuntimeError::LatencyFile {
-                path,
-                cause: source,
-            })
+            .map_err(|cause| RuntimeError::LatencyFile { path, cause })
     }
 
     /// A subscriber with a chosen buffer depth (logger, tools).

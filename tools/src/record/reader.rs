@@ -30,9 +30,9 @@ impl Recording {
     /// Reads `path` and its run metadata; refuses a file of another schema.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
         let shown = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
+        let bytes = std::fs::read(path).map_err(|cause| RecordError::Io {
             path: shown.clone(),
-            cause: source,
+            cause,
         })?;
         let mut meta = None;
         let reader = mcap::read::LinearReader::new(&bytes).map_err(|e| RecordError::Mcap {

@@ -37,9 +37,9 @@ impl Writer {
         launch_text: &str,
         base_dir: &Path,
     ) -> Result<Self, RecordError> {
-        let file = File::create(path).map_err(|source| RecordError::Io {
+        let file = File::create(path).map_err(|cause| RecordError::Io {
             path: path.display().to_string(),
-            cause: source,
+            cause,
         })?;
         let mcap_err = |e: mcap::McapError| RecordError::Mcap {
             path: path.display().to_string(),
@@ -168,10 +168,7 @@ impl Writer {
                 cause: e.into_error(),
             })?
             .sync_all()
-            .map_err(|source| RecordError::Io {
-                path,
-                cause: source,
-            })?;
+            .map_err(|cause| RecordError::Io { path, cause })?;
         Ok(self.counts)
     }
 }

@@ -134,17 +134,17 @@ impl Site {
             column: e.column(),
             message: e.to_string(),
         })?;
-        parsed.into_site().map_err(|source| SceneError::Invalid {
+        parsed.into_site().map_err(|cause| SceneError::Invalid {
             file: file.to_path_buf(),
-            cause: source,
+            cause,
         })
     }
 
     /// Reads and validates a scene file.
     pub fn load(file: &Path) -> Result<Site, SceneError> {
-        let text = std::fs::read_to_string(file).map_err(|source| SceneError::Io {
+        let text = std::fs::read_to_string(file).map_err(|cause| SceneError::Io {
             file: file.to_path_buf(),
-            cause: source,
+            cause,
         })?;
         Self::from_json(file, &text)
     }
@@ -156,9 +156,9 @@ impl Site {
 
     /// Writes the scene file atomically (a temporary file beside it, then a rename).
     pub fn save(&self, file: &Path) -> Result<(), SceneError> {
-        let io = |source| SceneError::Io {
+        let io = |cause| SceneError::Io {
             file: file.to_path_buf(),
-            cause: source,
+            cause,
         };
         let name = file
             .file_name()
