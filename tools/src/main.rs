@@ -284,8 +284,9 @@ fn main() -> ExitCode {
 }
 
 impl Cmd {
-    /// Whether the subcommand only reads files and prints (no port, process or file of its
-    /// own to clean up), so that a closed stdout (`mpl latency RUN | head`) may end it at once.
+    /// Whether the subcommand holds no port, child process or half-written file when it prints
+    /// (simulate's first-use model is written atomically before anything is printed), so that
+    /// a closed stdout (`mpl latency RUN | head`) may end it at once.
     fn only_prints(&self) -> bool {
         matches!(
             self,
@@ -304,7 +305,7 @@ impl Cmd {
 /// Restores the default SIGPIPE action (Rust ignores it, so `println!` into a closed pipe
 /// panics): the process ends as `head`'s other writers do.
 fn exit_quietly_when_stdout_closes() {
-    // SAFETY: sets this process's SIGPIPE disposition before any other thread is started.
+    // SAFETY: `signal` only changes this process's disposition of SIGPIPE; no handler runs.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }

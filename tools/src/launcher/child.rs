@@ -128,7 +128,9 @@ impl Supervised {
             .arg(base_dir);
         if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
             // The planner's conic fallback calls LAPACK on 6 x 6 matrices: OpenBLAS's worker
-            // threads only spin (sched_yield) on the cores the other services need.
+            // threads only spin (sched_yield) on the cores the other services need. Set before
+            // exec, OpenBLAS never starts them; `mpl_planner::openblas` is the fallback for a
+            // process started without it.
             cmd.env("OPENBLAS_NUM_THREADS", "1");
         }
         cmd.stdin(Stdio::null())
