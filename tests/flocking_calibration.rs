@@ -3,7 +3,7 @@
 //! altitude, mean horizontal speed) is within 0.05 (normalised) of H; next to a building the
 //! clearance settles within 0.05 of the safety preference. Flies the flocking library against
 //! the physics World (AirSim-like flaws, 5 robots, lockstep) for a grid of preferences and
-//! prints the table that README.md ("Flocking calibration") quotes.
+//! prints the tables that services/flocking/CALIBRATION.md quotes.
 
 use mpl_flocking::{
     desired_velocities, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Search, Site,
