@@ -63,11 +63,13 @@ pub enum SourceId {
     Tool = 7,
     /// The logger sidecar.
     Logger = 8,
+    /// A user's own node (a launch file's `[services.NAME] command = [...]`).
+    User = 9,
 }
 
 impl SourceId {
     /// Every source, in id order.
-    pub const ALL: [SourceId; 8] = [
+    pub const ALL: [SourceId; 9] = [
         SourceId::Physics,
         SourceId::Planner,
         SourceId::Flocking,
@@ -76,6 +78,7 @@ impl SourceId {
         SourceId::Launcher,
         SourceId::Tool,
         SourceId::Logger,
+        SourceId::User,
     ];
 
     /// The source with this wire value, if any.
@@ -97,6 +100,7 @@ impl SourceId {
             SourceId::Launcher => "launcher",
             SourceId::Tool => "tool",
             SourceId::Logger => "logger",
+            SourceId::User => "user",
         }
     }
 

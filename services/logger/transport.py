@@ -1,8 +1,11 @@
-"""The logger's iceoryx2 side: the run's own configuration, one deep subscriber per topic and
-the health publisher, opened with exactly the settings the Rust runtime uses (passed in by
-`mpl service logger`), the schema hash attribute included."""
+"""The Python side of the MPL runtime, used by the logger sidecar and by a user's own nodes: the
+run's own iceoryx2 configuration, deep subscribers, publishers and the health notices, opened
+with exactly the settings the Rust runtime uses (passed in by `mpl service logger`, or in the
+environment of a node a launch file declares with `command = [...]`), the schema hash
+attribute included."""
 
 import ctypes
+import json
 import os
 import time
 
@@ -11,8 +14,9 @@ import iceoryx2 as iox2
 import mpl_schema as schema
 
 SCHEMA_ATTRIBUTE = "mpl.schema"
-# Header.source of the logger sidecar (schema SourceId::Logger).
+# Header.source of the logger sidecar and of a user's node (schema SourceId::Logger, ::User).
 SOURCE_LOGGER = 8
+SOURCE_USER = 9
 HEALTH_READY, HEALTH_HEARTBEAT, HEALTH_STOPPING = 1, 2, 3
 
 
@@ -93,10 +97,11 @@ class Tap:
 class Health:
     """The sidecar's health notices, as the Rust runtime sends them."""
 
-    def __init__(self, port: Port, name: str):
+    def __init__(self, port: Port, name: str, source: int = SOURCE_LOGGER):
         self.pub = port.service.publisher_builder().create()
         self.notifier = port.event.notifier_builder().create()
         self.name = name.encode()[: schema.ID_LEN]
+        self.source = source
         self.seq = 0
         self.last = 0.0
 
@@ -105,7 +110,7 @@ class Health:
         now = time.monotonic_ns()
         h.header.tick, h.header.seq = ticks, self.seq
         h.header.publish_ns = h.header.origin_ns = now
-        h.header.source = SOURCE_LOGGER
+        h.header.source = self.source
         h.state, h.pid, h.ticks = state, os.getpid(), ticks
         ctypes.memmove(h.name, self.name, len(self.name))
         self.pub.send_copy(h)
@@ -118,11 +123,61 @@ class Health:
             self.send(HEALTH_HEARTBEAT, ticks)
 
 
-def open_node(prefix: str, root: str):
-    """The logger's node in the run."""
+class Publisher:
+    """Publishes messages of one topic with the header the Rust runtime writes (tick, sequence,
+    publish and origin stamps on CLOCK_MONOTONIC, source) and wakes its subscribers."""
+
+    def __init__(self, port: Port, source: int = SOURCE_USER):
+        self.type = port.type
+        self.pub = port.service.publisher_builder().create()
+        self.notifier = port.event.notifier_builder().create()
+        self.source = source
+        self.seq = 0
+
+    def send(self, msg, tick: int, origin_ns: int):
+        """Stamps `msg` (a ctypes message of this topic) and sends a copy of it."""
+        now = time.monotonic_ns()
+        h = msg.header
+        h.tick, h.seq, h.publish_ns, h.origin_ns, h.source = tick, self.seq, now, origin_ns, self.source
+        self.pub.send_copy(msg)
+        self.notifier.notify()
+        self.seq += 1
+
+
+class RunEnv:
+    """What `mpl launch` tells a user's node in its environment: the run, its iceoryx2 prefix
+    and root, the topic settings and schema hash, the node's name, the tick and the mode."""
+
+    def __init__(self, environ=os.environ):
+        self.run_id = environ["MPL_RUN_ID"]
+        self.run_dir = environ["MPL_RUN_DIR"]
+        self.name = environ["MPL_NODE_NAME"]
+        self.prefix = environ["MPL_IOX_PREFIX"]
+        self.root = environ["MPL_IOX_ROOT"]
+        self.settings = json.loads(environ["MPL_TOPIC_SETTINGS"])
+        self.schema_hash = environ["MPL_SCHEMA_HASH"]
+        self.tick_s = float(environ["MPL_TICK_S"])
+        self.mode = environ["MPL_MODE"]
+        if self.schema_hash != schema.SCHEMA_HASH:
+            raise SystemExit(
+                f"error: mpl_schema.py is schema {schema.SCHEMA_HASH} but the run is schema "
+                f"{self.schema_hash}; regenerate it with `mpl schema python`"
+            )
+
+    def node(self):
+        """This node's iceoryx2 node in the run."""
+        return open_node(self.prefix, self.root, self.name)
+
+    def port(self, node, topic: str) -> Port:
+        """The port of `topic` with the run's settings."""
+        return Port(node, topic, self.settings[topic])
+
+
+def open_node(prefix: str, root: str, name: str = "logger"):
+    """A node in the run (the logger's, by default)."""
     return (
         iox2.NodeBuilder.new()
-        .name(iox2.NodeName.new("logger"))
+        .name(iox2.NodeName.new(name))
         .config(run_config(prefix, root))
         .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
         .create(iox2.ServiceType.Ipc)

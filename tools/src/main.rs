@@ -10,12 +10,13 @@ mod latency;
 mod launch_file;
 mod launcher;
 mod learn;
-mod pipeline;
 mod record;
+mod registry;
 mod replay;
 mod run_dir;
 mod scene;
 mod service;
+mod simulate;
 mod users;
 
 use std::path::PathBuf;
@@ -69,7 +70,7 @@ enum Cmd {
     },
     /// Run one pipeline service (started by `mpl launch`).
     Service {
-        /// physics or flocking.
+        /// The service: physics, planner, flocking, learner, oracle, logger or recorder.
         name: String,
         /// The run directory.
         #[arg(long)]
@@ -323,12 +324,22 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
         // As `mpl launch` does: a missing model is trained on first use.
         learn::ensure_model(&loaded)?;
     }
-    let sim = pipeline::simulate(&loaded)?;
-    let oracle = sim.supervisor.as_ref().map(pipeline::oracle_report);
-    let order = sim.flocking.as_ref().map(pipeline::Flocking::order);
+    let sim = simulate::simulate(&loaded)?;
+    let oracle = sim.supervisor.as_ref().map(mpl_nodes::oracle::report);
+    let order = sim
+        .flocking
+        .as_ref()
+        .map(mpl_nodes::flocking::FlockingNode::order);
+    let world = &sim.world;
     println!(
         "{}",
-        serde_json::json!({"ticks": sim.world.tick(), "final_state": pipeline::final_state_json(&sim.world), "mission": pipeline::mission_json(&sim.world), "oracle": oracle, "flocking": order})
+        serde_json::json!({
+            "ticks": world.tick(),
+            "final_state": mpl_nodes::physics::final_state_json(world),
+            "mission": mpl_nodes::physics::mission_json(world),
+            "oracle": oracle,
+            "flocking": order,
+        })
     );
     Ok(0)
 }

@@ -34,6 +34,11 @@ pub fn service_log(run_dir: &Path, name: &str) -> PathBuf {
     run_dir.join("logs").join(format!("{name}.log"))
 }
 
+/// A file under `services/` that serves a service's restarts within one run.
+pub fn restart_file(run_dir: &Path, file: &str) -> PathBuf {
+    run_dir.join("services").join(file)
+}
+
 /// Where physics leaves the reports of a series' missions (`run.series`).
 pub fn missions_dir(run_dir: &Path) -> PathBuf {
     run_dir.join("services").join("missions")

@@ -163,7 +163,7 @@ fn pinned_chain(file: &Path) -> anyhow::Result<Option<Vec<String>>> {
     if crate::launch_file::cpu::online_cpus() < 2 {
         return Ok(None);
     }
-    let loaded = crate::launch_file::load(file, &[]).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let loaded = crate::launch_file::load(file, &[])?;
     if !loaded.has("planner") {
         return Ok(None);
     }

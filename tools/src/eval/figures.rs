@@ -301,7 +301,7 @@ fn trace(loaded: &crate::launch_file::Loaded, user: &User) -> anyhow::Result<Tra
         ticks: Vec::new(),
         boxes: Vec::new(),
     };
-    crate::pipeline::simulate_traced(&l, &mut |k| {
+    crate::simulate::simulate_traced(&l, &mut |k| {
         let time = k.tick as f64 * dt;
         t.ticks.push((
             time,

@@ -60,7 +60,7 @@ pub struct Mission {
 
 impl Mission {
     /// The record of a mission from the oracle's episode report and physics' mission JSON
-    /// (`pipeline::oracle_report` and `pipeline::mission_json`, in process or read back).
+    /// (`mpl_nodes::oracle::report` and `mpl_nodes::physics::mission_json`, in process or read back).
     pub fn from_reports(
         method: &str,
         site_seed: u64,
@@ -260,14 +260,14 @@ fn inproc(
     for (_, u) in users {
         let mut l = loaded.clone();
         l.user = (*u).clone();
-        let sim = crate::pipeline::simulate(&l)?;
+        let sim = crate::simulate::simulate(&l)?;
         let sup = sim.supervisor.as_ref().context("the eval runs an oracle")?;
         out.push(Mission::from_reports(
             &m.name,
             seed,
             period_s,
-            &crate::pipeline::oracle_report(sup),
-            &crate::pipeline::mission_json(&sim.world),
+            &mpl_nodes::oracle::report(sup),
+            &mpl_nodes::physics::mission_json(&sim.world),
         )?);
         progress.inc(1);
     }

@@ -7,6 +7,7 @@ mod diagnostic;
 #[cfg(test)]
 mod fuzz;
 mod learner;
+mod nodes;
 mod oracle;
 mod order;
 mod overrides;
@@ -14,6 +15,7 @@ mod planner;
 mod preference;
 mod recording;
 mod scenario;
+mod services;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -30,11 +32,6 @@ pub use planner::PlannerSection;
 pub use preference::PreferenceSection;
 pub use recording::{LoggerSection, RecorderSection, ReplaySection};
 pub use scenario::ScenarioSection;
-
-/// The services, in their natural start order.
-pub const KNOWN_SERVICES: [&str; 7] = [
-    "physics", "planner", "flocking", "learner", "oracle", "logger", "recorder",
-];
 
 /// The whole launch file.
 #[derive(Debug, Clone, Deserialize)]
@@ -287,6 +284,19 @@ pub struct ServiceSection {
     /// The CPU to pin the service to (see [`cpu`]); none: the scheduler's choice.
     #[serde(default)]
     pub cpu: Option<Spanned<i64>>,
+    /// A user's own node: the program and its arguments (`{python}` is the project's Python
+    /// environment). Built-in services have none.
+    #[serde(default)]
+    pub command: Option<Spanned<Vec<String>>>,
+    /// A user's own node: the topics it reads.
+    #[serde(default)]
+    pub inputs: Option<Spanned<Vec<String>>>,
+    /// A user's own node: the topics it publishes (besides `health`).
+    #[serde(default)]
+    pub outputs: Option<Spanned<Vec<String>>>,
+    /// A user's own node: it only observes (when it dies for good the run goes on).
+    #[serde(default)]
+    pub observer: Option<Spanned<bool>>,
 }
 
 fn default_max_restarts() -> u32 {
@@ -337,36 +347,8 @@ pub struct Loaded {
     pub user: mpl_oracle::User,
     /// The site `[scenario]` names (generated, loaded or open terrain).
     pub site: std::sync::Arc<mpl_physics::Site>,
-}
-
-impl Loaded {
-    /// Settings of service `name`, if listed.
-    pub fn service(&self, name: &str) -> Option<&ServiceSection> {
-        if !self.file.enabled(name) {
-            return None;
-        }
-        self.file
-            .services
-            .iter()
-            .find(|(k, _)| k.get_ref() == name)
-            .map(|(_, v)| v)
-    }
-
-    /// True when `name` is listed.
-    pub fn has(&self, name: &str) -> bool {
-        self.service(name).is_some()
-    }
-
-    /// True when the output of service `name` reaches the others: it runs, or a replay
-    /// publishes its topics in its place.
-    pub fn has_output_of(&self, name: &str) -> bool {
-        self.has(name)
-            || self.file.replay.as_ref().is_some_and(|r| {
-                crate::replay::outputs(name)
-                    .iter()
-                    .any(|t| r.topics.iter().any(|n| n.get_ref() == t.name()))
-            })
-    }
+    /// The user's own nodes among the services, by name.
+    pub user_nodes: BTreeMap<String, crate::registry::UserNode>,
 }
 
 /// Reads, overrides (`--set section.key=value`), parses and validates a launch file; relative
@@ -404,6 +386,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     let file: LaunchFile =
         toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
     validate(path, text, &file)?;
+    let user_nodes = services::user_nodes(path, text, &file)?;
     cpu::validate(path, text, &file)?;
     file.learner.validate(path, text)?;
     file.planner
@@ -420,6 +403,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
         base_dir: base.to_path_buf(),
         user,
         site,
+        user_nodes,
     })
 }
 
@@ -537,26 +521,6 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
         ));
     }
     f.preference.validate(path, text)?;
-    for (svc, section) in &f.services {
-        let n = svc.get_ref().as_str();
-        if !KNOWN_SERVICES.contains(&n) {
-            return Err(err(
-                svc.span(),
-                "services",
-                format!(
-                    "unknown service '{n}'; allowed: {}",
-                    KNOWN_SERVICES.join(", ")
-                ),
-            ));
-        }
-        if section.max_restarts > 100 {
-            return Err(err(
-                svc.span(),
-                &format!("services.{n}.max_restarts"),
-                format!("{} is out of range; allowed 0..=100", section.max_restarts),
-            ));
-        }
-    }
     if !f.services.keys().any(|k| k.get_ref() == "physics") {
         return Err(err(
             0..0,

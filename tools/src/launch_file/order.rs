@@ -2,16 +2,17 @@
 
 use std::path::Path;
 
-use super::{ConfigError, LaunchFile, KNOWN_SERVICES};
+use super::{ConfigError, LaunchFile};
+use crate::registry::BUILT_IN;
 
 /// Service names in an order where every service comes after its dependencies; ties follow
-/// the natural order of [`KNOWN_SERVICES`]. Fails on a missing dependency or a cycle.
+/// the natural order of the registry's [`BUILT_IN`] services, then user nodes by name. Fails on a missing dependency or a cycle.
 pub fn start_order(path: &Path, text: &str, file: &LaunchFile) -> Result<Vec<String>, ConfigError> {
     let mut names: Vec<&str> = file.services.keys().map(|k| k.get_ref().as_str()).collect();
     names.sort_by_key(|n| {
-        KNOWN_SERVICES
+        BUILT_IN
             .iter()
-            .position(|k| k == n)
+            .position(|k| k.name == *n)
             .unwrap_or(usize::MAX)
     });
     for (svc, section) in &file.services {

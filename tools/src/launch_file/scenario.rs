@@ -97,7 +97,7 @@ pub fn resolve_site(
                         }
                         (None, Some(toml::Value::Boolean(true))) => {
                             let start = s.start.as_ref().map_or(OPEN_START, |p| *p.get_ref());
-                            Site::open(400.0, start)
+                            Site::open(mpl_physics::site::generate::SIZE, start)
                         }
                         _ => {
                             return Err(err(

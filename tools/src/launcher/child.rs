@@ -8,8 +8,10 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::Instant;
 
 use anyhow::Context;
+use mpl_runtime::RunSpec;
 
-use crate::launch_file::{Restart, ServiceSection};
+use crate::launch_file::{Loaded, Restart, ServiceSection};
+use crate::registry::UserNode;
 
 /// Where a service is in its life.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,6 +32,8 @@ pub struct Supervised {
     pub name: String,
     /// Its launch.toml section.
     pub section: ServiceSection,
+    /// What it runs when it is a user's own node (else `mpl service NAME`).
+    pub user: Option<UserNode>,
     /// The process, while one runs.
     pub child: Option<Child>,
     /// Life phase.
@@ -89,10 +93,11 @@ fn signal_name(s: i32) -> &'static str {
 
 impl Supervised {
     /// A service not started yet.
-    pub fn new(name: &str, section: ServiceSection) -> Self {
+    pub fn new(name: &str, section: ServiceSection, user: Option<UserNode>) -> Self {
         Self {
             name: name.to_string(),
             section,
+            user,
             child: None,
             phase: Phase::Exited,
             restarts: 0,
@@ -106,10 +111,10 @@ impl Supervised {
         }
     }
 
-    /// Starts the process: `mpl service NAME`, its own process group, killed if the launcher
-    /// dies (PR_SET_PDEATHSIG), output appended to `logs/NAME.log`.
-    pub fn spawn(&mut self, run_dir: &Path, run_id: &str, base_dir: &Path) -> anyhow::Result<()> {
-        let exe = std::env::current_exe().context("locating the mpl executable")?;
+    /// Starts the process: `mpl service NAME` (a user node: its command), its own process
+    /// group, killed if the launcher dies (PR_SET_PDEATHSIG), output appended to
+    /// `logs/NAME.log`.
+    pub fn spawn(&mut self, run_dir: &Path, spec: &RunSpec, loaded: &Loaded) -> anyhow::Result<()> {
         let log_path = crate::run_dir::service_log(run_dir, &self.name);
         let log = OpenOptions::new()
             .create(true)
@@ -117,15 +122,22 @@ impl Supervised {
             .open(&log_path)
             .with_context(|| format!("opening {}", log_path.display()))?;
         let err = log.try_clone()?;
-        let mut cmd = Command::new(exe);
-        cmd.arg("service")
-            .arg(&self.name)
-            .arg("--run-dir")
-            .arg(run_dir)
-            .arg("--run-id")
-            .arg(run_id)
-            .arg("--base-dir")
-            .arg(base_dir);
+        let mut cmd = match &self.user {
+            Some(node) => super::user_node::command(node, &self.name, run_dir, spec, loaded)?,
+            None => {
+                let exe = std::env::current_exe().context("locating the mpl executable")?;
+                let mut cmd = Command::new(exe);
+                cmd.arg("service")
+                    .arg(&self.name)
+                    .arg("--run-dir")
+                    .arg(run_dir)
+                    .arg("--run-id")
+                    .arg(&spec.run_id)
+                    .arg("--base-dir")
+                    .arg(&loaded.base_dir);
+                cmd
+            }
+        };
         if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() {
             // The planner's conic fallback calls LAPACK on 6 x 6 matrices: OpenBLAS's worker
             // threads only spin (sched_yield) on the cores the other services need. Set before

@@ -6,6 +6,7 @@ pub mod director;
 pub mod latency;
 pub(crate) mod sidecar;
 mod summary;
+mod user_node;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -97,7 +98,7 @@ pub fn run_loaded(
             return Ok(2);
         }
     }
-    if loaded.has("logger") {
+    if loaded.has("logger") || user_node::needs_python(loaded) {
         if let Err(e) = sidecar::ensure_venv() {
             eprintln!("error: [logger]: {e:#}");
             return Ok(2);
@@ -134,14 +135,20 @@ pub fn run_loaded(
     let mut services: Vec<Supervised> = loaded
         .order
         .iter()
-        .map(|n| Supervised::new(n, loaded.service(n).cloned().unwrap_or_default()))
+        .map(|n| {
+            let section = loaded.service(n).cloned().unwrap_or_default();
+            Supervised::new(n, section, loaded.user_node(n).cloned())
+        })
         .collect();
     // Journals and the learner's and flocking's checkpoints serve restarts within one run:
     // none of an earlier run in a reused directory (a learner would resume that run's user,
     // flocking its position on the route).
     remove_journals(&run_dir, &services);
-    let _ = std::fs::remove_file(crate::service::learner::checkpoint_path(&run_dir));
-    let _ = std::fs::remove_file(crate::service::flocking::checkpoint::path(&run_dir));
+    for s in crate::registry::BUILT_IN {
+        for file in s.restart_files {
+            let _ = std::fs::remove_file(crate::run_dir::restart_file(&run_dir, file));
+        }
+    }
     let outcome = {
         let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
         let mut health = rt.subscriber_with_buffer::<Health>(
@@ -254,7 +261,7 @@ fn start_all(
     let fail = |m: String| Outcome::Failed(m);
     for i in 0..total {
         services[i]
-            .spawn(run_dir, &spec.run_id, &loaded.base_dir)
+            .spawn(run_dir, spec, loaded)
             .map_err(|e| fail(format!("{e:#}")))?;
         let t0 = Instant::now();
         loop {
@@ -348,7 +355,7 @@ fn supervise(
                         "restarting {} (restart {}/{})",
                         s.name, s.restarts, s.section.max_restarts
                     ));
-                    s.spawn(run_dir, &spec.run_id, &loaded.base_dir)?;
+                    s.spawn(run_dir, spec, loaded)?;
                 }
                 continue;
             }
@@ -394,7 +401,7 @@ fn supervise(
                 ));
                 s.phase = Phase::Backoff(Instant::now() + s.backoff());
                 s.failed_at = Some(Instant::now());
-            } else if sidecar::is_observer(&s.name) {
+            } else if loaded.is_observer(&s.name) {
                 s.phase = Phase::Exited;
                 incident.action = "observer dropped";
                 say(&format!(

@@ -39,10 +39,42 @@ fn requirements() -> &'static str {
     FILES[5].1
 }
 
-/// Services that only observe the pipeline: when one dies for good the run goes on without
-/// it (and the launcher says so).
-pub fn is_observer(name: &str) -> bool {
-    matches!(name, "logger" | "recorder")
+/// Writes the sidecar's Python files (the logger, the runtime's Python side `transport.py`,
+/// the schema mirror) beside its environment; returns their folder, which a user's Python
+/// node has on its `PYTHONPATH`.
+pub fn install_app() -> anyhow::Result<PathBuf> {
+    let app = venv_dir().join("mpl-logger");
+    std::fs::create_dir_all(&app).with_context(|| format!("creating {}", app.display()))?;
+    for (name, text) in FILES {
+        let path = app.join(name);
+        if std::fs::read_to_string(&path).ok().as_deref() != Some(text) {
+            crate::run_dir::write_atomic(&path, text.as_bytes())?;
+        }
+    }
+    Ok(app)
+}
+
+/// The runtime's settings of every topic as JSON (a Python port opens each service with
+/// exactly these, or iceoryx2 refuses it).
+pub fn topic_settings() -> String {
+    let settings: serde_json::Map<String, serde_json::Value> = mpl_schema::Topic::ALL
+        .into_iter()
+        .map(|t| {
+            let s = mpl_runtime::settings(t);
+            (
+                t.name().to_string(),
+                serde_json::json!({
+                    "max_publishers": s.max_publishers,
+                    "max_subscribers": s.max_subscribers,
+                    "max_nodes": s.max_nodes,
+                    "max_buffer": s.max_buffer,
+                    "history": s.history,
+                    "safe_overflow": s.safe_overflow,
+                }),
+            )
+        })
+        .collect();
+    serde_json::Value::Object(settings).to_string()
 }
 
 /// `$MPL_CACHE_DIR`, else `$XDG_CACHE_HOME/mpl`, else `~/.cache/mpl`.

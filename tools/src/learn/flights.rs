@@ -10,7 +10,7 @@ use mpl_oracle::{situation_of, Situation};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::pipeline::{Flocking, RobotView};
+use mpl_nodes::flocking::{FlockingNode, RobotView};
 
 /// Ticks between two recorded states.
 pub const EVERY: u64 = 5;
@@ -95,10 +95,12 @@ pub fn record(flights: usize, seed: u64) -> anyhow::Result<StateBank> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xf1_1e5);
     for i in 0..flights as u64 {
         let text = flight_launch(seed.wrapping_add(i), seed.wrapping_add(i));
-        let loaded = crate::launch_file::parse(Path::new("<flights>"), &text, Path::new("."))
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        let mut world = crate::pipeline::world(&loaded)?;
-        let mut flocking = Flocking::on_site(&loaded)?;
+        let loaded = crate::launch_file::parse(Path::new("<flights>"), &text, Path::new("."))?;
+        let mut world = loaded.world()?;
+        let mut flocking = FlockingNode::on_scene(
+            loaded.flocking_config(),
+            &mpl_nodes::physics::scene_of(&loaded.site),
+        )?;
         let mut pref = random_preference(&mut rng);
         while world.tick() < FLIGHT_TICKS {
             let tick = world.tick();

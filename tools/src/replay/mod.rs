@@ -31,15 +31,18 @@ pub struct ReplayArgs {
 /// process of the replay reports its own health.
 const NEVER: [Topic; 2] = [Topic::Episode, Topic::Health];
 
-/// The topics a service of the launch file publishes (besides health).
-pub fn outputs(service: &str) -> &'static [Topic] {
-    match service {
-        "physics" => &[Topic::State, Topic::Scene],
-        "planner" => &[Topic::Plan],
-        "flocking" => &[Topic::Command],
-        "learner" => &[Topic::Preference],
-        "oracle" => &[Topic::Instruction, Topic::Truth],
-        _ => &[],
+/// The topics service `name` of a recorded launch file publishes (besides health): a
+/// built-in's from the registry, a user node's from its `outputs`.
+fn outputs(name: &str, section: &Item) -> Vec<Topic> {
+    match crate::registry::built_in(name) {
+        Some(b) => b.outputs.to_vec(),
+        None => section
+            .get("outputs")
+            .and_then(Item::as_array)
+            .into_iter()
+            .flatten()
+            .filter_map(|t| t.as_str().and_then(Topic::from_name))
+            .collect(),
     }
 }
 
@@ -92,14 +95,13 @@ fn replay_launch(
             }
         }
     }
-    let services: Vec<String> = doc
+    let services: Vec<(String, Vec<Topic>)> = doc
         .get("services")
         .and_then(Item::as_table_like)
-        .map(|t| t.iter().map(|(k, _)| k.to_string()).collect())
+        .map(|t| t.iter().map(|(k, v)| (k.to_string(), outputs(k, v))).collect())
         .unwrap_or_default();
     let mut dropped = Vec::new();
-    for s in &services {
-        let out = outputs(s);
+    for (s, out) in &services {
         let covered = out.iter().filter(|t| topics.contains(t)).count();
         if s == "physics" || out.is_empty() || covered == 0 {
             continue;
@@ -210,6 +212,6 @@ pub fn outputs_of_services(loaded: &crate::launch_file::Loaded) -> Vec<Topic> {
         .order
         .iter()
         .filter(|s| *s != "physics")
-        .flat_map(|s| outputs(s).iter().copied())
+        .flat_map(|s| loaded.outputs_of(s))
         .collect()
 }

@@ -3,42 +3,20 @@
 
 use std::path::Path;
 
-use mpl_flocking::{ConvexObstacle, HumanPreference, PieceShape, Site};
+use mpl_nodes::flocking::{fill_command, site_of_scene, FlockingNode, RobotView};
+use mpl_nodes::preference::flown;
+use mpl_nodes::schedule::PlanSchedule;
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Command, ObstacleShape, Plan, Preference, Scene, SourceId, State, Topic};
+use mpl_schema::{Command, Plan, Preference, Scene, SourceId, State, Topic};
 use serde_json::json;
 
 use crate::launch_file::Loaded;
-use crate::pipeline::{Flocking, RobotView};
-
-/// The site of a `scene` message as the flocking law sees it (yawed boxes and cylinders
-/// inside the site walls).
-pub fn site_of_scene(scene: &Scene) -> anyhow::Result<Site> {
-    let n = (scene.n_obstacles as usize).min(scene.obstacles.len());
-    let pieces: Vec<ConvexObstacle> = scene.obstacles[..n]
-        .iter()
-        .map(|o| ConvexObstacle {
-            shape: if o.shape == ObstacleShape::Cylinder as u32 {
-                PieceShape::Cylinder
-            } else {
-                PieceShape::Box
-            },
-            center: o.center,
-            half_extents: o.half_extents,
-            yaw: o.yaw,
-        })
-        .collect();
-    let b = scene.bounds;
-    // All-zero (or unordered) bounds: a scene without walls.
-    let walls = (b[0] < b[2] && b[1] < b[3]).then_some(b);
-    Ok(Site::new(&pieces, walls)?)
-}
 
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
-    let mut pref = crate::pipeline::fixed_preference(loaded)?;
-    let mut flocking = Flocking::new(loaded);
+    let mut pref = loaded.fixed_preference()?;
+    let mut flocking = FlockingNode::new(loaded.flocking_config());
     // A restarted flocking process resumes the route where its predecessor was.
     flocking.route.skip_to(checkpoint::load(run_dir));
     let mut rt = Runtime::new(spec, SourceId::Flocking, "flocking")?;
@@ -84,14 +62,14 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
                     flocking.set_site(site);
                     scenes_used += 1;
                 }
-                Err(e) => break Err(e.context("the scene message")),
+                Err(e) => break Err(e.into()),
             },
             Ok(None) => {}
             Err(e) => break Err(e.into()),
         }
         if let Some(sub) = &mut learned {
             match super::preference_for(&mut rt, sub, st.header.tick, f.run.mode) {
-                Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),
+                Ok(Some(h)) => pref = flown(Some(h), pref),
                 Ok(None) => {}
                 Err(WaitError::Shutdown) => break Ok(()),
                 Err(e) => break Err(e.into()),
@@ -100,7 +78,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         let tick = st.header.tick;
         // A series' next mission (the tick goes back): the route, hold and metrics anew.
         if *f.run.series.get_ref() && last_tick.is_some_and(|t| tick <= t) {
-            flocking.restart(loaded);
+            flocking.restart();
             checkpoint::save(run_dir, 0)?;
         }
         if let Some(feed) = &mut plans {
@@ -118,11 +96,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             checkpoint::save(run_dir, flocking.route.index())?;
         }
         let origin = st.header.publish_ns;
-        commands.publish(tick, origin, |c| {
-            c.n_robots = v.len() as u32;
-            c.reserved = 0;
-            c.v_desired[..v.len()].copy_from_slice(&v);
-        })?;
+        commands.publish(tick, origin, |c| fill_command(&v, c))?;
         last_tick = Some(tick);
         drop(st);
         rt.tick_done()?;
@@ -151,8 +125,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
 /// The planner's plans as flocking takes them into use.
 struct PlanFeed {
     sub: mpl_runtime::Subscriber<Plan>,
-    period: u64,
-    lead: u64,
+    schedule: PlanSchedule,
     /// Plans by their `valid_from` (real time, or a replay whose recording carries the
     /// plans) instead of waiting for the plan of tick t − L (lockstep with a live planner).
     by_valid_from: bool,
@@ -168,12 +141,10 @@ struct PlanFeed {
 
 impl PlanFeed {
     fn new(rt: &Runtime, loaded: &Loaded) -> anyhow::Result<Self> {
-        let tick_s = *loaded.file.run.tick_s.get_ref();
         let replayed = !loaded.has("planner");
         Ok(Self {
             sub: rt.subscriber::<Plan>(Topic::Plan)?,
-            period: loaded.file.planner.period_ticks(tick_s),
-            lead: loaded.file.planner.lead_ticks(tick_s),
+            schedule: loaded.plan_schedule(),
             by_valid_from: replayed || loaded.file.run.mode == crate::launch_file::Mode::Realtime,
             queue: Default::default(),
             used: 0,
@@ -198,7 +169,7 @@ impl PlanFeed {
             self.late += u64::from(due.as_ref().is_some_and(|p| p.valid_from < tick));
             due
         } else {
-            let due = tick >= self.lead && (tick - self.lead).is_multiple_of(self.period);
+            let planned = self.schedule.planned_for(tick);
             let mut in_force = None;
             if !self.joined {
                 // A restarted flocking joins a running pipeline: the planner's newest plan
@@ -212,12 +183,11 @@ impl PlanFeed {
                     }
                 }
             }
-            if !due {
+            let Some(planned) = planned else {
                 self.used += u64::from(in_force.is_some());
                 return Ok(in_force);
-            }
+            };
             // Exactly that tick: what is left of a series' earlier mission is dropped.
-            let planned = tick - self.lead;
             match self.queue.iter().position(|p| p.header.tick == planned) {
                 Some(i) => {
                     let p = self.queue.remove(i);
@@ -235,12 +205,12 @@ impl PlanFeed {
 
 /// The route position of the flocking process, kept in the run directory so that a restarted
 /// process resumes it.
-pub(crate) mod checkpoint {
+mod checkpoint {
     use std::path::{Path, PathBuf};
 
     /// Where the waypoint index is kept (the launcher removes it before a run starts).
-    pub(crate) fn path(run_dir: &Path) -> PathBuf {
-        run_dir.join("services").join("flocking.route")
+    fn path(run_dir: &Path) -> PathBuf {
+        crate::run_dir::restart_file(run_dir, crate::registry::FLOCKING_ROUTE)
     }
 
     /// The saved waypoint index (0 when none was saved).
@@ -254,54 +224,5 @@ pub(crate) mod checkpoint {
     /// Saves the waypoint index atomically.
     pub fn save(run_dir: &Path, index: usize) -> anyhow::Result<()> {
         crate::run_dir::write_atomic(&path(run_dir), format!("{index}\n").as_bytes())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use mpl_schema::{Header, Obstacle, Target, MAX_OBSTACLES, MAX_TARGETS};
-    use nalgebra::Vector3;
-
-    fn scene(bounds: [f64; 4], obstacles: &[Obstacle]) -> Box<Scene> {
-        let mut s = Box::new(Scene {
-            header: Header::default(),
-            bounds,
-            start: [0.0; 3],
-            n_obstacles: obstacles.len() as u32,
-            n_targets: 0,
-            obstacles: [Obstacle::default(); MAX_OBSTACLES],
-            targets: [Target::default(); MAX_TARGETS],
-        });
-        s.obstacles[..obstacles.len()].copy_from_slice(obstacles);
-        s
-    }
-
-    #[test]
-    fn a_scene_becomes_the_site_the_law_avoids() {
-        let boxed = Obstacle {
-            center: [50.0, 50.0, 10.0],
-            half_extents: [10.0, 5.0, 10.0],
-            yaw: std::f64::consts::FRAC_PI_2,
-            shape: ObstacleShape::Box as u32,
-            reserved: 0,
-        };
-        let round = Obstacle {
-            center: [150.0, 50.0, 5.0],
-            half_extents: [4.0, 4.0, 5.0],
-            yaw: 0.0,
-            shape: ObstacleShape::Cylinder as u32,
-            reserved: 0,
-        };
-        let site = site_of_scene(&scene([0.0, 0.0, 400.0, 400.0], &[boxed, round])).unwrap();
-        assert_eq!(site.obstacles().count(), 2);
-        assert_eq!(site.bounds(), Some([0.0, 0.0, 400.0, 400.0]));
-        // Yawed by 90°: the 10 m half extent runs along y.
-        assert!((site.clearance(&Vector3::new(50.0, 65.0, 3.0)) - 5.0).abs() < 1e-9);
-        assert!((site.clearance(&Vector3::new(160.0, 50.0, 3.0)) - 6.0).abs() < 1e-9);
-        assert_eq!(site.outside(&Vector3::new(-3.0, 10.0, 3.0)), 3.0);
-        // All-zero bounds: no walls.
-        let open = site_of_scene(&scene([0.0; 4], &[])).unwrap();
-        assert_eq!(open.bounds(), None);
     }
 }

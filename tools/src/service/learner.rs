@@ -1,22 +1,19 @@
 //! The learner process: adapts the preference model to the supervisor's instructions and
 //! publishes Ĥ for every state. Never reads `truth`.
 
-use std::collections::VecDeque;
 use std::path::Path;
 
 use mpl_learner::online::Checkpoint;
+use mpl_nodes::learner::LearnerNode;
 use mpl_runtime::{RunSpec, Runtime};
 use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic};
 use serde_json::json;
 
 use crate::launch_file::Loaded;
 
-/// States whose features are kept for instructions that refer to them.
-const RECENT: usize = 256;
-
 /// Where the learner keeps the running user's adapted state (written after every update).
-pub(crate) fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
-    run_dir.join("services").join("learner-checkpoint.json")
+fn checkpoint_path(run_dir: &Path) -> std::path::PathBuf {
+    crate::run_dir::restart_file(run_dir, crate::registry::LEARNER_CHECKPOINT)
 }
 
 /// What the checkpoint file holds.
@@ -70,7 +67,7 @@ fn saved_checkpoint(run_dir: &Path) -> Option<(String, Checkpoint, Option<u64>)>
 
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
-    let mut learner = crate::pipeline::adapter(loaded)?;
+    let mut learner = LearnerNode::new(loaded.adapter()?);
     let mut rt = Runtime::new(spec, SourceId::Learner, "learner")?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
     let mut instructions = rt.subscriber_with_buffer::<Instruction>(Topic::Instruction, 16)?;
@@ -78,13 +75,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut prefs = rt.publisher::<Preference>(Topic::Preference)?;
     prefs.keep_last();
     rt.ready()?;
-    let mut recent: VecDeque<(u64, [f64; 20])> = VecDeque::with_capacity(RECENT);
     let mut tracker = super::EpisodeTracker::default();
     let mut used = 0u64;
     let mut last_tick = None;
     let mut saved = saved_checkpoint(run_dir);
     let mut resumed_at = None;
-    let mut last_instructed: Option<u64> = None;
     let series = *loaded.file.run.series.get_ref();
     let outcome = (|| -> anyhow::Result<()> {
         loop {
@@ -105,27 +100,20 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             // A series' next mission (the tick goes back): a new user from the meta-trained
             // weights; instructions about the last mission's states find nothing to refer to.
             if series && last_tick.is_some_and(|t| st.header.tick <= t) {
-                learner.reset();
-                recent.clear();
-                last_instructed = None;
+                learner.reset(true);
             }
             // A new user (or a reset) goes back to the meta-trained weights.
             while let Some(e) = episodes.try_recv()? {
                 if e.kind == EpisodeKind::Reset as u32 {
-                    learner.reset();
+                    learner.reset(false);
                     saved = None;
-                    last_instructed = None;
                 } else if tracker.is_new_start(&e) {
-                    learner.reset();
+                    learner.reset(false);
                     // A restarted learner resumes the user it was adapting to.
-                    last_instructed = None;
                     if let Some((key, c, tick)) = saved.take() {
                         if tracker.running_key().as_deref() == Some(key.as_str()) {
-                            match learner.restore(&c) {
-                                Ok(()) => {
-                                    resumed_at = Some(c.updates);
-                                    last_instructed = tick;
-                                }
+                            match learner.restore(&c, tick) {
+                                Ok(()) => resumed_at = Some(c.updates),
                                 Err(e) => tracing::warn!("not resuming the checkpoint: {e}"),
                             }
                         }
@@ -134,39 +122,21 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
             // Instructions of earlier ticks are in (lockstep: published before this state).
             while let Some(ins) = instructions.try_recv()? {
-                // Instructions come in order of their state; one sent again (a restarted
-                // oracle, or history to a restarted learner) is not used twice.
-                if last_instructed.is_some_and(|t| ins.state_tick <= t) {
-                    continue;
-                }
-                if ins.intervening == 1 {
-                    if let Some((_, x)) = recent.iter().find(|(t, _)| *t == ins.state_tick) {
-                        learner.instruct(x, &ins.ins);
-                        used += 1;
-                        last_instructed = Some(ins.state_tick);
-                        save_checkpoint(
-                            run_dir,
-                            &tracker.running_key(),
-                            ins.state_tick,
-                            &learner.checkpoint(),
-                        )?;
-                    }
+                if learner.instruct(&ins) {
+                    used += 1;
+                    save_checkpoint(
+                        run_dir,
+                        &tracker.running_key(),
+                        ins.state_tick,
+                        &learner.checkpoint(),
+                    )?;
                 }
             }
             let tick = st.header.tick;
             let origin = st.header.publish_ns;
-            if recent.len() == RECENT {
-                recent.pop_front();
-            }
-            recent.push_back((tick, st.features));
-            let (h, h_physical) = crate::pipeline::preference_of(&learner.predict(&st.features));
+            let features = st.features;
             drop(st);
-            prefs.publish(tick, origin, |p| {
-                p.h = h;
-                p.h_physical = h_physical;
-                p.updates = learner.updates();
-                p.reserved = 0;
-            })?;
+            prefs.publish(tick, origin, |p| learner.predict(tick, &features, p))?;
             last_tick = Some(tick);
             rt.tick_done()?;
         }

@@ -6,8 +6,6 @@ use std::path::Path;
 
 use anyhow::Context;
 use mpl_runtime::RunSpec;
-use mpl_schema::Topic;
-use serde_json::json;
 
 use crate::launch_file::Loaded;
 use crate::launcher::sidecar;
@@ -20,31 +18,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         "the logger's Python environment {} is missing (mpl launch creates it)",
         sidecar::venv_dir().display()
     );
-    let app = sidecar::venv_dir().join("mpl-logger");
-    std::fs::create_dir_all(&app)?;
-    for (name, text) in sidecar::FILES {
-        let path = app.join(name);
-        if std::fs::read_to_string(&path).ok().as_deref() != Some(text) {
-            crate::run_dir::write_atomic(&path, text.as_bytes())?;
-        }
-    }
-    let settings: serde_json::Map<String, serde_json::Value> = Topic::ALL
-        .into_iter()
-        .map(|t| {
-            let s = mpl_runtime::settings(t);
-            (
-                t.name().to_string(),
-                json!({
-                    "max_publishers": s.max_publishers,
-                    "max_subscribers": s.max_subscribers,
-                    "max_nodes": s.max_nodes,
-                    "max_buffer": s.max_buffer,
-                    "history": s.history,
-                    "safe_overflow": s.safe_overflow,
-                }),
-            )
-        })
-        .collect();
+    let app = sidecar::install_app()?;
     let err = std::process::Command::new(&python)
         .arg(app.join("logger.py"))
         .arg("--run-dir")
@@ -56,7 +30,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         .arg("--root")
         .arg(spec.root_dir())
         .arg("--settings")
-        .arg(serde_json::Value::Object(settings).to_string())
+        .arg(sidecar::topic_settings())
         .arg("--schema-hash")
         .arg(mpl_schema::schema_hash())
         .arg("--tick-s")

@@ -28,9 +28,7 @@ pub struct ServiceArgs {
 
 fn load(run_dir: &Path, base_dir: &Path) -> anyhow::Result<Loaded> {
     let path = crate::run_dir::launch_file(run_dir);
-    launch_file::load_with_base(&path, &[], base_dir)
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .context("loading the run's launch file")
+    launch_file::load_with_base(&path, &[], base_dir).context("loading the run's launch file")
 }
 
 /// Runs service `name` until it finishes or is asked to stop.
@@ -57,8 +55,8 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
         "recorder" => recorder::run(&loaded, &spec, &args.run_dir),
         "logger" => logger::run(&loaded, &spec, &args.run_dir),
         other => bail!(
-            "unknown service '{other}'; available: {}",
-            launch_file::KNOWN_SERVICES.join(", ")
+            "unknown service '{other}'; available: {} (a user's own node runs its own command)",
+            crate::registry::built_in_names()
         ),
     }
 }
@@ -69,13 +67,7 @@ pub(crate) fn state_publisher(
     rt: &mpl_runtime::Runtime,
     loaded: &Loaded,
 ) -> Result<mpl_runtime::Publisher<mpl_schema::State>, mpl_runtime::RuntimeError> {
-    rt.publisher_waking_every(mpl_schema::Topic::State, planning_period(loaded))
-}
-
-/// The planner's period P in ticks: it plans from the states of ticks k with k mod P = 0.
-pub(crate) fn planning_period(loaded: &Loaded) -> u64 {
-    let f = &loaded.file;
-    f.planner.period_ticks(*f.run.tick_s.get_ref())
+    rt.publisher_waking_every(mpl_schema::Topic::State, loaded.plan_schedule().period)
 }
 
 /// The learner's Ĥ (normalised) for the state of `tick`: in lockstep exactly that tick's

@@ -54,8 +54,7 @@ impl Episodes {
         let cfg = loaded.file.oracle.supervisor();
         let archive = |ep: &mut Self| {
             if ep.judging {
-                ep.finished
-                    .push(crate::pipeline::oracle_report(&ep.current));
+                ep.finished.push(mpl_nodes::oracle::report(&ep.current));
             }
         };
         match e.kind {
@@ -84,7 +83,7 @@ impl Episodes {
     /// The report: the current episode at top level, every episode under `episodes`.
     fn report(&self) -> serde_json::Value {
         let mut all = self.finished.clone();
-        let mut report = crate::pipeline::oracle_report(&self.current);
+        let mut report = mpl_nodes::oracle::report(&self.current);
         if self.judging {
             all.push(report.clone());
         }
@@ -112,11 +111,7 @@ fn publish_truth(
     origin: u64,
     truth: &mpl_oracle::supervisor::Truth,
 ) -> anyhow::Result<()> {
-    truths.publish(tick, origin, |t| {
-        t.h_star = truth.h_star;
-        t.situation = truth.situation;
-        t.reserved = 0;
-    })?;
+    truths.publish(tick, origin, |t| mpl_nodes::oracle::fill_truth(truth, t))?;
     Ok(())
 }
 
@@ -133,7 +128,7 @@ fn unpack(r: &[f64]) -> (u64, [f64; 4], [f64; 20], [f64; 4]) {
 
 /// Runs until stopped; writes the intervention log at exit.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
-    let fixed = crate::pipeline::fixed_preference(loaded)?.normalised();
+    let fixed = loaded.fixed_preference()?.normalised();
     let mut rt = Runtime::new(spec, SourceId::Oracle, "oracle")?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
     let mut prefs = rt.subscriber::<Preference>(Topic::Preference)?;
@@ -251,11 +246,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             drop(st);
             if let (Some(r), true) = (report, ep.judging) {
                 instructions.publish(tick, origin, |m| {
-                    m.ins = r.judgement.ins;
-                    m.judged = r.judgement.judged;
-                    m.intervening = u32::from(r.judgement.intervening());
-                    m.behaviour = r.behaviour;
-                    m.state_tick = tick;
+                    mpl_nodes::oracle::fill_instruction(&r, tick, m)
                 })?;
             }
             // Journalled once the instruction is out, so a replay never withholds one (an

@@ -4,13 +4,10 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use mpl_nodes::physics::{fill_scene, final_state_json, hold_command, mission_json, Horizon};
 use mpl_physics::World;
-use mpl_physics::{Site, TargetKind};
 use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
-use mpl_schema::{
-    Command, Episode, EpisodeKind, Obstacle, ObstacleShape, RobotState, Scene, SourceId, State,
-    Topic, Truth,
-};
+use mpl_schema::{Command, Episode, EpisodeKind, Scene, SourceId, State, Topic, Truth};
 use serde_json::json;
 
 use crate::launch_file::{Loaded, Mode};
@@ -38,68 +35,10 @@ fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
     }
     let tick = world.tick();
     out.first_state.get_or_insert_with(Instant::now);
-    let ns = out.state.publish(tick, 0, |s| {
-        s.sim_time = world.sim_time();
-        s.n_robots = world.len() as u32;
-        s.collision_events = world.collision_events().min(u64::from(u32::MAX)) as u32;
-        s.targets_visited = world.mission().visited_mask();
-        for (dst, r) in s.robots.iter_mut().zip(world.snapshots()) {
-            *dst = RobotState {
-                pos: r.pos,
-                vel: r.vel,
-                meas_pos: r.meas_pos,
-                meas_vel: r.meas_vel,
-                shared_pos: r.shared_pos,
-                shared_vel: r.shared_vel,
-                flags: r.flags,
-                reserved: 0,
-            };
-        }
-        (s.behaviour, s.features) = world.sensed();
-    })?;
+    let ns = out
+        .state
+        .publish(tick, 0, |s| mpl_nodes::physics::fill_state(world, s))?;
     Ok(ns)
-}
-
-// Every site the physics accepts fits the `scene` message.
-const _: () = assert!(mpl_physics::site::MAX_BOXES <= mpl_schema::MAX_OBSTACLES);
-const _: () = assert!(mpl_physics::site::MAX_TARGETS <= mpl_schema::MAX_TARGETS);
-
-/// Fills the `scene` message from the site (unused slots zeroed).
-pub fn fill_scene(site: &Site, s: &mut Scene) {
-    let d = &site.domain;
-    s.bounds = [d.lower[0], d.lower[1], d.upper[0], d.upper[1]];
-    s.start = site.start.center;
-    s.n_obstacles = site.boxes.len() as u32;
-    s.n_targets = site.targets.len() as u32;
-    s.obstacles.fill(Obstacle::default());
-    for (dst, b) in s.obstacles.iter_mut().zip(&site.boxes) {
-        *dst = Obstacle {
-            center: b.center,
-            half_extents: b.half_extents,
-            yaw: b.yaw,
-            shape: ObstacleShape::Box as u32,
-            reserved: 0,
-        };
-    }
-    s.targets.fill(mpl_schema::Target::default());
-    for (dst, t) in s.targets.iter_mut().zip(&site.targets) {
-        *dst = mpl_schema::Target {
-            pos: t.pos,
-            kind: match t.kind {
-                TargetKind::Victim => mpl_schema::TargetKind::Victim as u32,
-                TargetKind::Fire => mpl_schema::TargetKind::Fire as u32,
-            },
-            reserved: 0,
-        };
-    }
-}
-
-/// Copies a command's desired velocities into the held set (robots it does not mention keep
-/// their last command).
-fn hold_command(v_d: &mut [[f64; 3]], command: &[[f64; 3]]) {
-    for (dst, src) in v_d.iter_mut().zip(command) {
-        *dst = *src;
-    }
 }
 
 /// Counters reported at exit.
@@ -183,7 +122,7 @@ fn resume(
 /// Runs the episode, then writes the physics report.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
-    let mut world = crate::pipeline::world(loaded)?;
+    let mut world = loaded.world()?;
     let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
     // The site, once, before ready: the topic keeps it as history for late joiners.
     let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
@@ -196,8 +135,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     };
     let mut peers = LockstepPeers {
         commands: rt.subscriber::<Command>(Topic::Command)?,
-        commander: loaded.has("flocking"),
-        truths: if loaded.has("oracle") {
+        commander: loaded.publisher_of(Topic::Command).is_some(),
+        truths: if loaded.publisher_of(Topic::Truth).is_some() {
             Some(rt.subscriber::<Truth>(Topic::Truth)?)
         } else {
             None
@@ -234,7 +173,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 &mut world,
                 &mut states,
                 &mut peers,
-                crate::pipeline::Horizon::of(loaded),
+                loaded.horizon(),
                 &mut hold,
                 &mut c,
             ),
@@ -253,7 +192,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let flying = states.first_state.map(|t| t.elapsed().as_secs_f64());
     rt.missed_deadlines(c.deadline_misses);
     rt.write_latency(run_dir)?;
-    let final_state = crate::pipeline::final_state_json(&world);
+    let final_state = final_state_json(&world);
     crate::run_dir::write_json(
         &crate::run_dir::service_report(run_dir, "physics"),
         &json!({
@@ -271,7 +210,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "held_command_ticks": c.held_ticks,
             "resumed_at_tick": c.resumed_at,
             "scene_connection_errors": states.scene_connection_errors,
-            "mission": crate::pipeline::mission_json(&world),
+            "mission": mission_json(&world),
             "final_state": final_state,
         }),
     )?;
@@ -313,7 +252,7 @@ fn lockstep(
     world: &mut World,
     states: &mut Outputs,
     peers: &mut LockstepPeers,
-    horizon: crate::pipeline::Horizon,
+    horizon: Horizon,
     hold: &mut Hold,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
@@ -358,7 +297,7 @@ fn series(
     hold: &mut Hold,
     c: &mut Counters,
 ) -> anyhow::Result<()> {
-    let horizon = crate::pipeline::Horizon::of(loaded);
+    let horizon = loaded.horizon();
     let mut tracker = super::EpisodeTracker::default();
     let dir = crate::run_dir::missions_dir(run_dir);
     std::fs::create_dir_all(&dir)?;
@@ -375,7 +314,7 @@ fn series(
             return Ok(());
         }
         if n > 0 {
-            *world = crate::pipeline::world(loaded)?;
+            *world = loaded.world()?;
             hold.v_d.iter_mut().for_each(|v| *v = [0.0; 3]);
         }
         let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
@@ -401,8 +340,8 @@ fn series(
             &json!({
                 "mission": n, "user": user, "user_index": user_index, "seed": seed,
                 "method": method, "ticks": k, "sim_time": world.sim_time(),
-                "outcome": crate::pipeline::mission_json(world),
-                "final_state": crate::pipeline::final_state_json(world),
+                "outcome": mission_json(world),
+                "final_state": final_state_json(world),
             }),
         )?;
     }

@@ -5,117 +5,26 @@
 use std::path::Path;
 
 use anyhow::Context;
-use mpl_flocking::HumanPreference;
-use mpl_physics::site::{Site, SiteBox, StartArea, Target, TargetKind};
-use mpl_planner::team::{TeamPlan, TeamPlanner};
+use mpl_nodes::planner::PlannerNode;
+use mpl_nodes::preference::flown;
+use mpl_planner::team::TeamPlan;
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Plan, Preference, Scene, SourceId, State, Topic, MAX_FACES, MAX_WAYPOINTS};
+use mpl_schema::{Plan, Preference, Scene, SourceId, State, Topic};
 use serde_json::json;
 
 use crate::launch_file::{Loaded, Mode};
 
-/// Altitude of the planning domain's ceiling when every building is lower, m.
-const CEILING: f64 = 40.0;
-
-/// The site of a `scene` message as the planner sees it: the boxes and targets inside the
-/// site's walls, from the ground to above the highest top.
-pub fn site_of_scene(scene: &Scene) -> Site {
-    let n = (scene.n_obstacles as usize).min(scene.obstacles.len());
-    let boxes: Vec<SiteBox> = scene.obstacles[..n]
-        .iter()
-        .map(|o| SiteBox {
-            center: o.center,
-            half_extents: o.half_extents,
-            yaw: o.yaw,
-        })
-        .collect();
-    let top = boxes
-        .iter()
-        .map(|b| b.center[2] + b.half_extents[2])
-        .fold(CEILING, f64::max);
-    let nt = (scene.n_targets as usize).min(scene.targets.len());
-    let targets = scene.targets[..nt]
-        .iter()
-        .map(|t| Target {
-            pos: t.pos,
-            kind: if t.kind == mpl_schema::TargetKind::Fire as u32 {
-                TargetKind::Fire
-            } else {
-                TargetKind::Victim
-            },
-        })
-        .collect();
-    let b = scene.bounds;
-    let mut site = Site::open(400.0, scene.start);
-    if b[0] < b[2] && b[1] < b[3] {
-        site.domain.lower = [b[0], b[1], 0.0];
-        site.domain.upper = [b[2], b[3], top];
-    }
-    site.boxes = boxes;
-    site.targets = targets;
-    site.start = StartArea {
-        center: scene.start,
-        half_extents: site.start.half_extents,
-    };
-    site
-}
-
-/// Writes a computed plan into a `plan` message (everything but the header).
-pub fn fill_plan(p: &TeamPlan, valid_from: u64, m: &mut Plan) {
-    m.valid_from = valid_from;
-    let w = p.waypoints.len().min(MAX_WAYPOINTS);
-    m.n_waypoints = w as u32;
-    m.waypoints = [[0.0; 3]; MAX_WAYPOINTS];
-    m.speed_limit = [0.0; MAX_WAYPOINTS];
-    m.waypoints[..w].copy_from_slice(&p.waypoints[..w]);
-    m.speed_limit[..w].copy_from_slice(&p.speed_limit[..w]);
-    m.region_a = [[0.0; 3]; MAX_FACES];
-    m.region_b = [0.0; MAX_FACES];
-    m.ellipsoid_center = [0.0; 3];
-    m.ellipsoid_c = [[0.0; 3]; 3];
-    m.n_faces = 0;
-    if let Some(r) = &p.region {
-        let f = r.faces.len().min(MAX_FACES);
-        m.n_faces = f as u32;
-        for (i, (a, b)) in r.faces.iter().take(f).enumerate() {
-            m.region_a[i] = *a;
-            m.region_b[i] = *b;
-        }
-        m.ellipsoid_center = r.center;
-        m.ellipsoid_c = r.c;
-    }
-    m.max_inner = p.max_inner;
-    m.max_safety = p.max_safety;
-    m.target = p.target.map_or(u32::MAX, |t| t as u32);
-    m.reserved = 0;
-}
-
-/// The team planner of a launch file over `site`.
-pub fn team_planner(loaded: &Loaded, site: Site) -> TeamPlanner {
-    let p = &loaded.file.planner;
-    TeamPlanner::new(
-        site,
-        mpl_planner::team::Config {
-            cell: *p.cell_m.get_ref(),
-            region_radius: *p.region_radius_m.get_ref(),
-            ..Default::default()
-        },
-    )
-}
-
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
-    let tick_s = *f.run.tick_s.get_ref();
-    let period = super::planning_period(loaded);
-    let lead = f.planner.lead_ticks(tick_s);
-    let mut pref = crate::pipeline::fixed_preference(loaded)?;
+    let schedule = loaded.plan_schedule();
+    let mut pref = loaded.fixed_preference()?;
     let mut rt = Runtime::new(spec, SourceId::Planner, "planner")?;
     // Deep buffers: in lockstep physics runs up to L ticks ahead of the state being planned.
     // Physics wakes the planner only on planning ticks (and repeats); the states between are
     // queued, and the newest of them are still there when it wakes.
     let depth = mpl_runtime::settings(Topic::State).max_buffer;
-    let mut states = rt.subscriber_woken_every::<State>(Topic::State, depth, period)?;
+    let mut states = rt.subscriber_woken_every::<State>(Topic::State, depth, schedule.period)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut plans = rt.publisher::<Plan>(Topic::Plan)?;
     let mut learned = if loaded.has_output_of("learner") {
@@ -136,7 +45,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut planner = match rt.wait_for(&mut scenes, Some(limit), |_| true) {
         Ok(scene) => {
             seen_scene.is_new(&scene);
-            team_planner(loaded, site_of_scene(&scene))
+            PlannerNode::new(loaded.planner_config(), &scene)
         }
         Err(WaitError::Shutdown) => return Ok(()),
         Err(e) => return Err(anyhow::Error::from(e).context("waiting for the scene from physics")),
@@ -194,10 +103,10 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         // stamps the plan with that tick, so the pipeline goes on.
         // The first plan (a restarted planner joins a running pipeline) takes the newest Ĥ.
         let rejoining = first;
-        let k = match (first && st.header.tick % period != 0, f.run.mode) {
+        let k = match (first && !schedule.plans_at(st.header.tick), f.run.mode) {
             (true, Mode::Lockstep) => {
                 report.recovered += 1;
-                st.header.tick / period * period
+                schedule.planning_tick_of(st.header.tick)
             }
             _ => st.header.tick,
         };
@@ -205,13 +114,13 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         // A newer site replaces the first.
         match scenes.latest() {
             Ok(Some(scene)) if !seen_scene.is_new(&scene) => {}
-            Ok(Some(scene)) => planner = team_planner(loaded, site_of_scene(&scene)),
+            Ok(Some(scene)) => planner.set_scene(&scene),
             Ok(None) => {}
             Err(e) => break Err(e.into()),
         }
         if let Some(feed) = &mut learned {
             match feed.of_tick(&mut rt, k, mission, f.run.mode, rejoining) {
-                Ok(Some(h)) => pref = HumanPreference::from_normalised(h).unwrap_or(pref),
+                Ok(Some(h)) => pref = flown(Some(h), pref),
                 Ok(None) => {}
                 Err(e) => break Err(e),
             }
@@ -222,10 +131,10 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         report.add(&plan, t0.elapsed());
         let origin = st.header.publish_ns;
         drop(st);
-        if let Err(e) = plans.publish(k, origin, |m| fill_plan(&plan, k + lead, m)) {
+        if let Err(e) = plans.publish(k, origin, |m| planner.fill(&plan, k, m)) {
             break Err(e.into());
         }
-        next = (k / period + 1) * period;
+        next = schedule.next_after(k);
         if let Err(e) = rt.tick_done() {
             break Err(e.into());
         }
@@ -235,8 +144,8 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         &crate::run_dir::service_report(run_dir, "planner"),
         &json!({
             "service": "planner",
-            "period_ticks": period,
-            "lead_ticks": lead,
+            "period_ticks": schedule.period,
+            "lead_ticks": schedule.lead,
             "plans": plans.sent(),
             "state_received": states.stats().received,
             "report": report.json(),

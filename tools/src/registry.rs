@@ -1,0 +1,123 @@
+//! What each service is, declared once: its name, the source id it stamps, the topics it
+//! reads and publishes, whether it only observes, and the files in the run directory that
+//! serve its restarts. The launch-file parser, the launcher, replay, the recorder's checks and
+//! the CLI read it from here. A launch file adds a user's own node beside these
+//! (`[services.NAME] command = [...]`, see [`UserNode`]).
+
+use mpl_schema::{SourceId, Topic};
+
+/// A built-in service of `mpl service NAME`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BuiltIn {
+    /// The name in `[services.NAME]` and `mpl service NAME`.
+    pub name: &'static str,
+    /// The source id in the header of what it publishes.
+    pub source: SourceId,
+    /// What it does, in a few words (`mpl service --help`, errors).
+    pub about: &'static str,
+    /// The topics it reads.
+    pub inputs: &'static [Topic],
+    /// The topics it publishes (besides `health`).
+    pub outputs: &'static [Topic],
+    /// It only observes the pipeline: when it dies for good the run goes on without it.
+    pub observer: bool,
+    /// Files under the run directory's `services/` that serve its restarts within one run
+    /// (besides its journal); the launcher removes them before a run.
+    pub restart_files: &'static [&'static str],
+}
+
+/// Every built-in service, in its natural start order.
+pub const BUILT_IN: [BuiltIn; 7] = [
+    BuiltIn {
+        name: "physics",
+        source: SourceId::Physics,
+        about: "the world: integrates the team, publishes scene and state",
+        inputs: &[Topic::Command, Topic::Truth, Topic::Episode],
+        outputs: &[Topic::State, Topic::Scene],
+        observer: false,
+        restart_files: &[],
+    },
+    BuiltIn {
+        name: "planner",
+        source: SourceId::Planner,
+        about: "A* waypoints, IRIS region and preference bounds every planning period",
+        inputs: &[Topic::State, Topic::Scene, Topic::Preference],
+        outputs: &[Topic::Plan],
+        observer: false,
+        restart_files: &[],
+    },
+    BuiltIn {
+        name: "flocking",
+        source: SourceId::Flocking,
+        about: "the flocking law: a command (desired velocities) for every state",
+        inputs: &[Topic::State, Topic::Scene, Topic::Plan, Topic::Preference],
+        outputs: &[Topic::Command],
+        observer: false,
+        restart_files: &[FLOCKING_ROUTE],
+    },
+    BuiltIn {
+        name: "learner",
+        source: SourceId::Learner,
+        about: "the preference model: adapts to instructions, publishes Ĥ for every state",
+        inputs: &[Topic::State, Topic::Instruction, Topic::Episode],
+        outputs: &[Topic::Preference],
+        observer: false,
+        restart_files: &[LEARNER_CHECKPOINT],
+    },
+    BuiltIn {
+        name: "oracle",
+        source: SourceId::Oracle,
+        about: "the simulated supervisor: truth every tick, an instruction every period",
+        inputs: &[Topic::State, Topic::Preference, Topic::Episode],
+        outputs: &[Topic::Instruction, Topic::Truth],
+        observer: false,
+        restart_files: &[],
+    },
+    BuiltIn {
+        name: "logger",
+        source: SourceId::Logger,
+        about: "the rerun sidecar (Python): every topic into recording.rrd",
+        inputs: &Topic::ALL,
+        outputs: &[],
+        observer: true,
+        restart_files: &[],
+    },
+    BuiltIn {
+        name: "recorder",
+        source: SourceId::Tool,
+        about: "every topic into recording.mcap",
+        inputs: &Topic::ALL,
+        outputs: &[],
+        observer: true,
+        restart_files: &[],
+    },
+];
+
+/// Flocking's position on its route (`services/flocking.route`).
+pub const FLOCKING_ROUTE: &str = "flocking.route";
+/// The learner's adapted user (`services/learner-checkpoint.json`).
+pub const LEARNER_CHECKPOINT: &str = "learner-checkpoint.json";
+
+/// The built-in service `name`, if it is one.
+pub fn built_in(name: &str) -> Option<&'static BuiltIn> {
+    BUILT_IN.iter().find(|s| s.name == name)
+}
+
+/// The names of the built-in services, comma separated (for messages).
+pub fn built_in_names() -> String {
+    BUILT_IN.map(|s| s.name).join(", ")
+}
+
+/// A user's own node, declared in the launch file: the program to run and its topics.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UserNode {
+    /// The program and its arguments (`{python}`: the interpreter of the project's Python
+    /// environment, which has iceoryx2 and the schema mirror).
+    pub command: Vec<String>,
+    /// The topics it reads.
+    pub inputs: Vec<Topic>,
+    /// The topics it publishes (besides `health`).
+    pub outputs: Vec<Topic>,
+    /// It only observes: when it dies for good the run goes on without it.
+    pub observer: bool,
+}
