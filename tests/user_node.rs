@@ -43,7 +43,11 @@ fn centroid(state: &serde_json::Value) -> [f64; 3] {
 }
 
 fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 #[test]
@@ -114,7 +118,14 @@ fn a_killed_user_node_is_restarted_under_on_failure_and_the_run_completes() {
     let mut bg = Background::start(
         &file,
         &run_dir,
-        &["--mode", "realtime", "--ticks", "600", "--set", "run.speed=5.0"],
+        &[
+            "--mode",
+            "realtime",
+            "--ticks",
+            "600",
+            "--set",
+            "run.speed=5.0",
+        ],
     );
     assert!(
         bg.wait_for_line("ready; episode started", std::time::Duration::from_secs(60)),
@@ -135,4 +146,40 @@ fn a_killed_user_node_is_restarted_under_on_failure_and_the_run_completes() {
     assert_eq!(summary["services"]["seeker"]["restarts"], 1, "{summary}");
     assert!(leftover_resources(&summary).is_empty());
     assert!(node_pid(&run_dir, "seeker").is_none());
+}
+
+/// The examples cargo built beside this test (`target/<profile>/examples/`).
+fn example(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let profile = exe.parent().and_then(Path::parent).unwrap();
+    let path = profile.join("examples").join(name);
+    assert!(path.exists(), "{} is not built", path.display());
+    path
+}
+
+#[test]
+fn a_rust_node_built_from_the_examples_flies_the_team_in_lockstep() {
+    let text = format!(
+        "name = \"climb\"\nseed = 3\n[run]\nticks = 200\n[scenario]\nsite = {{ open = true }}\n\
+         [services.physics]\n[services.climb]\ncommand = [\"{}\"]\ninputs = [\"state\"]\n\
+         outputs = [\"command\"]\ndepends_on = [\"physics\"]\n",
+        example("climb_node").display()
+    );
+    let file = write_launch(&temp_dir("climb"), "launch.toml", &text);
+    let run_dir = temp_dir("climb-run").join("run");
+    let out = launch(&file, &run_dir, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = json(&run_dir.join("services/physics.json"));
+    assert_eq!(report["commands_received"], 200, "{report}");
+    let height = centroid(&report["final_state"])[2];
+    assert!(
+        (height - 15.0).abs() < 1.0,
+        "mean height {height:.2} m after 10 s"
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    assert!(leftover_resources(&summary).is_empty());
 }

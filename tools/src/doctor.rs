@@ -208,7 +208,7 @@ fn check_python(r: &mut Report) {
 }
 
 fn check_model(r: &mut Report, launch: &Path) {
-    let Ok(loaded) = crate::launch_file::load(launch, &[]) else {
+    let Ok(loaded) = mpl_config::launch_file::load(launch, &[]) else {
         r.line(
             Level::Warn,
             "launch file",

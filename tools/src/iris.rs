@@ -113,7 +113,7 @@ fn dump(path: &Path, region: &Region, seed: &[f64]) -> anyhow::Result<()> {
         "iterations": region.iterations,
         "log_volume": region.log_volume(),
     });
-    crate::run_dir::write_json(path, &value)
+    mpl_config::run_dir::write_json(path, &value)
 }
 
 /// `mpl iris`: exit code 0, or 2 for a scene file that cannot be used.

@@ -3,26 +3,19 @@
 
 mod bench;
 mod doctor;
-mod eval;
 mod introspect;
 mod iris;
 mod latency;
-mod launch_file;
-mod launcher;
-mod learn;
-mod record;
-mod registry;
-mod replay;
-mod run_dir;
 mod scene;
-mod service;
-mod simulate;
 mod users;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use mpl_config::{launch_file, run_dir};
+use mpl_eval::simulate;
+use mpl_launcher::{replay, service};
 
 /// Meta Preference Learning for human-supervised UAV teams.
 #[derive(Parser)]
@@ -131,7 +124,7 @@ enum Cmd {
         sets: Vec<String>,
     },
     /// Meta-train (or train a baseline) preference model and save its weights.
-    Train(learn::TrainArgs),
+    Train(mpl_train::TrainArgs),
     /// Print the learner's golden vectors (the fields of the JAX peer's `golden` event).
     Golden,
     /// The paper's experiments through the pipeline: models, offline loss table, a mission
@@ -142,7 +135,7 @@ enum Cmd {
         #[command(subcommand)]
         what: Option<EvalCmd>,
         #[command(flatten)]
-        args: eval::EvalArgs,
+        args: mpl_eval::EvalArgs,
     },
     /// Earthquake sites: generate a scene file, check and draw one.
     Scene {
@@ -179,7 +172,7 @@ enum Cmd {
 #[derive(Subcommand)]
 enum EvalCmd {
     /// Loss after 0, 1, 2 and 5 updates on the test users, per method, support and protocol.
-    Offline(learn::EvalArgs),
+    Offline(mpl_train::EvalArgs),
 }
 
 #[derive(Subcommand)]
@@ -217,7 +210,7 @@ fn main() -> ExitCode {
             mode,
             run_dir,
             sets,
-        } => launcher::launch(launcher::LaunchArgs {
+        } => mpl_launcher::launch(mpl_launcher::LaunchArgs {
             file,
             ticks,
             mode,
@@ -263,13 +256,13 @@ fn main() -> ExitCode {
         Cmd::Simulate { file, sets } => simulate(&file, &sets),
         Cmd::Scene { what } => scene::run(what),
         Cmd::Users { what } => users::run(what),
-        Cmd::Train(a) => learn::train_cmd(&a),
-        Cmd::Golden => learn::golden_cmd(),
+        Cmd::Train(a) => mpl_train::train_cmd(&a),
+        Cmd::Golden => mpl_train::golden_cmd(),
         Cmd::Eval {
             what: Some(EvalCmd::Offline(a)),
             ..
-        } => learn::eval_cmd(&a),
-        Cmd::Eval { what: None, args } => eval::run(&args),
+        } => mpl_train::eval_cmd(&a),
+        Cmd::Eval { what: None, args } => mpl_eval::run(&args),
         Cmd::Schema { what } => schema(what),
         Cmd::Latency { run_dir, png } => latency::run(&run_dir, png.as_deref()),
         Cmd::Iris(a) => iris::run(&a),
@@ -322,7 +315,7 @@ fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {
     };
     if loaded.has("learner") {
         // As `mpl launch` does: a missing model is trained on first use.
-        learn::ensure_model(&loaded)?;
+        mpl_train::ensure_model(&loaded)?;
     }
     let sim = simulate::simulate(&loaded)?;
     let oracle = sim.supervisor.as_ref().map(mpl_nodes::oracle::report);

@@ -1,7 +1,7 @@
 //! From the human preference H to the set-points of the law, with the calibration that makes
 //! the measured behaviour R match H at steady state (spec/flocking.md sections 1 and 3,
 //! spec/mpl.md section 1). The calibration constants are measured by
-//! `tests/flocking_calibration.rs` (tables in README.md, section "Flocking").
+//! `tests/flocking_calibration.rs` (tables in services/flocking/CALIBRATION.md).
 
 use crate::braking_curve::stopping_distance;
 use crate::goal::sliding_length;
@@ -89,7 +89,7 @@ impl Calibration {
     }
 
     /// The calibration measured for the AirSim-like flaws, 5 robots (project default; see
-    /// README.md "Flocking calibration" and tests/flocking_calibration.rs):
+    /// services/flocking/CALIBRATION.md and tests/flocking_calibration.rs):
     /// r0_rep = 1.145 h_in − 0.127 m (5 robots with attraction settle at 0.89–0.92 r0_rep);
     /// v_flock = v_cap = h_v (with neighbour extrapolation no drag is left); the stand-off
     /// factor k(h_v) and the clearance floor measured next to a long building.

@@ -88,7 +88,7 @@ pub fn run(file: &Path, only: &[String], dry_run: bool) -> anyhow::Result<i32> {
             String::from_utf8_lossy(&out.stdout)
         );
         let text = std::fs::read_to_string(file).unwrap_or_default();
-        crate::run_dir::write_atomic(file, replace_block(&text, name, &body).as_bytes())?;
+        mpl_config::run_dir::write_atomic(file, replace_block(&text, name, &body).as_bytes())?;
     }
     if failed.is_empty() {
         Ok(0)

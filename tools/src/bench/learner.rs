@@ -44,7 +44,7 @@ fn peer(python: &Path, args: &[&str]) -> Vec<Value> {
 
 /// `mpl bench learner`.
 pub fn run(data: &Path, reps: usize, steps: usize, python: Option<PathBuf>) -> anyhow::Result<i32> {
-    let set = crate::learn::data::load_npz(data).context("loading the benchmark data")?;
+    let set = mpl_train::data::load_npz(data).context("loading the benchmark data")?;
     let m = Mlp::paper();
     let p = m.glorot(0);
     let (d_in, d_out) = (set.d_in, set.d_out);

@@ -63,7 +63,7 @@ fn us(ns: &Value) -> f64 {
 fn machine_line(doc: &Value) -> String {
     format!(
         "machine: {}",
-        crate::launcher::latency::machine_text(&doc["machine"])
+        mpl_launcher::latency::machine_text(&doc["machine"])
     )
 }
 
@@ -160,10 +160,10 @@ fn end_to_end_p50_us(doc: &Value) -> Option<f64> {
 /// stage to stage instead of waking an idle CPU, and no stage waits behind a plan. `None` on a
 /// machine with one CPU or a file without a planner.
 fn pinned_chain(file: &Path) -> anyhow::Result<Option<Vec<String>>> {
-    if crate::launch_file::cpu::online_cpus() < 2 {
+    if mpl_config::launch_file::cpu::online_cpus() < 2 {
         return Ok(None);
     }
-    let loaded = crate::launch_file::load(file, &[])?;
+    let loaded = mpl_config::launch_file::load(file, &[])?;
     if !loaded.has("planner") {
         return Ok(None);
     }
@@ -176,13 +176,42 @@ fn pinned_chain(file: &Path) -> anyhow::Result<Option<Vec<String>>> {
     Ok(Some(args))
 }
 
+/// Ticks per second of `mpl simulate` on `file` (the same node cores in this process, no
+/// IPC), from its first tick to its last, as `summary.json` counts the pipeline's rate from
+/// physics' first state.
+fn simulate_rate(file: &Path, ticks: u64, robots: u32) -> anyhow::Result<f64> {
+    let sets = [
+        format!("run.ticks={ticks}"),
+        format!("scenario.robots={robots}"),
+    ];
+    let loaded = mpl_config::launch_file::load(file, &sets)?;
+    if loaded.has("learner") {
+        mpl_train::ensure_model(&loaded)?;
+    }
+    let mut first = None;
+    let mut seen = 0u64;
+    mpl_eval::simulate::simulate_traced(&loaded, &mut |_| {
+        first.get_or_insert_with(std::time::Instant::now);
+        seen += 1;
+    })?;
+    let secs = first.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    Ok(seen.saturating_sub(1) as f64 / secs.max(1e-9))
+}
+
+/// The median of `values` (sorted in place).
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
 /// `mpl bench lockstep`: ticks per second of lockstep runs, event wakeup and busy polling,
-/// and event wakeup with the chain pinned (see [`pinned_chain`]).
+/// and event wakeup with the chain pinned (see [`pinned_chain`]), each beside `mpl simulate`
+/// of the same file measured in the same invocation (the ratio column).
 pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow::Result<i32> {
     println!(
-        "| robots | wakeup | ticks | ticks/s per run | median ticks/s | e2e p50 µs (median run) |"
+        "| robots | wakeup | ticks | ticks/s per run | median ticks/s | × simulate | e2e p50 µs (median run) |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     let mut machine = None;
     let pinned = pinned_chain(file)?;
     let mut configs: Vec<(&str, &str, Vec<String>)> = vec![
@@ -197,6 +226,16 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
         ));
     }
     for &n in robots {
+        let mut sims = Vec::new();
+        for _ in 0..runs.max(1) {
+            sims.push(simulate_rate(file, ticks, n)?);
+        }
+        let all: Vec<String> = sims.iter().map(|r| format!("{r:.0}")).collect();
+        let sim = median(&mut sims);
+        println!(
+            "| {n} | mpl simulate (one process, no IPC) | {ticks} | {} | {sim:.0} | 1 | |",
+            all.join(" / ")
+        );
         for (wakeup, label, pins) in &configs {
             let mut rates = Vec::new();
             for _ in 0..runs.max(1) {
@@ -220,8 +259,9 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
             rates.sort_by(|a, b| a.0.total_cmp(&b.0));
             let (median, e2e) = rates[rates.len() / 2];
             println!(
-                "| {n} | {label} | {ticks} | {} | {median:.0} | {e2e:.1} |",
-                all.join(" / ")
+                "| {n} | {label} | {ticks} | {} | {median:.0} | {:.2} | {e2e:.1} |",
+                all.join(" / "),
+                median / sim
             );
         }
     }

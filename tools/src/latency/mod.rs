@@ -70,7 +70,7 @@ fn context_lines(doc: &Value) -> String {
         doc["robots"],
         doc["tick_s"],
         doc["speed"],
-        crate::launcher::latency::machine_text(m),
+        mpl_launcher::latency::machine_text(m),
     );
     if let Some(services) = doc["services"].as_object() {
         for (name, v) in services {

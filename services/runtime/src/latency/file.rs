@@ -45,7 +45,7 @@ pub struct ServiceLatency {
     pub wakeup: String,
     /// CPUs the process was allowed to run on (sched_getaffinity).
     pub cpu_affinity: Vec<usize>,
-    /// Ticks whose deadline the service missed (see README, "Latency").
+    /// Ticks whose deadline the service missed (see docs/latency.md).
     pub deadline_misses: u64,
     /// Histograms, sorted by key.
     pub hops: Vec<HopRecord>,

@@ -1,0 +1,293 @@
+//! `[services.NAME]`: each names a built-in service of the registry, or declares a user's own
+//! node (`command`, `inputs`, `outputs`). Checked here: names, topics, and that every topic has
+//! one publisher at most.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use mpl_schema::Topic;
+
+use super::{ConfigError, LaunchFile, Loaded, ServiceSection};
+use crate::registry::{self, UserNode};
+
+/// Topics no node declares as an output: the launcher announces episodes, and every process
+/// reports its own health.
+const NOT_OUTPUTS: [Topic; 2] = [Topic::Episode, Topic::Health];
+
+/// The user nodes of a launch file, by name, checked.
+pub(super) fn user_nodes(
+    path: &Path,
+    text: &str,
+    f: &LaunchFile,
+) -> Result<BTreeMap<String, UserNode>, ConfigError> {
+    let err = |span: std::ops::Range<usize>, field: &str, msg: String| {
+        ConfigError::at(path, text, span, field, msg)
+    };
+    let mut nodes = BTreeMap::new();
+    for (svc, section) in &f.services {
+        let n = svc.get_ref().as_str();
+        if section.max_restarts > 100 {
+            return Err(err(
+                svc.span(),
+                &format!("services.{n}.max_restarts"),
+                format!("{} is out of range; allowed 0..=100", section.max_restarts),
+            ));
+        }
+        if registry::built_in(n).is_some() {
+            let declared = [
+                ("command", section.command.as_ref().map(|c| c.span())),
+                ("inputs", section.inputs.as_ref().map(|c| c.span())),
+                ("outputs", section.outputs.as_ref().map(|c| c.span())),
+                ("observer", section.observer.as_ref().map(|c| c.span())),
+            ];
+            if let Some((key, Some(span))) = declared.into_iter().find(|(_, s)| s.is_some()) {
+                return Err(err(
+                    span,
+                    &format!("services.{n}.{key}"),
+                    format!(
+                        "{n} is a built-in service, whose topics are fixed; `{key}` declares a \
+                         user's own node: give it a name of its own (not one of {})",
+                        registry::built_in_names()
+                    ),
+                ));
+            }
+            continue;
+        }
+        let Some(command) = section.command.as_ref() else {
+            return Err(err(
+                svc.span(),
+                "services",
+                format!(
+                    "unknown service '{n}'; allowed: {}, or a user's own node with \
+                     command = [\"PROGRAM\", ...], inputs = [...] and outputs = [...]",
+                    registry::built_in_names()
+                ),
+            ));
+        };
+        let valid_name = !n.is_empty()
+            && n.len() <= mpl_schema::ID_LEN
+            && n.bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-');
+        if !valid_name {
+            return Err(err(
+                svc.span(),
+                "services",
+                format!(
+                    "'{n}' is not a node name; allowed: 1 to {} of a-z, 0-9, '_' and '-'",
+                    mpl_schema::ID_LEN
+                ),
+            ));
+        }
+        if command
+            .get_ref()
+            .first()
+            .is_none_or(|p| p.trim().is_empty())
+        {
+            return Err(err(
+                command.span(),
+                &format!("services.{n}.command"),
+                "empty; allowed: [\"PROGRAM\", \"ARG\", ...] (\"{python}\" runs the project's \
+                 Python environment)"
+                    .into(),
+            ));
+        }
+        let topics = |key: &str, list: &Option<toml::Spanned<Vec<String>>>, outputs: bool| {
+            let mut out = Vec::new();
+            let Some(list) = list else {
+                return Ok(out);
+            };
+            for name in list.get_ref() {
+                let field = format!("services.{n}.{key}");
+                let Some(t) = Topic::from_name(name) else {
+                    return Err(err(
+                        list.span(),
+                        &field,
+                        format!("unknown topic '{name}'; allowed: {}", Topic::allowed()),
+                    ));
+                };
+                if outputs && NOT_OUTPUTS.contains(&t) {
+                    return Err(err(
+                        list.span(),
+                        &field,
+                        format!(
+                            "'{name}' is not published by nodes (the launcher announces \
+                             episodes; every process reports its own health)"
+                        ),
+                    ));
+                }
+                if !out.contains(&t) {
+                    out.push(t);
+                }
+            }
+            Ok(out)
+        };
+        let node = UserNode {
+            command: command.get_ref().clone(),
+            inputs: topics("inputs", &section.inputs, false)?,
+            outputs: topics("outputs", &section.outputs, true)?,
+            observer: section.observer.as_ref().is_some_and(|o| *o.get_ref()),
+        };
+        nodes.insert(n.to_string(), node);
+    }
+    // One publisher per topic: two stages answering the same state would race.
+    let mut publisher: BTreeMap<Topic, &str> = BTreeMap::new();
+    for (svc, _) in f.services.iter().filter(|(k, _)| f.enabled(k.get_ref())) {
+        let n = svc.get_ref().as_str();
+        for t in outputs(n, &nodes) {
+            if let Some(other) = publisher.insert(t, n) {
+                return Err(err(
+                    svc.span(),
+                    &format!("services.{n}"),
+                    format!(
+                        "{n} and {other} both publish '{}'; list only one of them (a node \
+                         that replaces {other} takes its place)",
+                        t.name()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(nodes)
+}
+
+/// The topics service `name` publishes: a built-in's from the registry, a user node's as
+/// declared.
+fn outputs(name: &str, nodes: &BTreeMap<String, UserNode>) -> Vec<Topic> {
+    match registry::built_in(name) {
+        Some(b) => b.outputs.to_vec(),
+        None => nodes
+            .get(name)
+            .map(|u| u.outputs.clone())
+            .unwrap_or_default(),
+    }
+}
+
+impl Loaded {
+    /// Settings of service `name`, if listed and enabled.
+    pub fn service(&self, name: &str) -> Option<&ServiceSection> {
+        if !self.file.enabled(name) {
+            return None;
+        }
+        self.file
+            .services
+            .iter()
+            .find(|(k, _)| k.get_ref() == name)
+            .map(|(_, v)| v)
+    }
+
+    /// True when `name` is listed (and enabled).
+    pub fn has(&self, name: &str) -> bool {
+        self.service(name).is_some()
+    }
+
+    /// The user's own node `name`, if the launch file declares one.
+    pub fn user_node(&self, name: &str) -> Option<&UserNode> {
+        self.user_nodes.get(name)
+    }
+
+    /// The topics service `name` publishes (besides health).
+    pub fn outputs_of(&self, name: &str) -> Vec<Topic> {
+        outputs(name, &self.user_nodes)
+    }
+
+    /// True when service `name` only observes: its death for good does not stop the run.
+    pub fn is_observer(&self, name: &str) -> bool {
+        match registry::built_in(name) {
+            Some(b) => b.observer,
+            None => self.user_node(name).is_some_and(|u| u.observer),
+        }
+    }
+
+    /// The running service that publishes `topic`, if one does.
+    pub fn publisher_of(&self, topic: Topic) -> Option<&str> {
+        self.order
+            .iter()
+            .find(|s| self.outputs_of(s).contains(&topic))
+            .map(String::as_str)
+    }
+
+    /// True when the output of service `name` reaches the others: it runs, or a replay
+    /// publishes its topics in its place.
+    pub fn has_output_of(&self, name: &str) -> bool {
+        self.has(name)
+            || self.file.replay.as_ref().is_some_and(|r| {
+                self.outputs_of(name)
+                    .iter()
+                    .any(|t| r.topics.iter().any(|n| n.get_ref() == t.name()))
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(services: &str) -> Result<Loaded, ConfigError> {
+        let text = format!("[services.physics]\n{services}\n");
+        super::super::parse(Path::new("launch.toml"), &text, Path::new("."))
+    }
+
+    const NODE: &str = "[services.steer]\ncommand = [\"{python}\", \"steer.py\"]\n\
+                        inputs = [\"state\"]\noutputs = [\"command\"]";
+
+    #[test]
+    fn a_user_node_is_one_declaration_that_takes_the_place_of_flocking() {
+        let l = parse(NODE).unwrap();
+        let node = l.user_node("steer").unwrap();
+        assert_eq!(node.command, ["{python}", "steer.py"]);
+        assert_eq!(node.inputs, [Topic::State]);
+        assert_eq!(l.outputs_of("steer"), [Topic::Command]);
+        assert_eq!(l.publisher_of(Topic::Command), Some("steer"));
+        assert_eq!(l.publisher_of(Topic::State), Some("physics"));
+        assert_eq!(l.publisher_of(Topic::Truth), None);
+        assert!(!l.is_observer("steer") && l.is_observer("recorder"));
+        assert_eq!(l.order, ["physics", "steer"]);
+        let watcher =
+            parse("[services.watch]\ncommand = [\"watch\"]\ninputs = [\"state\"]\nobserver = true")
+                .unwrap();
+        assert!(watcher.is_observer("watch"));
+        assert!(watcher.outputs_of("watch").is_empty());
+    }
+
+    #[test]
+    fn bad_declarations_name_the_field_and_the_allowed_values() {
+        let cases: [(&str, &str, &str); 7] = [
+            (
+                "[services.steer]\ninputs = [\"state\"]",
+                "services",
+                "command = [",
+            ),
+            (
+                "[services.flocking]\ncommand = [\"x\"]",
+                "services.flocking.command",
+                "built-in",
+            ),
+            (
+                "[services.steer]\ncommand = [\"x\"]\ninputs = [\"stat\"]",
+                "services.steer.inputs",
+                "allowed: scene, state",
+            ),
+            (
+                "[services.steer]\ncommand = [\"x\"]\noutputs = [\"health\"]",
+                "services.steer.outputs",
+                "own health",
+            ),
+            (
+                "[services.steer]\ncommand = []",
+                "services.steer.command",
+                "PROGRAM",
+            ),
+            ("[services.Steer]\ncommand = [\"x\"]", "services", "a-z"),
+            (
+                &format!("{NODE}\n[services.flocking]"),
+                "services.steer",
+                "both publish 'command'",
+            ),
+        ];
+        for (text, field, says) in cases {
+            let e = parse(text).unwrap_err();
+            assert_eq!(e.field, field, "{text}: {e}");
+            assert!(e.to_string().contains(says), "{text}: {e}");
+        }
+    }
+}

@@ -1,0 +1,401 @@
+//! The physics process: owns the truth, publishes `state` every tick and advances with the
+//! `command` of that tick (lockstep) or at wall-clock rate (real time).
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use mpl_nodes::physics::{fill_scene, final_state_json, hold_command, mission_json, Horizon};
+use mpl_physics::World;
+use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
+use mpl_schema::{Command, Episode, EpisodeKind, Scene, SourceId, State, Topic, Truth};
+use serde_json::json;
+
+use mpl_config::launch_file::{Loaded, Mode};
+
+/// How long physics waits for the command of a tick before it publishes the state again (a
+/// restarted commander then picks it up).
+const RESEND_AFTER: Duration = Duration::from_millis(250);
+
+/// What physics publishes: `state` every tick, `scene` once (kept as history).
+struct Outputs {
+    state: Publisher<State>,
+    scene: Publisher<Scene>,
+    /// Ticks on which connecting a new `scene` subscriber failed (reported, not fatal: the
+    /// next tick tries again).
+    scene_connection_errors: u64,
+    /// When the first state went out: the pipeline's rate counts from here, not from the
+    /// start-up of the services.
+    first_state: Option<Instant>,
+}
+
+fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
+    // The scene was published once; subscribers that joined since get it as history now.
+    if out.scene.update_connections().is_err() {
+        out.scene_connection_errors += 1;
+    }
+    let tick = world.tick();
+    out.first_state.get_or_insert_with(Instant::now);
+    let ns = out
+        .state
+        .publish(tick, 0, |s| mpl_nodes::physics::fill_state(world, s))?;
+    Ok(ns)
+}
+
+/// Counters reported at exit.
+#[derive(Default)]
+struct Counters {
+    commands: u64,
+    resent: u64,
+    deadline_misses: u64,
+    /// Real time: ticks advanced without a new command (the last one held).
+    held_ticks: u64,
+    /// The tick a restarted physics resumed at (its journal replayed), if it was restarted.
+    resumed_at: Option<u64>,
+    finished: bool,
+}
+
+/// The held commands and the journal they go to before every advance (None: not kept).
+struct Hold {
+    v_d: Vec<[f64; 3]>,
+    journal: Option<super::journal::Journal>,
+    record: Vec<f64>,
+}
+
+impl Hold {
+    /// Advances `world` one tick with the held commands, journalled first.
+    fn advance(&mut self, world: &mut World) -> anyhow::Result<()> {
+        if let Some(j) = &mut self.journal {
+            self.record.clear();
+            self.record.push(world.tick() as f64);
+            self.record.extend(self.v_d.iter().flatten());
+            j.append(&self.record)?;
+        }
+        world.advance(&self.v_d);
+        Ok(())
+    }
+}
+
+/// Opens the journal of a physics that may be restarted (not in a series: each mission starts
+/// anew) and replays what a predecessor journalled, so `world` resumes at the tick it reached.
+fn resume(
+    loaded: &Loaded,
+    run_dir: &Path,
+    world: &mut World,
+    c: &mut Counters,
+) -> anyhow::Result<Hold> {
+    let n = world.len();
+    let mut hold = Hold {
+        v_d: vec![[0.0; 3]; n],
+        journal: None,
+        record: Vec::with_capacity(1 + 3 * n),
+    };
+    if !super::journal::kept(loaded, "physics") {
+        return Ok(hold);
+    }
+    let path = super::journal::path(run_dir, "physics");
+    let (journal, records) = super::journal::Journal::open(&path, 1 + 3 * n)?;
+    for r in &records {
+        if r[0] != world.tick() as f64 {
+            anyhow::bail!(
+                "{}: record of tick {} where tick {} was expected; remove the file",
+                path.display(),
+                r[0],
+                world.tick()
+            );
+        }
+        for (dst, v) in hold.v_d.iter_mut().zip(r[1..].chunks_exact(3)) {
+            *dst = [v[0], v[1], v[2]];
+        }
+        world.advance(&hold.v_d);
+    }
+    if !records.is_empty() {
+        c.resumed_at = Some(world.tick());
+        tracing::info!(
+            tick = world.tick(),
+            "resumed from the journal of a previous physics"
+        );
+    }
+    hold.journal = Some(journal);
+    Ok(hold)
+}
+
+/// Runs the episode, then writes the physics report.
+pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
+    let f = &loaded.file;
+    let mut world = loaded.world()?;
+    let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
+    // The site, once, before ready: the topic keeps it as history for late joiners.
+    let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
+    scene.publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
+    let mut states = Outputs {
+        state: super::state_publisher(&rt, loaded)?,
+        scene,
+        scene_connection_errors: 0,
+        first_state: None,
+    };
+    let mut peers = LockstepPeers {
+        commands: rt.subscriber::<Command>(Topic::Command)?,
+        commander: loaded.publisher_of(Topic::Command).is_some(),
+        truths: if loaded.publisher_of(Topic::Truth).is_some() {
+            Some(rt.subscriber::<Truth>(Topic::Truth)?)
+        } else {
+            None
+        },
+    };
+    let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
+    let mut c = Counters::default();
+    let mut hold = resume(loaded, run_dir, &mut world, &mut c)?;
+    rt.ready()?;
+    let started = Instant::now();
+    let result = (|| -> anyhow::Result<()> {
+        if *f.run.series.get_ref() {
+            return series(
+                loaded,
+                run_dir,
+                &mut rt,
+                &mut world,
+                &mut states,
+                &mut peers,
+                &mut episodes,
+                &mut hold,
+                &mut c,
+            );
+        }
+        // The launcher starts the episode once every service is ready.
+        match rt.wait_for(&mut episodes, None, |e| e.kind == EpisodeKind::Start as u32) {
+            Ok(_) => {}
+            Err(WaitError::Shutdown) => return Ok(()),
+            Err(e) => return Err(e.into()),
+        }
+        match f.run.mode {
+            Mode::Lockstep => lockstep(
+                &mut rt,
+                &mut world,
+                &mut states,
+                &mut peers,
+                loaded.horizon(),
+                &mut hold,
+                &mut c,
+            ),
+            Mode::Realtime => realtime(
+                &mut rt,
+                &mut world,
+                &mut states,
+                &mut peers.commands,
+                loaded,
+                &mut hold,
+                &mut c,
+            ),
+        }
+    })();
+    let wall = started.elapsed().as_secs_f64();
+    let flying = states.first_state.map(|t| t.elapsed().as_secs_f64());
+    rt.missed_deadlines(c.deadline_misses);
+    rt.write_latency(run_dir)?;
+    let final_state = final_state_json(&world);
+    mpl_config::run_dir::write_json(
+        &mpl_config::run_dir::service_report(run_dir, "physics"),
+        &json!({
+            "service": "physics",
+            "finished": c.finished,
+            "ticks": world.tick(),
+            "sim_time": world.sim_time(),
+            "wall_s": wall,
+            "flying_s": flying,
+            "collision_events": world.collision_events(),
+            "commands_received": c.commands,
+            "command_invalid_dropped": peers.commands.stats().invalid,
+            "states_resent": c.resent,
+            "deadline_misses": c.deadline_misses,
+            "held_command_ticks": c.held_ticks,
+            "resumed_at_tick": c.resumed_at,
+            "scene_connection_errors": states.scene_connection_errors,
+            "mission": mission_json(&world),
+            "final_state": final_state,
+        }),
+    )?;
+    result
+}
+
+/// Waits for the message of tick `k` on `sub`, publishing the state of `k` again whenever
+/// `RESEND_AFTER` passes without it (a restarted peer then picks it up). `None`: stop.
+fn await_tick<T: mpl_schema::Message>(
+    rt: &mut Runtime,
+    sub: &mut Subscriber<T>,
+    k: u64,
+    states: &mut Outputs,
+    world: &World,
+    c: &mut Counters,
+) -> anyhow::Result<Option<mpl_runtime::Received<T>>> {
+    loop {
+        match rt.wait_tick(sub, k, Some(RESEND_AFTER)) {
+            Ok(m) => return Ok(Some(m)),
+            Err(WaitError::Timeout { .. }) => {
+                publish_state(states, world)?;
+                c.resent += 1;
+            }
+            Err(WaitError::Shutdown) => return Ok(None),
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+/// The lockstep peers physics waits for every tick: flocking's command, the oracle's truth.
+struct LockstepPeers {
+    commands: Subscriber<Command>,
+    commander: bool,
+    truths: Option<Subscriber<Truth>>,
+}
+
+fn lockstep(
+    rt: &mut Runtime,
+    world: &mut World,
+    states: &mut Outputs,
+    peers: &mut LockstepPeers,
+    horizon: Horizon,
+    hold: &mut Hold,
+    c: &mut Counters,
+) -> anyhow::Result<()> {
+    while horizon.running(world) {
+        let k = world.tick();
+        publish_state(states, world)?;
+        if peers.commander {
+            let Some(cmd) = await_tick(rt, &mut peers.commands, k, states, world, c)? else {
+                return Ok(());
+            };
+            c.commands += 1;
+            hold_command(&mut hold.v_d, cmd.active());
+        }
+        if let Some(truths) = &mut peers.truths {
+            // The oracle must see every state: physics moves on only once it has.
+            if await_tick(rt, truths, k, states, world, c)?.is_none() {
+                return Ok(());
+            }
+        }
+        hold.advance(world)?;
+        rt.tick_done()?;
+    }
+    // The final state, so every subscriber sees where the run ended.
+    publish_state(states, world)?;
+    c.finished = true;
+    Ok(())
+}
+
+/// A series of missions (`run.series`, `mpl eval`): every new episode start flies `ticks`
+/// ticks from the launch file's initial conditions; after the final state has been answered
+/// the mission's report goes to `services/missions/<n>.json` (the director waits for it); an
+/// episode stop ends the series.
+#[allow(clippy::too_many_arguments)]
+fn series(
+    loaded: &Loaded,
+    run_dir: &Path,
+    rt: &mut Runtime,
+    world: &mut World,
+    states: &mut Outputs,
+    peers: &mut LockstepPeers,
+    episodes: &mut Subscriber<Episode>,
+    hold: &mut Hold,
+    c: &mut Counters,
+) -> anyhow::Result<()> {
+    let horizon = loaded.horizon();
+    let mut tracker = super::EpisodeTracker::default();
+    let dir = mpl_config::run_dir::missions_dir(run_dir);
+    std::fs::create_dir_all(&dir)?;
+    for n in 0.. {
+        let e = match rt.wait_for(episodes, None, |e| {
+            e.kind == EpisodeKind::Stop as u32 || tracker.is_new_start(e)
+        }) {
+            Ok(e) => e,
+            Err(WaitError::Shutdown) => return Ok(()),
+            Err(e) => return Err(e.into()),
+        };
+        if e.kind == EpisodeKind::Stop as u32 {
+            c.finished = true;
+            return Ok(());
+        }
+        if n > 0 {
+            *world = loaded.world()?;
+            hold.v_d.iter_mut().for_each(|v| *v = [0.0; 3]);
+        }
+        let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
+        let (user_index, seed, method) = (e.user_index, e.seed, e.method);
+        drop(e);
+        lockstep(rt, world, states, peers, horizon, hold, c)?;
+        if !c.finished {
+            return Ok(());
+        }
+        c.finished = false;
+        // Every stage answers the final state before the next mission may start.
+        let k = world.tick();
+        if peers.commander && await_tick(rt, &mut peers.commands, k, states, world, c)?.is_none() {
+            return Ok(());
+        }
+        if let Some(truths) = &mut peers.truths {
+            if await_tick(rt, truths, k, states, world, c)?.is_none() {
+                return Ok(());
+            }
+        }
+        mpl_config::run_dir::write_json(
+            &mpl_config::run_dir::mission_report(run_dir, n),
+            &json!({
+                "mission": n, "user": user, "user_index": user_index, "seed": seed,
+                "method": method, "ticks": k, "sim_time": world.sim_time(),
+                "outcome": mission_json(world),
+                "final_state": final_state_json(world),
+            }),
+        )?;
+    }
+    Ok(())
+}
+
+/// Real time: `run.ticks` ticks at `run.tick_s / run.speed` of wall time each, with the newest
+/// command of each tick.
+fn realtime(
+    rt: &mut Runtime,
+    world: &mut World,
+    states: &mut Outputs,
+    commands: &mut Subscriber<Command>,
+    loaded: &Loaded,
+    hold: &mut Hold,
+    c: &mut Counters,
+) -> anyhow::Result<()> {
+    let run = &loaded.file.run;
+    let ticks = *run.ticks.get_ref();
+    let period = Duration::from_secs_f64(*run.tick_s.get_ref() / *run.speed.get_ref());
+    let mut deadline = Instant::now();
+    while world.tick() < ticks {
+        if rt.stop_requested() {
+            return Ok(());
+        }
+        publish_state(states, world)?;
+        deadline += period;
+        let now = Instant::now();
+        if now > deadline + period / 2 {
+            // More than half a period late: count it and do not try to catch up in a burst.
+            c.deadline_misses += 1;
+            deadline = now;
+        } else {
+            // In slices, heartbeating: a slow run (long ticks, low speed) is not a hung one.
+            while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+                if left.is_zero() || rt.stop_requested() {
+                    break;
+                }
+                std::thread::sleep(left.min(Duration::from_millis(250)));
+                rt.heartbeat()?;
+            }
+        }
+        // The newest command wins; without one the last is held (zero-order hold).
+        match commands.latest()? {
+            Some(cmd) => {
+                c.commands += 1;
+                hold_command(&mut hold.v_d, cmd.active());
+            }
+            None => c.held_ticks += 1,
+        }
+        hold.advance(world)?;
+        rt.tick_done()?;
+    }
+    publish_state(states, world)?;
+    c.finished = true;
+    Ok(())
+}

@@ -1,0 +1,109 @@
+//! `summary.json` of a run.
+
+use std::path::Path;
+
+use mpl_runtime::RunSpec;
+use serde_json::{json, Value};
+
+use super::child::{describe, Supervised};
+use super::Outcome;
+use mpl_config::launch_file::Loaded;
+
+fn read_report(run_dir: &Path, name: &str) -> Value {
+    std::fs::read_to_string(mpl_config::run_dir::service_report(run_dir, name))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null)
+}
+
+/// True when the physics report says every tick was simulated.
+pub fn physics_finished(run_dir: &Path) -> bool {
+    read_report(run_dir, "physics")["finished"]
+        .as_bool()
+        .unwrap_or(false)
+}
+
+/// Writes `summary.json`.
+pub fn write(
+    run_dir: &Path,
+    loaded: &Loaded,
+    spec: &RunSpec,
+    services: &[Supervised],
+    outcome: &Outcome,
+    wall_s: f64,
+    removed: usize,
+) -> anyhow::Result<()> {
+    let physics = read_report(run_dir, "physics");
+    let ticks = physics["ticks"].as_u64().unwrap_or(0);
+    let physics_wall = physics["wall_s"].as_f64().unwrap_or(0.0);
+    // The pipeline's rate: from physics' first state to its end (a replay stand-in, which
+    // has no such stamp, counts from its ready).
+    let flying = physics["flying_s"].as_f64().unwrap_or(physics_wall);
+    let mut per_service = serde_json::Map::new();
+    for s in services {
+        let mut report = read_report(run_dir, &s.name);
+        if let Some(obj) = report.as_object_mut() {
+            obj.remove("final_state");
+        }
+        per_service.insert(
+            s.name.clone(),
+            json!({
+                "restart_policy": s.section.restart.name(),
+                "restarts": s.restarts,
+                "last_exit": s.last_exit.as_ref().map(describe),
+                "incidents": s.incidents,
+                "report": report,
+            }),
+        );
+    }
+    let (reason, success) = match outcome {
+        Outcome::Completed => ("completed".to_string(), true),
+        Outcome::Interrupted => ("interrupted".to_string(), false),
+        Outcome::Failed(why) => (why.clone(), false),
+    };
+    let summary = json!({
+        "run_id": spec.run_id,
+        "name": loaded.file.name.get_ref(),
+        "mode": loaded.file.run.mode.name(),
+        "wakeup": spec.wakeup.name(),
+        "robots": loaded.file.scenario.robots.get_ref(),
+        "seed": loaded.file.seed,
+        "ticks": ticks,
+        "ticks_requested": loaded.file.run.ticks.get_ref(),
+        "wall_s": wall_s,
+        "physics_wall_s": physics_wall,
+        "physics_flying_s": flying,
+        "ticks_per_s": if flying > 0.0 { ticks as f64 / flying } else { 0.0 },
+        "success": success,
+        "exit_reason": reason,
+        "exit_code": outcome.exit_code(),
+        "iceoryx2_prefix": spec.prefix(),
+        "iceoryx2_root": spec.root_dir(),
+        "iceoryx2_files_removed": removed,
+        "schema_hash": mpl_schema::schema_hash(),
+        "services": per_service,
+    });
+    let mut summary = summary;
+    if !physics["mission"].is_null() {
+        summary["mission"] = physics["mission"].clone();
+    }
+    let oracle = read_report(run_dir, "oracle");
+    if !oracle.is_null() {
+        summary["interventions"] = json!({
+            "user": oracle["user"]["id"],
+            "count": oracle["interventions"],
+            "duration_mean": oracle["intervention_duration_mean"],
+            "duration_sd": oracle["intervention_duration_sd"],
+            "instruction_steps": oracle["instruction_steps"],
+            "periods": oracle["periods"],
+            "qualified_periods": oracle["qualified_periods"],
+            "log": oracle["intervention_log"],
+        });
+    }
+    let flocking = read_report(run_dir, "flocking");
+    if !flocking["order"].is_null() {
+        // The order parameters of spec/flocking.md section 6 (the flocking service's report).
+        summary["flocking"] = flocking["order"].clone();
+    }
+    mpl_config::run_dir::write_json(&run_dir.join("summary.json"), &summary)
+}
