@@ -6,7 +6,7 @@
 //! prints the tables that services/flocking/CALIBRATION.md quotes.
 
 use mpl_flocking::{
-    desired_velocities, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Search, Site,
+    desired_velocities, Airspace, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Search,
 };
 use mpl_physics::{FlawPreset, World, WorldConfig};
 use nalgebra::Vector3;
@@ -41,7 +41,7 @@ fn norm(i: usize, x: f64) -> f64 {
 
 fn fly(
     pref: &HumanPreference,
-    site: &Site,
+    site: &Airspace,
     start: [f64; 3],
     waypoint: [f64; 3],
     seconds: f64,
@@ -158,7 +158,14 @@ fn open_terrain_behaviour_matches_the_preference() {
                 };
                 seed += 1;
                 let start = [0.0, 0.0, height.max(1.0)];
-                let f = fly(&pref, &Site::open(), start, [5000.0, 0.0, 0.0], 50.0, seed);
+                let f = fly(
+                    &pref,
+                    &Airspace::open(),
+                    start,
+                    [5000.0, 0.0, 0.0],
+                    50.0,
+                    seed,
+                );
                 println!(
                     "| {inner} | {height} | {speed} | {:.2} | {:.2} | {:.2} | {:.3} | {:.3} | {:.3} | {:.2} |",
                     f.mean[0], f.mean[1], f.mean[2], f.abs_err[0], f.abs_err[1], f.abs_err[2], f.min_pair
@@ -187,8 +194,8 @@ fn open_terrain_behaviour_matches_the_preference() {
 
 /// A 4 km long, 20 m high building whose +y face is the plane y = 0 (hand-made: the site of
 /// the physics crate is not used here so that the geometry is known exactly).
-fn long_building() -> Site {
-    Site::new(
+fn long_building() -> Airspace {
+    Airspace::new(
         &[ConvexObstacle::cuboid(
             [0.0, -10.0, 10.0],
             [2000.0, 10.0, 10.0],

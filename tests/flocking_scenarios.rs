@@ -10,8 +10,8 @@ mod common;
 use common::*;
 use mpl_flocking::braking_curve::stopping_distance;
 use mpl_flocking::{
-    desired_velocities, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Route, Search,
-    Setpoints, Site,
+    desired_velocities, Airspace, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Route,
+    Search, Setpoints,
 };
 use mpl_physics::{FlawPreset, World, WorldConfig};
 use nalgebra::Vector3;
@@ -106,7 +106,7 @@ fn named_types_fly_the_streets_of_a_generated_site_at_safety_0_and_3_m() {
 /// most `seconds`; returns (route finished, min clearance, min pair distance, time).
 fn fly_route(
     pref: &HumanPreference,
-    site: &Site,
+    site: &Airspace,
     start: [f64; 3],
     waypoints: Vec<[f64; 3]>,
     seconds: f64,
@@ -117,7 +117,7 @@ fn fly_route(
 /// [`fly_route`], showing `watch` the true positions of every tick.
 fn fly_route_watched(
     pref: &HumanPreference,
-    site: &Site,
+    site: &Airspace,
     start: [f64; 3],
     waypoints: Vec<[f64; 3]>,
     seconds: f64,
@@ -172,7 +172,7 @@ fn fly_route_watched(
 
 /// Two rows of 20 m high blocks along x with a street of `gap` metres between them
 /// (y from −gap/2 to gap/2), from x = 100 to x = 220.
-fn street(gap: f64) -> Site {
+fn street(gap: f64) -> Airspace {
     let mut blocks = Vec::new();
     for k in 0..4 {
         let x = 115.0 + 30.0 * k as f64;
@@ -184,13 +184,13 @@ fn street(gap: f64) -> Site {
             ));
         }
     }
-    Site::new(&blocks, Some([-50.0, -200.0, 400.0, 200.0])).unwrap()
+    Airspace::new(&blocks, Some([-50.0, -200.0, 400.0, 200.0])).unwrap()
 }
 
 #[test]
 fn named_types_round_buildings_at_safety_0_and_3_m_without_contact() {
     // A hand-made block of four yawed buildings between the start and the goal.
-    let site = Site::new(
+    let site = Airspace::new(
         &[
             ConvexObstacle::cuboid([100.0, 0.0, 15.0], [12.0, 25.0, 15.0], 0.3),
             ConvexObstacle::cuboid([140.0, 35.0, 10.0], [10.0, 10.0, 10.0], -0.5),
@@ -348,7 +348,7 @@ fn the_faces_of_a_plans_region_hold_the_flock_like_walls() {
         safety: 1.0,
     };
     let goal = vec![[200.0, 60.0, 0.0]];
-    let fly = |site: &Site| {
+    let fly = |site: &Airspace| {
         let mut max_y = f64::NEG_INFINITY;
         fly_route_watched(
             &pref,
@@ -362,8 +362,8 @@ fn the_faces_of_a_plans_region_hold_the_flock_like_walls() {
         );
         max_y
     };
-    let open = Site::open();
-    let mut walled = Site::open();
+    let open = Airspace::open();
+    let mut walled = Airspace::open();
     walled.set_region_walls(walls);
     let (free, held) = (fly(&open), fly(&walled));
     assert!(

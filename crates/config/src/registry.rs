@@ -121,3 +121,34 @@ pub struct UserNode {
     /// It only observes: when it dies for good the run goes on without it.
     pub observer: bool,
 }
+
+/// Topics the launcher publishes (`episode`) or every process does (`health`).
+pub const FROM_THE_LAUNCHER: [Topic; 2] = [Topic::Episode, Topic::Health];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_topic_has_one_built_in_publisher_and_every_input_a_source() {
+        for t in Topic::ALL {
+            let publishers: Vec<&str> = BUILT_IN
+                .iter()
+                .filter(|s| s.outputs.contains(&t))
+                .map(|s| s.name)
+                .collect();
+            match FROM_THE_LAUNCHER.contains(&t) {
+                true => assert!(publishers.is_empty(), "{t:?}: {publishers:?}"),
+                false => assert_eq!(publishers.len(), 1, "{t:?}: {publishers:?}"),
+            }
+        }
+        let sources = BUILT_IN.iter().map(|s| s.source as u32);
+        assert_eq!(
+            sources.collect::<std::collections::BTreeSet<_>>().len(),
+            BUILT_IN.len()
+        );
+        for s in BUILT_IN.iter().filter(|s| s.observer) {
+            assert!(s.outputs.is_empty(), "{} observes only", s.name);
+        }
+    }
+}

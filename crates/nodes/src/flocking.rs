@@ -2,8 +2,8 @@
 //! spec/flocking.md section 3 with the plan's bounds, and the order parameters of section 6.
 
 use mpl_flocking::{
-    desired_velocities, ConvexObstacle, Goal, HumanPreference, Kinematics, OrderAccumulator,
-    OrderConfig, OrderReport, Params, PieceShape, Route, Search, Site, ZeroOrderHold,
+    desired_velocities, Airspace, ConvexObstacle, Goal, HumanPreference, Kinematics,
+    OrderAccumulator, OrderConfig, OrderReport, Params, PieceShape, Route, Search, ZeroOrderHold,
 };
 use mpl_schema::{Command, ObstacleShape, Plan, Scene};
 use nalgebra::Vector3;
@@ -108,7 +108,7 @@ pub struct FlockingNode {
     pub route: Route,
     hold: ZeroOrderHold,
     params: Params,
-    site: Site,
+    site: Airspace,
     order: OrderAccumulator,
     metric_every: u64,
     last_pref: HumanPreference,
@@ -127,7 +127,7 @@ impl FlockingNode {
             route: Route::new(config.waypoints.clone()),
             hold: ZeroOrderHold::new(config.t_upd, config.tick_s),
             params,
-            site: Site::open(),
+            site: Airspace::open(),
             order: OrderAccumulator::new(OrderConfig {
                 r_coll: config.r_coll,
                 ..OrderConfig::default()
@@ -168,21 +168,21 @@ impl FlockingNode {
     }
 
     /// The site the law avoids (from the `scene` message).
-    pub fn set_site(&mut self, site: Site) {
+    pub fn set_site(&mut self, site: Airspace) {
         self.site = site;
     }
 
     /// Back to the start of the mission over the same site (a series' next mission): route,
     /// zero-order hold and order parameters anew.
     pub fn restart(&mut self) {
-        let mut site = std::mem::replace(&mut self.site, Site::open());
+        let mut site = std::mem::replace(&mut self.site, Airspace::open());
         site.set_region_walls(Vec::new());
         *self = Self::new(self.config.clone());
         self.site = site;
     }
 
     /// The site in use.
-    pub fn site(&self) -> &Site {
+    pub fn site(&self) -> &Airspace {
         &self.site
     }
 
@@ -247,7 +247,7 @@ pub fn fill_command(v: &[[f64; 3]], c: &mut Command) {
 
 /// The site of a `scene` message as the flocking law sees it (yawed boxes and cylinders
 /// inside the site walls).
-pub fn site_of_scene(scene: &Scene) -> Result<Site, NodeError> {
+pub fn site_of_scene(scene: &Scene) -> Result<Airspace, NodeError> {
     let n = (scene.n_obstacles as usize).min(scene.obstacles.len());
     let pieces: Vec<ConvexObstacle> = scene.obstacles[..n]
         .iter()
@@ -265,7 +265,7 @@ pub fn site_of_scene(scene: &Scene) -> Result<Site, NodeError> {
     let b = scene.bounds;
     // All-zero (or unordered) bounds: a scene without walls.
     let walls = (b[0] < b[2] && b[1] < b[3]).then_some(b);
-    Ok(Site::new(&pieces, walls)?)
+    Ok(Airspace::new(&pieces, walls)?)
 }
 
 #[cfg(test)]

@@ -26,5 +26,5 @@ pub mod schedule;
 pub enum NodeError {
     /// The `scene` message does not describe a site the flocking law can use.
     #[error("the scene message: {0}")]
-    Scene(#[from] mpl_flocking::site::SiteError),
+    Scene(#[from] mpl_flocking::airspace::AirspaceError),
 }

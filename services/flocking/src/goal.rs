@@ -2,8 +2,8 @@
 
 use nalgebra::Vector3;
 
+use crate::airspace::Shill;
 use crate::braking_curve::braking_speed;
-use crate::site::Shill;
 
 /// Goal braking deceleration a_g, m/s².
 pub const A_GOAL: f64 = 1.0;

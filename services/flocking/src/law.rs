@@ -3,6 +3,7 @@
 
 use nalgebra::Vector3;
 
+use crate::airspace::{Airspace, Shill};
 use crate::alignment::{alignment, AlignmentGains};
 use crate::attraction::attraction;
 use crate::cap::cap;
@@ -13,7 +14,6 @@ use crate::mapping::{Calibration, Setpoints};
 use crate::preference::HumanPreference;
 use crate::repulsion::{repulsion, P_REP};
 use crate::shill::{shill_avoidance, ShillGains};
-use crate::site::{Shill, Site};
 
 /// Constants of the law that are not mapped from H (defaults: spec/flocking.md section 7).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -146,7 +146,7 @@ pub struct Context<'a> {
     /// Set-points from H.
     pub set: &'a Setpoints,
     /// Obstacles and walls.
-    pub site: &'a Site,
+    pub site: &'a Airspace,
     /// Constants.
     pub params: &'a Params,
 }
@@ -224,7 +224,7 @@ pub fn desired_velocities(
     shared: &[Kinematics],
     waypoint: Option<Goal>,
     pref: &HumanPreference,
-    site: &Site,
+    site: &Airspace,
     params: &Params,
     search: Search,
 ) -> Vec<Vector3<f64>> {
@@ -283,7 +283,7 @@ pub fn desired_velocities(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::site::ConvexObstacle;
+    use crate::airspace::ConvexObstacle;
     use rand::{Rng, SeedableRng};
 
     fn still(p: [f64; 3]) -> Kinematics {
@@ -306,7 +306,7 @@ mod tests {
             calibration: Calibration::spec(),
             ..Params::default()
         };
-        let v = desired_velocities(&own, &own, None, &pref, &Site::open(), &p, Search::Grid);
+        let v = desired_velocities(&own, &own, None, &pref, &Airspace::open(), &p, Search::Grid);
         assert!(v[0].x < 0.0 && v[1].x > 0.0);
         assert!((v[0].norm() - 3.0).abs() < 1e-12, "capped at h_v");
     }
@@ -322,16 +322,16 @@ mod tests {
             r_c: 0.5,
             ..Default::default()
         };
-        let v = desired_velocities(&own, &own, None, &pref, &Site::open(), &p, Search::Grid);
+        let v = desired_velocities(&own, &own, None, &pref, &Airspace::open(), &p, Search::Grid);
         assert_eq!(v[0], Vector3::zeros());
         let low = vec![still([0.0, 0.0, 4.0])];
-        let v = desired_velocities(&low, &low, None, &pref, &Site::open(), &p, Search::Grid);
+        let v = desired_velocities(&low, &low, None, &pref, &Airspace::open(), &p, Search::Grid);
         assert_eq!(v[0], Vector3::new(0.0, 0.0, 3.0), "climbs at v_z_max");
     }
 
     #[test]
     fn goal_pull_into_a_building_slides_along_it() {
-        let site = Site::new(
+        let site = Airspace::new(
             &[ConvexObstacle::cuboid(
                 [0.0, 0.0, 15.0],
                 [50.0, 5.0, 15.0],
@@ -395,7 +395,7 @@ mod tests {
                 vel: k.vel,
             })
             .collect();
-        let site = Site::new(
+        let site = Airspace::new(
             &[ConvexObstacle::cuboid(
                 [60.0, 60.0, 10.0],
                 [8.0, 3.0, 10.0],

@@ -5,6 +5,7 @@
 //! height keeping, cap), each a pure function unit-tested on its own; `law` sums them in the
 //! order of section 3.7 and `hold` keeps v_d between control updates.
 
+pub mod airspace;
 pub mod alignment;
 pub mod attraction;
 pub mod braking_curve;
@@ -22,8 +23,8 @@ pub mod region;
 pub mod repulsion;
 pub mod route;
 pub mod shill;
-pub mod site;
 
+pub use airspace::{Airspace, ConvexObstacle, PieceShape};
 pub use grid::Search;
 pub use hold::ZeroOrderHold;
 pub use law::{desired_velocities, Goal, Kinematics, Params};
@@ -32,4 +33,3 @@ pub use order::{OrderAccumulator, OrderConfig, OrderReport};
 pub use preference::HumanPreference;
 pub use region::RegionWall;
 pub use route::Route;
-pub use site::{ConvexObstacle, PieceShape, Site};

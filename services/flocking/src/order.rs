@@ -6,13 +6,13 @@ use std::collections::BTreeSet;
 use nalgebra::Vector3;
 use serde::Serialize;
 
+use crate::airspace::Airspace;
 use crate::braking_curve::stopping_distance;
 use crate::cluster;
 use crate::grid::NeighbourGrid;
 use crate::law::Params;
 use crate::mapping::Setpoints;
 use crate::preference::{HumanPreference, RANGES};
-use crate::site::Site;
 
 /// Settings of the evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,7 +131,7 @@ impl OrderAccumulator {
         pos: &[Vector3<f64>],
         vel: &[Vector3<f64>],
         pref: &HumanPreference,
-        site: &Site,
+        site: &Airspace,
         params: &Params,
     ) {
         let n = pos.len();
@@ -313,7 +313,7 @@ fn bounding_span(pos: &[Vector3<f64>]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::site::ConvexObstacle;
+    use crate::airspace::ConvexObstacle;
 
     #[test]
     fn a_line_of_three_and_a_straggler() {
@@ -324,7 +324,7 @@ mod tests {
             safety: 1.0,
         };
         let params = Params::default();
-        let site = Site::new(
+        let site = Airspace::new(
             &[ConvexObstacle::cuboid(
                 [0.0, -5.0, 10.0],
                 [100.0, 1.0, 10.0],
@@ -385,7 +385,7 @@ mod tests {
     fn safety_compliance_reads_the_body_clearance_as_physics_does() {
         let params = Params::default();
         // One robot 2 m from the +y face (y = 0) of a long building: body clearance 1.5 m.
-        let site = Site::new(
+        let site = Airspace::new(
             &[ConvexObstacle::cuboid(
                 [0.0, -5.0, 10.0],
                 [100.0, 5.0, 10.0],
@@ -420,7 +420,7 @@ mod tests {
         let v = vec![Vector3::zeros(); 2];
         for gap in [2.0, 0.5, 0.4, 2.0, 0.5] {
             let p = vec![Vector3::zeros(), Vector3::new(gap, 0.0, 0.0)];
-            acc.observe(20.0, &p, &v, &pref, &Site::open(), &params);
+            acc.observe(20.0, &p, &v, &pref, &Airspace::open(), &params);
         }
         let r = acc.report(5.5);
         assert_eq!(r.collision_events, 2);

@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 
-use crate::site::Shill;
+use crate::airspace::Shill;
 
 /// Faces whose normal is steeper than this (|a_z| / |a|) bound the altitude, not the street:
 /// height keeping handles them.

@@ -2,8 +2,8 @@
 
 use nalgebra::Vector3;
 
+use crate::airspace::Shill;
 use crate::braking_curve::{braking_speed, stopping_distance};
-use crate::site::Shill;
 
 /// Shill constants (not mapped from H).
 #[derive(Debug, Clone, Copy, PartialEq)]

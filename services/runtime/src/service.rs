@@ -140,6 +140,23 @@ impl Runtime {
         self.open_subscriber(topic, None, None)
     }
 
+    /// A pipeline subscriber on `topic` that its publishers do not wake: for a reader that
+    /// only ever sleeps on another subscriber's wakeups ([`Self::wait_for_woken_by`]), so that
+    /// a publish signals no listener nobody waits on. Waiting on it alone polls.
+    pub fn subscriber_unwoken<T: Message>(
+        &self,
+        topic: Topic,
+    ) -> Result<Subscriber<T>, RuntimeError> {
+        Subscriber::open(
+            &self.node,
+            topic,
+            Wakeup::BusyPoll,
+            None,
+            None,
+            self.recorder(topic),
+        )
+    }
+
     /// A subscriber in this run's wakeup mode, with its latency recorder.
     fn open_subscriber<T: Message>(
         &self,

@@ -5,14 +5,14 @@
 use std::time::Instant;
 
 use mpl_flocking::{
-    desired_velocities, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Search, Site,
+    desired_velocities, Airspace, ConvexObstacle, Goal, HumanPreference, Kinematics, Params, Search,
 };
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// 200 yawed boxes over the 400 m × 400 m site, seeded.
-fn site(rng: &mut ChaCha8Rng) -> anyhow::Result<Site> {
+fn site(rng: &mut ChaCha8Rng) -> anyhow::Result<Airspace> {
     let pieces: Vec<ConvexObstacle> = (0..200)
         .map(|_| {
             ConvexObstacle::cuboid(
@@ -30,7 +30,7 @@ fn site(rng: &mut ChaCha8Rng) -> anyhow::Result<Site> {
             )
         })
         .collect();
-    Ok(Site::new(&pieces, Some([0.0, 0.0, 400.0, 400.0]))?)
+    Ok(Airspace::new(&pieces, Some([0.0, 0.0, 400.0, 400.0]))?)
 }
 
 /// N agents on a square grid of 3.5 m around the site centre, flying at ~5 m/s.
@@ -54,7 +54,7 @@ fn team(n: usize, rng: &mut ChaCha8Rng) -> Vec<Kinematics> {
 
 fn time_update(
     own: &[Kinematics],
-    site: &Site,
+    site: &Airspace,
     search: Search,
     reps: usize,
 ) -> (f64, Vec<Vector3<f64>>) {

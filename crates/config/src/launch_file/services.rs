@@ -10,10 +10,6 @@ use mpl_schema::Topic;
 use super::{ConfigError, LaunchFile, Loaded, ServiceSection};
 use crate::registry::{self, UserNode};
 
-/// Topics no node declares as an output: the launcher announces episodes, and every process
-/// reports its own health.
-const NOT_OUTPUTS: [Topic; 2] = [Topic::Episode, Topic::Health];
-
 /// The user nodes of a launch file, by name, checked.
 pub(super) fn user_nodes(
     path: &Path,
@@ -105,7 +101,7 @@ pub(super) fn user_nodes(
                         format!("unknown topic '{name}'; allowed: {}", Topic::allowed()),
                     ));
                 };
-                if outputs && NOT_OUTPUTS.contains(&t) {
+                if outputs && registry::FROM_THE_LAUNCHER.contains(&t) {
                     return Err(err(
                         list.span(),
                         &field,
@@ -142,6 +138,39 @@ pub(super) fn user_nodes(
                         "{n} and {other} both publish '{}'; list only one of them (a node \
                          that replaces {other} takes its place)",
                         t.name()
+                    ),
+                ));
+            }
+        }
+    }
+    // A node waiting for a topic nobody publishes would wait for ever (a replay publishes
+    // the recorded topics in place of their services).
+    let replayed = |t: Topic| {
+        f.replay
+            .as_ref()
+            .is_some_and(|r| r.topics.iter().any(|n| n.get_ref() == t.name()))
+    };
+    for (n, node) in &nodes {
+        let Some(section) = f.services.iter().find(|(k, _)| k.get_ref() == n) else {
+            continue;
+        };
+        for t in &node.inputs {
+            let published = publisher.contains_key(t)
+                || registry::FROM_THE_LAUNCHER.contains(t)
+                || replayed(*t);
+            if !published {
+                let span = section.1.inputs.as_ref().map_or(0..0, |i| i.span());
+                return Err(err(
+                    span,
+                    &format!("services.{n}.inputs"),
+                    format!(
+                        "nothing in this launch file publishes '{}'; published here: {}",
+                        t.name(),
+                        publisher
+                            .keys()
+                            .map(|t| t.name())
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     ),
                 ));
             }
@@ -251,7 +280,7 @@ mod tests {
 
     #[test]
     fn bad_declarations_name_the_field_and_the_allowed_values() {
-        let cases: [(&str, &str, &str); 7] = [
+        let cases: [(&str, &str, &str); 8] = [
             (
                 "[services.steer]\ninputs = [\"state\"]",
                 "services",
@@ -278,6 +307,11 @@ mod tests {
                 "PROGRAM",
             ),
             ("[services.Steer]\ncommand = [\"x\"]", "services", "a-z"),
+            (
+                "[services.steer]\ncommand = [\"x\"]\ninputs = [\"plan\"]",
+                "services.steer.inputs",
+                "nothing in this launch file publishes 'plan'",
+            ),
             (
                 &format!("{NODE}\n[services.flocking]"),
                 "services.steer",

@@ -7,7 +7,7 @@ use mpl_nodes::flocking::{fill_command, site_of_scene, FlockingNode, RobotView};
 use mpl_nodes::preference::flown;
 use mpl_nodes::schedule::PlanSchedule;
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Command, Plan, Preference, Scene, SourceId, State, Topic};
+use mpl_schema::{Command, Plan, Preference, Scene, SourceId, Topic};
 use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
@@ -20,7 +20,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     // A restarted flocking process resumes the route where its predecessor was.
     flocking.route.skip_to(checkpoint::load(run_dir));
     let mut rt = Runtime::new(spec, SourceId::Flocking, "flocking")?;
-    let mut states = rt.subscriber::<State>(Topic::State)?;
+    let mut states = super::answering_states(&rt, loaded)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut commands = rt.publisher::<Command>(Topic::Command)?;
     commands.keep_last();

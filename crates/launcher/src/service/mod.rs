@@ -70,6 +70,21 @@ pub(crate) fn state_publisher(
     rt.publisher_waking_every(mpl_schema::Topic::State, loaded.plan_schedule().period)
 }
 
+/// The `state` subscriber of a stage that answers every state after the learner's Ĥ of it
+/// (flocking, the oracle): in lockstep with a learner it sleeps on Ĥ ([`next_state`]), so
+/// physics' state need not wake it, and is opened without a wakeup.
+pub(crate) fn answering_states(
+    rt: &mpl_runtime::Runtime,
+    loaded: &Loaded,
+) -> Result<mpl_runtime::Subscriber<mpl_schema::State>, mpl_runtime::RuntimeError> {
+    let woken_by_learner =
+        loaded.file.run.mode == launch_file::Mode::Lockstep && loaded.has_output_of("learner");
+    match woken_by_learner {
+        true => rt.subscriber_unwoken(mpl_schema::Topic::State),
+        false => rt.subscriber(mpl_schema::Topic::State),
+    }
+}
+
 /// The learner's Ĥ (normalised) for the state of `tick`: in lockstep exactly that tick's
 /// (waiting for it), in real time the newest one (None until one arrived).
 pub(crate) fn preference_for(

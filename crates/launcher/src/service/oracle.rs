@@ -5,9 +5,7 @@ use std::path::Path;
 
 use mpl_oracle::{sample_users, Supervisor};
 use mpl_runtime::{RunSpec, Runtime, WaitError};
-use mpl_schema::{
-    trim_nul, Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic, Truth,
-};
+use mpl_schema::{trim_nul, Episode, EpisodeKind, Instruction, Preference, SourceId, Topic, Truth};
 use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
@@ -130,7 +128,7 @@ fn unpack(r: &[f64]) -> (u64, [f64; 4], [f64; 20], [f64; 4]) {
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let fixed = loaded.fixed_preference()?.normalised();
     let mut rt = Runtime::new(spec, SourceId::Oracle, "oracle")?;
-    let mut states = rt.subscriber::<State>(Topic::State)?;
+    let mut states = super::answering_states(&rt, loaded)?;
     let mut prefs = rt.subscriber::<Preference>(Topic::Preference)?;
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
     let mut instructions = rt.publisher::<Instruction>(Topic::Instruction)?;

@@ -259,18 +259,20 @@ fn lockstep(
     while horizon.running(world) {
         let k = world.tick();
         publish_state(states, world)?;
+        // The oracle's truth first: it usually comes last (the oracle journals before it
+        // answers), so physics then finds the command queued and sleeps once per tick.
+        if let Some(truths) = &mut peers.truths {
+            // The oracle must see every state: physics moves on only once it has.
+            if await_tick(rt, truths, k, states, world, c)?.is_none() {
+                return Ok(());
+            }
+        }
         if peers.commander {
             let Some(cmd) = await_tick(rt, &mut peers.commands, k, states, world, c)? else {
                 return Ok(());
             };
             c.commands += 1;
             hold_command(&mut hold.v_d, cmd.active());
-        }
-        if let Some(truths) = &mut peers.truths {
-            // The oracle must see every state: physics moves on only once it has.
-            if await_tick(rt, truths, k, states, world, c)?.is_none() {
-                return Ok(());
-            }
         }
         hold.advance(world)?;
         rt.tick_done()?;

@@ -14,7 +14,7 @@ const TALL: f64 = 1.0e6;
 
 /// Why an obstacle cannot be used.
 #[derive(Debug, Error, PartialEq)]
-pub enum SiteError {
+pub enum AirspaceError {
     /// A value is not finite or not positive.
     #[error("obstacle {index}: {field} must be finite and > 0 (got {value})")]
     Obstacle {
@@ -94,11 +94,12 @@ struct Piece {
     reach: f64,
 }
 
-/// The site: convex pieces and optional rectangular walls `[x_min, y_min, x_max, y_max]`.
+/// The airspace the flock flies in, as the law sees it (not the physics `Site`, which describes
+/// the whole scene): convex pieces and optional rectangular walls `[x_min, y_min, x_max, y_max]`.
 /// Pieces are kept sorted by the x of their centre so that a query only visits the window of
 /// pieces that can be within range (a one-dimensional sweep).
 #[derive(Debug, Clone, Default)]
-pub struct Site {
+pub struct Airspace {
     pieces: Vec<Piece>,
     bounds: Option<[f64; 4]>,
     max_reach: f64,
@@ -106,22 +107,25 @@ pub struct Site {
     region: Vec<RegionWall>,
 }
 
-impl Site {
+impl Airspace {
     /// Open terrain without walls.
     pub fn open() -> Self {
         Self::default()
     }
 
     /// A site of `obstacles` inside optional walls.
-    pub fn new(obstacles: &[ConvexObstacle], bounds: Option<[f64; 4]>) -> Result<Self, SiteError> {
+    pub fn new(
+        obstacles: &[ConvexObstacle],
+        bounds: Option<[f64; 4]>,
+    ) -> Result<Self, AirspaceError> {
         if let Some(b) = bounds {
             if !(b.iter().all(|v| v.is_finite()) && b[0] < b[2] && b[1] < b[3]) {
-                return Err(SiteError::Bounds(b));
+                return Err(AirspaceError::Bounds(b));
             }
         }
         let mut pieces = Vec::with_capacity(obstacles.len());
         for (index, o) in obstacles.iter().enumerate() {
-            let bad = |field, value: f64| SiteError::Obstacle {
+            let bad = |field, value: f64| AirspaceError::Obstacle {
                 index,
                 field,
                 value,
@@ -311,8 +315,8 @@ impl Piece {
 mod tests {
     use super::*;
 
-    fn one_box(yaw: f64) -> Site {
-        Site::new(
+    fn one_box(yaw: f64) -> Airspace {
+        Airspace::new(
             &[ConvexObstacle::cuboid(
                 [0.0, 0.0, 10.0],
                 [5.0, 2.0, 10.0],
@@ -356,7 +360,7 @@ mod tests {
 
     #[test]
     fn cylinders_and_walls() {
-        let c = Site::new(
+        let c = Airspace::new(
             &[ConvexObstacle {
                 shape: PieceShape::Cylinder,
                 center: [10.0, 0.0, 5.0],
@@ -374,11 +378,11 @@ mod tests {
         assert_eq!(out[1].normal, Vector3::new(0.0, 1.0, 0.0));
         assert_eq!(c.outside(&Vector3::new(103.0, 54.0, 0.0)), 5.0);
         assert_eq!(c.outside(&Vector3::new(3.0, 4.0, 0.0)), 0.0);
-        assert!(Site::new(&[], Some([1.0, 0.0, 0.0, 1.0])).is_err());
+        assert!(Airspace::new(&[], Some([1.0, 0.0, 0.0, 1.0])).is_err());
         let bad = ConvexObstacle::cuboid([0.0; 3], [1.0, 0.0, 1.0], 0.0);
         assert!(matches!(
-            Site::new(&[bad], None),
-            Err(SiteError::Obstacle { index: 0, .. })
+            Airspace::new(&[bad], None),
+            Err(AirspaceError::Obstacle { index: 0, .. })
         ));
     }
 }
