@@ -2,7 +2,7 @@
 //! life, with its output in the run's log directory.
 
 use std::fs::OpenOptions;
-use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::Instant;
@@ -12,6 +12,8 @@ use mpl_runtime::RunSpec;
 
 use mpl_config::launch_file::{Loaded, Restart, ServiceSection};
 use mpl_config::registry::UserNode;
+
+use crate::exit::describe;
 
 /// Where a service is in its life.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,26 +71,6 @@ pub struct Incident {
     pub action: &'static str,
     /// Seconds from the failure until the restarted process reported ready.
     pub recovered_after_s: Option<f64>,
-}
-
-/// Describes an exit status the way a person reads it.
-pub fn describe(status: &ExitStatus) -> String {
-    match (status.code(), status.signal()) {
-        (Some(c), _) => format!("exit code {c}"),
-        (None, Some(s)) => format!("signal {s} ({})", signal_name(s)),
-        _ => "unknown status".into(),
-    }
-}
-
-fn signal_name(s: i32) -> &'static str {
-    match s {
-        libc::SIGKILL => "SIGKILL",
-        libc::SIGTERM => "SIGTERM",
-        libc::SIGINT => "SIGINT",
-        libc::SIGSEGV => "SIGSEGV",
-        libc::SIGABRT => "SIGABRT",
-        _ => "signal",
-    }
 }
 
 impl Supervised {

@@ -6,6 +6,7 @@
 
 pub(crate) mod child;
 pub mod director;
+mod exit;
 pub mod latency;
 pub mod replay;
 pub mod service;
@@ -20,8 +21,9 @@ use anyhow::Context;
 use mpl_runtime::{shutdown, Publisher, RunSpec, Runtime, Subscriber};
 use mpl_schema::{Episode, Health, HealthState, SourceId, Topic};
 
-use child::{describe, Phase, Supervised};
+use child::{Phase, Supervised};
 use director::{Director, OneEpisode};
+use exit::describe;
 use mpl_config::launch_file::{self, Loaded};
 
 /// Options of `mpl launch`.

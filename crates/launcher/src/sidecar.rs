@@ -160,7 +160,7 @@ pub fn ensure_venv() -> anyhow::Result<()> {
             "pip could not install the logger's requirements ({}):\n{}\nfix the network or the \
              pins in services/logger/requirements.txt, or run without the logger \
              (--set logger.enabled=false)",
-            crate::child::describe(&pip.status),
+            crate::exit::describe(&pip.status),
             tail.into_iter().rev().collect::<Vec<_>>().join("\n")
         );
     }

@@ -5,7 +5,8 @@ use std::path::Path;
 use mpl_runtime::RunSpec;
 use serde_json::{json, Value};
 
-use super::child::{describe, Supervised};
+use super::child::Supervised;
+use super::exit::describe;
 use super::Outcome;
 use mpl_config::launch_file::Loaded;
 

@@ -3,9 +3,6 @@
 //! recorded topics tick by tick; the services whose topics are not replayed run live, in
 //! lockstep with it, and the replayer compares what they publish with the recording.
 
-mod order;
-pub mod standin;
-
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
@@ -208,14 +205,4 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
     });
     let _ = std::fs::remove_dir_all(&dir);
     code
-}
-
-/// The topics the services of `loaded` other than physics publish.
-pub fn outputs_of_services(loaded: &mpl_config::launch_file::Loaded) -> Vec<Topic> {
-    loaded
-        .order
-        .iter()
-        .filter(|s| *s != "physics")
-        .flat_map(|s| loaded.outputs_of(s))
-        .collect()
 }

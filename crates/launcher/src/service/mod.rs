@@ -8,6 +8,7 @@ mod oracle;
 pub(crate) mod physics;
 pub(crate) mod planner;
 pub(crate) mod recorder;
+mod standin;
 
 use std::path::{Path, PathBuf};
 
@@ -44,9 +45,7 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(args.run_dir.join("services"))
         .context("creating the services report directory")?;
     match name {
-        "physics" if loaded.file.replay.is_some() => {
-            crate::replay::standin::run(&loaded, &spec, &args.run_dir)
-        }
+        "physics" if loaded.file.replay.is_some() => standin::run(&loaded, &spec, &args.run_dir),
         "physics" => physics::run(&loaded, &spec, &args.run_dir),
         "planner" => planner::run(&loaded, &spec, &args.run_dir),
         "flocking" => flocking::run(&loaded, &spec, &args.run_dir),

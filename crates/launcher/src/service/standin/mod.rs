@@ -3,6 +3,8 @@
 //! the live services' outputs of each tick as physics does; compares what they publish with
 //! the recording.
 
+mod order;
+
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -15,9 +17,9 @@ use mpl_schema::{
 };
 use serde_json::json;
 
-use super::order::TickOrder;
 use mpl_config::launch_file::{Loaded, Mode};
 use mpl_record::Recording;
+use order::TickOrder;
 
 /// Bytes of the header that starts every message (stamps differ in a replay).
 const HEADER: usize = core::mem::size_of::<Header>();
@@ -93,7 +95,7 @@ impl<T: Message> Live for Subscriber<T> {
 fn publisher(rt: &Runtime, loaded: &Loaded, t: Topic) -> anyhow::Result<Box<dyn Out>> {
     Ok(match t {
         Topic::Scene => Box::new(rt.publisher::<Scene>(t)?),
-        Topic::State => Box::new(crate::service::state_publisher(rt, loaded)?),
+        Topic::State => Box::new(super::state_publisher(rt, loaded)?),
         Topic::Plan => Box::new(rt.publisher::<Plan>(t)?),
         Topic::Command => Box::new(rt.publisher::<Command>(t)?),
         Topic::Instruction => Box::new(rt.publisher::<Instruction>(t)?),
@@ -182,8 +184,12 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         .iter()
         .filter_map(|t| Topic::from_name(t.get_ref()))
         .collect();
-    let live_topics: Vec<Topic> = super::outputs_of_services(loaded)
-        .into_iter()
+    // What the live services (all but the stand-in) publish.
+    let live_topics: Vec<Topic> = loaded
+        .order
+        .iter()
+        .filter(|s| *s != "physics")
+        .flat_map(|s| loaded.outputs_of(s))
         .filter(|t| !topics.contains(t))
         .collect();
     let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
