@@ -1,6 +1,6 @@
 //! A user's own node in Rust that replaces flocking: every robot climbs to 15 m and hovers.
-//! It answers each `state` with a `command` of the same tick, so it runs in lockstep as in
-//! real time. Build it (`cargo build --release -p mpl-examples --example climb_node`) and
+//! It answers each `state` with a `command` of the same tick (in real time the newest
+//! state), so it runs in lockstep as in real time. Build it (`cargo build --release -p mpl-examples --example climb_node`) and
 //! declare it in a launch file in place of `[services.flocking]`:
 //!
 //! ```toml
@@ -33,16 +33,24 @@ fn main() -> anyhow::Result<()> {
     mpl_runtime::shutdown::install();
     let wakeup = Wakeup::from_name(&env("MPL_WAKEUP")?).unwrap_or_default();
     let spec = RunSpec::new(&env("MPL_RUN_ID")?, wakeup)?;
+    let realtime = env("MPL_MODE")? == "realtime";
     let mut rt = Runtime::new(&spec, SourceId::User, &env("MPL_NODE_NAME")?)?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
     let mut commands = rt.publisher::<Command>(Topic::Command)?;
     rt.ready()?;
     loop {
-        let st = match rt.wait_for(&mut states, None, |_| true) {
+        let mut st = match rt.wait_for(&mut states, None, |_| true) {
             Ok(st) => st,
             Err(WaitError::Shutdown) => return Ok(()),
             Err(e) => return Err(e.into()),
         };
+        // Lockstep: every state in turn (physics waits for each answer). Real time: the
+        // newest; the ones it replaces are never answered.
+        if realtime {
+            while let Some(newer) = states.try_recv()? {
+                st = newer;
+            }
+        }
         let (tick, origin) = (st.header.tick, st.header.publish_ns);
         let robots = st.active().to_vec();
         drop(st);

@@ -12,23 +12,28 @@ use std::path::{Path, PathBuf};
 
 use common::*;
 
-/// The repository's root (the example's command is relative to it).
+/// The repository's root.
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// A launch file in the repository's folder tree (so the node's relative path resolves):
-/// physics, the recorder and the example node in place of flocking, heading for `goal`.
+/// A launch file beside a copy of the Python example, which it names by a relative path
+/// (resolved against the launch file's folder): physics, the recorder and the example node in
+/// place of flocking, heading for (150, 60, 10).
 fn seeker_launch(extra: &str) -> PathBuf {
-    let script = repo().join("examples/python/goal_seeker.py");
+    let dir = temp_dir("seeker");
+    std::fs::copy(
+        repo().join("examples/python/goal_seeker.py"),
+        dir.join("goal_seeker.py"),
+    )
+    .unwrap();
     let text = format!(
         "name = \"seeker\"\nseed = 3\n[run]\nticks = 200\n[scenario]\nsite = {{ open = true }}\n\
          [services.physics]\n[services.recorder]\n\
-         [services.seeker]\ncommand = [\"{{python}}\", \"{}\", \"--goal\", \"150\", \"60\", \"10\"]\n\
-         inputs = [\"state\"]\noutputs = [\"command\"]\ndepends_on = [\"physics\"]\n{extra}",
-        script.display()
+         [services.seeker]\ncommand = [\"{{python}}\", \"goal_seeker.py\", \"--goal\", \"150\", \"60\", \"10\"]\n\
+         inputs = [\"state\"]\noutputs = [\"command\"]\ndepends_on = [\"physics\"]\n{extra}"
     );
-    write_launch(&temp_dir("seeker"), "launch.toml", &text)
+    write_launch(&dir, "launch.toml", &text)
 }
 
 fn centroid(state: &serde_json::Value) -> [f64; 3] {
@@ -182,4 +187,53 @@ fn a_rust_node_built_from_the_examples_flies_the_team_in_lockstep() {
     );
     let summary = json(&run_dir.join("summary.json"));
     assert!(leftover_resources(&summary).is_empty());
+}
+
+#[test]
+fn a_python_node_that_publishes_the_preference_takes_the_learners_place() {
+    // Flocking flies whatever Ĥ the node publishes: height 0.8 of 0..30 m, where the fixed
+    // preference of the file would fly at 10 m.
+    let dir = temp_dir("known");
+    std::fs::copy(
+        repo().join("examples/python/known_preference.py"),
+        dir.join("known_preference.py"),
+    )
+    .unwrap();
+    let text = "name = \"known\"\nseed = 3\n[run]\nticks = 400\n[scenario]\nsite = { open = true }\n\
+                waypoints = [[300.0, 300.0, 10.0]]\n[preference]\nfixed = [3.5, 10.0, 5.0, 1.5]\n\
+                [services.physics]\n[services.flocking]\ndepends_on = [\"physics\", \"known\"]\n\
+                [services.known]\ncommand = [\"{python}\", \"known_preference.py\", \"--h\", \"0.5\", \"0.8\", \"0.4\", \"0.5\"]\n\
+                inputs = [\"state\"]\noutputs = [\"preference\"]\ndepends_on = [\"physics\"]\n";
+    let file = write_launch(&dir, "launch.toml", text);
+    let run_dir = temp_dir("known-run").join("run");
+    let out = launch(&file, &run_dir, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = json(&run_dir.join("services/physics.json"));
+    assert_eq!(report["commands_received"], 400, "{report}");
+    let height = centroid(&report["final_state"])[2];
+    assert!(
+        (height - 24.0).abs() < 3.0,
+        "mean height {height:.2} m, not the node's 24 m"
+    );
+    let summary = json(&run_dir.join("summary.json"));
+    assert!(leftover_resources(&summary).is_empty());
+}
+
+#[test]
+fn mpl_simulate_refuses_a_launch_file_with_a_node_of_its_own() {
+    let out = mpl()
+        .arg("simulate")
+        .arg(seeker_launch(""))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("services.seeker is a user's own node, which runs only under mpl launch"),
+        "{stderr}"
+    );
 }

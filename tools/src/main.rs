@@ -63,7 +63,8 @@ enum Cmd {
     },
     /// Run one pipeline service (started by `mpl launch`).
     Service {
-        /// The service: physics, planner, flocking, learner, oracle, logger or recorder.
+        /// The built-in service (a user's own node runs its own command).
+        #[arg(value_parser = built_in_services())]
         name: String,
         /// The run directory.
         #[arg(long)]
@@ -303,6 +304,23 @@ fn exit_quietly_when_stdout_closes() {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+}
+
+/// The built-in services of the registry, each with what it reads and publishes.
+fn built_in_services() -> clap::builder::PossibleValuesParser {
+    let topics = |ts: &[mpl_schema::Topic]| ts.iter().map(|t| t.name()).collect::<Vec<_>>();
+    clap::builder::PossibleValuesParser::new(mpl_config::registry::BUILT_IN.iter().map(|s| {
+        let reads = match s.inputs.len() == mpl_schema::Topic::ALL.len() {
+            true => vec!["every topic"],
+            false => topics(s.inputs),
+        };
+        let mut help = format!("{} (reads {}", s.about, reads.join(", "));
+        if !s.outputs.is_empty() {
+            help.push_str(&format!("; publishes {}", topics(s.outputs).join(", ")));
+        }
+        help.push(')');
+        clap::builder::PossibleValue::new(s.name).help(help)
+    }))
 }
 
 fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {

@@ -1,8 +1,8 @@
 //! What each service is, declared once: its name, the source id it stamps, the topics it
 //! reads and publishes, whether it only observes, and the files in the run directory that
-//! serve its restarts. The launch-file parser, the launcher, replay, the recorder's checks and
-//! the CLI read it from here. A launch file adds a user's own node beside these
-//! (`[services.NAME] command = [...]`, see [`UserNode`]).
+//! serve its restarts. The launch-file parser, the launcher, replay, the service processes
+//! (their source ids) and the CLI (`mpl service --help`) read it from here. A launch file adds
+//! a user's own node beside these (`[services.NAME] command = [...]`, see [`UserNode`]).
 
 use mpl_schema::{SourceId, Topic};
 
@@ -31,7 +31,7 @@ pub const BUILT_IN: [BuiltIn; 7] = [
     BuiltIn {
         name: "physics",
         source: SourceId::Physics,
-        about: "the world: integrates the team, publishes scene and state",
+        about: "the world: integrates the team, detects contacts, senses its behaviour",
         inputs: &[Topic::Command, Topic::Truth, Topic::Episode],
         outputs: &[Topic::State, Topic::Scene],
         observer: false,
@@ -49,7 +49,7 @@ pub const BUILT_IN: [BuiltIn; 7] = [
     BuiltIn {
         name: "flocking",
         source: SourceId::Flocking,
-        about: "the flocking law: a command (desired velocities) for every state",
+        about: "the flocking law: desired velocities for every state",
         inputs: &[Topic::State, Topic::Scene, Topic::Plan, Topic::Preference],
         outputs: &[Topic::Command],
         observer: false,
@@ -58,7 +58,7 @@ pub const BUILT_IN: [BuiltIn; 7] = [
     BuiltIn {
         name: "learner",
         source: SourceId::Learner,
-        about: "the preference model: adapts to instructions, publishes Ĥ for every state",
+        about: "the preference model: adapts to the instructions, Ĥ for every state",
         inputs: &[Topic::State, Topic::Instruction, Topic::Episode],
         outputs: &[Topic::Preference],
         observer: false,
@@ -67,7 +67,7 @@ pub const BUILT_IN: [BuiltIn; 7] = [
     BuiltIn {
         name: "oracle",
         source: SourceId::Oracle,
-        about: "the simulated supervisor: truth every tick, an instruction every period",
+        about: "the simulated supervisor: h* every tick, an instruction every period",
         inputs: &[Topic::State, Topic::Preference, Topic::Episode],
         outputs: &[Topic::Instruction, Topic::Truth],
         observer: false,
@@ -76,7 +76,7 @@ pub const BUILT_IN: [BuiltIn; 7] = [
     BuiltIn {
         name: "logger",
         source: SourceId::Logger,
-        about: "the rerun sidecar (Python): every topic into recording.rrd",
+        about: "the rerun sidecar (Python), writes recording.rrd",
         inputs: &Topic::ALL,
         outputs: &[],
         observer: true,
@@ -85,7 +85,7 @@ pub const BUILT_IN: [BuiltIn; 7] = [
     BuiltIn {
         name: "recorder",
         source: SourceId::Tool,
-        about: "every topic into recording.mcap",
+        about: "writes recording.mcap",
         inputs: &Topic::ALL,
         outputs: &[],
         observer: true,

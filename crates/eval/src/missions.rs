@@ -194,7 +194,7 @@ pub(super) fn load_launch(
     let path = dir.join(format!("{}-site{k}.toml", m.name));
     let text = launch_text(a, plan, m, k, first_user, out)?;
     mpl_config::run_dir::write_atomic(&path, text.as_bytes())?;
-    launch_file::load(&path, &[]).map_err(|e| anyhow::anyhow!("the eval's launch file: {e}"))
+    launch_file::load(&path, &[]).context("the eval's launch file")
 }
 
 /// The missions' progress bar (missions done, time left).

@@ -52,6 +52,13 @@ pub fn simulate_traced(
     loaded: &Loaded,
     on_tick: &mut dyn FnMut(TickTrace),
 ) -> anyhow::Result<Simulated> {
+    if let Some(name) = loaded.user_nodes.keys().next() {
+        anyhow::bail!(
+            "services.{name} is a user's own node, which runs only under mpl launch: mpl simulate \
+             calls the built-in node cores in one process (remove [services.{name}] to simulate \
+             without it)"
+        );
+    }
     let mut world = loaded.world()?;
     let fixed = loaded.fixed_preference()?;
     // The site goes through the `scene` message, as physics publishes it to the services.

@@ -63,8 +63,7 @@ impl Plan {
         }
         let base_text = std::fs::read_to_string(&a.launch)
             .with_context(|| format!("--launch: cannot read {}", a.launch.display()))?;
-        let base = mpl_config::launch_file::load(&a.launch, &[])
-            .map_err(|e| anyhow::anyhow!("--launch: {e}"))?;
+        let base = mpl_config::launch_file::load(&a.launch, &[]).context("--launch")?;
         let family = base.file.oracle.family;
         let (users, users_source) = match &a.users {
             Some(file) => {

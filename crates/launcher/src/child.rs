@@ -131,11 +131,21 @@ impl Supervised {
             .stdout(Stdio::from(log))
             .stderr(Stdio::from(err))
             .process_group(0);
-        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+        // A built-in service pins itself (before it opens a port); a user's node is pinned
+        // here, before its program starts.
+        let cpu = match self.user {
+            Some(_) => mpl_config::launch_file::cpu::requested(&self.section.cpu),
+            None => None,
+        };
+        // SAFETY: prctl and sched_setaffinity (cpu::pin: a stack cpu_set_t, no allocation) are
+        // async-signal-safe and touch no memory of the parent.
         unsafe {
-            cmd.pre_exec(|| {
+            cmd.pre_exec(move || {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                     return Err(std::io::Error::last_os_error());
+                }
+                if let Some(cpu) = cpu {
+                    mpl_config::launch_file::cpu::pin(cpu)?;
                 }
                 Ok(())
             });
@@ -154,6 +164,16 @@ impl Supervised {
     /// The process id, while one runs.
     pub fn pid(&self) -> Option<u32> {
         self.child.as_ref().map(|c| c.id())
+    }
+
+    /// True when process `pid` is the running process or one of its process group (a user
+    /// node's command may be a wrapper that starts the node as its child).
+    pub fn owns(&self, pid: u32) -> bool {
+        let Some(own) = self.pid() else {
+            return false;
+        };
+        // SAFETY: plain syscall; a pid that is gone yields -1.
+        own == pid || unsafe { libc::getpgid(pid as libc::pid_t) } == own as libc::pid_t
     }
 
     /// Reaps the process if it has exited.

@@ -105,9 +105,15 @@ pub fn run_loaded(
             return Ok(2);
         }
     }
-    if loaded.has("logger") || user_node::needs_python(loaded) {
+    let python_users = match (loaded.has("logger"), user_node::needs_python(loaded)) {
+        (true, true) => Some("[logger] and the {python} nodes"),
+        (true, false) => Some("[logger]"),
+        (false, true) => Some("the {python} nodes"),
+        (false, false) => None,
+    };
+    if let Some(who) = python_users {
         if let Err(e) = sidecar::ensure_venv() {
-            eprintln!("error: [logger]: {e:#}");
+            eprintln!("error: {who}: {e:#}");
             return Ok(2);
         }
     }
@@ -236,7 +242,7 @@ fn drain_health(
     while let Some(h) = health.try_recv()? {
         let Some(s) = services
             .iter_mut()
-            .find(|s| s.name == h.name_str() && s.pid() == Some(h.pid))
+            .find(|s| s.name == h.name_str() && s.owns(h.pid))
         else {
             continue;
         };

@@ -159,7 +159,7 @@ pub fn ensure_venv() -> anyhow::Result<()> {
         bail!(
             "pip could not install the logger's requirements ({}):\n{}\nfix the network or the \
              pins in services/logger/requirements.txt, or run without the logger \
-             (--set logger.enabled=false)",
+             (--set logger.enabled=false) and without nodes whose command runs {{python}}",
             crate::exit::describe(&pip.status),
             tail.into_iter().rev().collect::<Vec<_>>().join("\n")
         );

@@ -57,13 +57,15 @@ pub fn command(
         path.push(":");
         path.push(old);
     }
+    // The node runs from the launch file's folder: give it the run directory absolute.
+    let run_dir = std::path::absolute(run_dir).unwrap_or_else(|_| run_dir.to_path_buf());
     let names =
         |ts: &[mpl_schema::Topic]| ts.iter().map(|t| t.name()).collect::<Vec<_>>().join(",");
     cmd.env("PYTHONPATH", path)
         .env("PYTHONUNBUFFERED", "1")
         .env("MPL_NODE_NAME", name)
         .env("MPL_RUN_ID", &spec.run_id)
-        .env("MPL_RUN_DIR", run_dir)
+        .env("MPL_RUN_DIR", &run_dir)
         .env("MPL_IOX_PREFIX", spec.prefix())
         .env("MPL_IOX_ROOT", spec.root_dir())
         .env("MPL_TOPIC_SETTINGS", sidecar::topic_settings())

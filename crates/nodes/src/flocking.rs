@@ -108,7 +108,7 @@ pub struct FlockingNode {
     pub route: Route,
     hold: ZeroOrderHold,
     params: Params,
-    site: Airspace,
+    airspace: Airspace,
     order: OrderAccumulator,
     metric_every: u64,
     last_pref: HumanPreference,
@@ -116,7 +116,7 @@ pub struct FlockingNode {
 }
 
 impl FlockingNode {
-    /// The flocking of `config`, in open terrain until [`FlockingNode::set_site`].
+    /// The flocking of `config`, in open terrain until [`FlockingNode::set_airspace`].
     pub fn new(config: FlockingConfig) -> Self {
         let params = Params {
             r_c: config.r_c,
@@ -127,7 +127,7 @@ impl FlockingNode {
             route: Route::new(config.waypoints.clone()),
             hold: ZeroOrderHold::new(config.t_upd, config.tick_s),
             params,
-            site: Airspace::open(),
+            airspace: Airspace::open(),
             order: OrderAccumulator::new(OrderConfig {
                 r_coll: config.r_coll,
                 ..OrderConfig::default()
@@ -143,7 +143,7 @@ impl FlockingNode {
     /// The flocking of `config` over the site of a `scene` message.
     pub fn on_scene(config: FlockingConfig, scene: &Scene) -> Result<Self, NodeError> {
         let mut f = Self::new(config);
-        f.set_site(site_of_scene(scene)?);
+        f.set_airspace(airspace_of_scene(scene)?);
         Ok(f)
     }
 
@@ -157,7 +157,7 @@ impl FlockingNode {
                 .map(|i| (plan.region_a[i], plan.region_b[i]))
                 .collect();
             let walls = mpl_flocking::region::walls_along(&faces, &plan.waypoints[..w]);
-            self.site.set_region_walls(walls);
+            self.airspace.set_region_walls(walls);
         }
         self.route = Route::new(plan.waypoints[..w].to_vec());
         self.bounds = Some(PlanBounds {
@@ -167,23 +167,23 @@ impl FlockingNode {
         });
     }
 
-    /// The site the law avoids (from the `scene` message).
-    pub fn set_site(&mut self, site: Airspace) {
-        self.site = site;
+    /// The airspace the law avoids (from the `scene` message).
+    pub fn set_airspace(&mut self, airspace: Airspace) {
+        self.airspace = airspace;
     }
 
     /// Back to the start of the mission over the same site (a series' next mission): route,
     /// zero-order hold and order parameters anew.
     pub fn restart(&mut self) {
-        let mut site = std::mem::replace(&mut self.site, Airspace::open());
+        let mut site = std::mem::replace(&mut self.airspace, Airspace::open());
         site.set_region_walls(Vec::new());
         *self = Self::new(self.config.clone());
-        self.site = site;
+        self.airspace = site;
     }
 
-    /// The site in use.
-    pub fn site(&self) -> &Airspace {
-        &self.site
+    /// The airspace in use.
+    pub fn airspace(&self) -> &Airspace {
+        &self.airspace
     }
 
     /// Desired velocity per robot for `tick` with preference `pref` (read every tick); the
@@ -217,10 +217,10 @@ impl FlockingNode {
             let pos: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.pos).collect();
             let vel: Vec<Vector3<f64>> = robots.iter().map(|r| r.truth.vel).collect();
             self.order
-                .observe(t, &pos, &vel, pref, &self.site, &self.params);
+                .observe(t, &pos, &vel, pref, &self.airspace, &self.params);
         }
         self.last_pref = *pref;
-        let (params, site) = (&self.params, &self.site);
+        let (params, site) = (&self.params, &self.airspace);
         self.hold
             .at(tick, n, || {
                 let own: Vec<Kinematics> = robots.iter().map(|r| r.own).collect();
@@ -245,9 +245,9 @@ pub fn fill_command(v: &[[f64; 3]], c: &mut Command) {
     c.v_desired[..v.len()].copy_from_slice(v);
 }
 
-/// The site of a `scene` message as the flocking law sees it (yawed boxes and cylinders
+/// The airspace of a `scene` message as the flocking law sees it (yawed boxes and cylinders
 /// inside the site walls).
-pub fn site_of_scene(scene: &Scene) -> Result<Airspace, NodeError> {
+pub fn airspace_of_scene(scene: &Scene) -> Result<Airspace, NodeError> {
     let n = (scene.n_obstacles as usize).min(scene.obstacles.len());
     let pieces: Vec<ConvexObstacle> = scene.obstacles[..n]
         .iter()
@@ -303,7 +303,7 @@ mod tests {
             shape: ObstacleShape::Cylinder as u32,
             reserved: 0,
         };
-        let site = site_of_scene(&scene([0.0, 0.0, 400.0, 400.0], &[boxed, round])).unwrap();
+        let site = airspace_of_scene(&scene([0.0, 0.0, 400.0, 400.0], &[boxed, round])).unwrap();
         assert_eq!(site.obstacles().count(), 2);
         assert_eq!(site.bounds(), Some([0.0, 0.0, 400.0, 400.0]));
         // Yawed by 90°: the 10 m half extent runs along y.
@@ -311,7 +311,7 @@ mod tests {
         assert!((site.clearance(&Vector3::new(160.0, 50.0, 3.0)) - 6.0).abs() < 1e-9);
         assert_eq!(site.outside(&Vector3::new(-3.0, 10.0, 3.0)), 3.0);
         // All-zero bounds: no walls.
-        let open = site_of_scene(&scene([0.0; 4], &[])).unwrap();
+        let open = airspace_of_scene(&scene([0.0; 4], &[])).unwrap();
         assert_eq!(open.bounds(), None);
     }
 }

@@ -10,6 +10,9 @@ use mpl_schema::Topic;
 use super::{ConfigError, LaunchFile, Loaded, ServiceSection};
 use crate::registry::{self, UserNode};
 
+/// Names no node may take: the launcher's own (its latency file and health notices).
+const RESERVED: [&str; 1] = ["launcher"];
+
 /// The user nodes of a launch file, by name, checked.
 pub(super) fn user_nodes(
     path: &Path,
@@ -64,6 +67,13 @@ pub(super) fn user_nodes(
             && n.len() <= mpl_schema::ID_LEN
             && n.bytes()
                 .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-');
+        if RESERVED.contains(&n) {
+            return Err(err(
+                svc.span(),
+                "services",
+                format!("'{n}' is reserved; allowed: any other name"),
+            ));
+        }
         if !valid_name {
             return Err(err(
                 svc.span(),
@@ -123,6 +133,15 @@ pub(super) fn user_nodes(
             outputs: topics("outputs", &section.outputs, true)?,
             observer: section.observer.as_ref().is_some_and(|o| *o.get_ref()),
         };
+        if let (true, Some(o)) = (node.observer && !node.outputs.is_empty(), &section.observer) {
+            return Err(err(
+                o.span(),
+                &format!("services.{n}.observer"),
+                "an observer publishes nothing (the run goes on without it, so nobody may wait \
+                 for what it publishes); allowed: observer = true with no outputs"
+                    .into(),
+            ));
+        }
         nodes.insert(n.to_string(), node);
     }
     // One publisher per topic: two stages answering the same state would race.
@@ -235,15 +254,18 @@ impl Loaded {
             .map(String::as_str)
     }
 
-    /// True when the output of service `name` reaches the others: it runs, or a replay
-    /// publishes its topics in its place.
-    pub fn has_output_of(&self, name: &str) -> bool {
-        self.has(name)
-            || self.file.replay.as_ref().is_some_and(|r| {
-                self.outputs_of(name)
-                    .iter()
-                    .any(|t| r.topics.iter().any(|n| n.get_ref() == t.name()))
-            })
+    /// True when `topic` reaches its readers: a running service (built-in or a user's node)
+    /// publishes it, or a replay publishes it from the recording.
+    pub fn reaches(&self, topic: Topic) -> bool {
+        self.publisher_of(topic).is_some() || self.replays(topic)
+    }
+
+    /// True when a replay publishes `topic` from the recording.
+    pub fn replays(&self, topic: Topic) -> bool {
+        self.file
+            .replay
+            .as_ref()
+            .is_some_and(|r| r.topics.iter().any(|n| n.get_ref() == topic.name()))
     }
 }
 
@@ -280,7 +302,7 @@ mod tests {
 
     #[test]
     fn bad_declarations_name_the_field_and_the_allowed_values() {
-        let cases: [(&str, &str, &str); 8] = [
+        let cases: [(&str, &str, &str); 10] = [
             (
                 "[services.steer]\ninputs = [\"state\"]",
                 "services",
@@ -307,6 +329,16 @@ mod tests {
                 "PROGRAM",
             ),
             ("[services.Steer]\ncommand = [\"x\"]", "services", "a-z"),
+            (
+                "[services.launcher]\ncommand = [\"x\"]",
+                "services",
+                "reserved",
+            ),
+            (
+                "[services.w]\ncommand = [\"x\"]\noutputs = [\"command\"]\nobserver = true",
+                "services.w.observer",
+                "no outputs",
+            ),
             (
                 "[services.steer]\ncommand = [\"x\"]\ninputs = [\"plan\"]",
                 "services.steer.inputs",

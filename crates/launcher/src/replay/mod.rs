@@ -28,21 +28,6 @@ pub struct ReplayArgs {
 /// process of the replay reports its own health.
 const NEVER: [Topic; 2] = [Topic::Episode, Topic::Health];
 
-/// The topics service `name` of a recorded launch file publishes (besides health): a
-/// built-in's from the registry, a user node's from its `outputs`.
-fn outputs(name: &str, section: &Item) -> Vec<Topic> {
-    match mpl_config::registry::built_in(name) {
-        Some(b) => b.outputs.to_vec(),
-        None => section
-            .get("outputs")
-            .and_then(Item::as_array)
-            .into_iter()
-            .flatten()
-            .filter_map(|t| t.as_str().and_then(Topic::from_name))
-            .collect(),
-    }
-}
-
 /// The replayed topics: `--only`, checked, or every topic but episode and health.
 fn replayed(only: Option<&[String]>) -> anyhow::Result<Vec<Topic>> {
     let topics = match only {
@@ -92,15 +77,18 @@ fn replay_launch(
             }
         }
     }
-    let services: Vec<(String, Vec<Topic>)> = doc
-        .get("services")
-        .and_then(Item::as_table_like)
-        .map(|t| {
-            t.iter()
-                .map(|(k, v)| (k.to_string(), outputs(k, v)))
-                .collect()
-        })
-        .unwrap_or_default();
+    // What each recorded service publishes, as the launch file declares it.
+    let recorded = mpl_config::launch_file::parse(
+        Path::new("<the recording's launch file>"),
+        rec.launch_text(),
+        &base,
+    )
+    .context("the recording's launch file")?;
+    let services: Vec<(String, Vec<Topic>)> = recorded
+        .order
+        .iter()
+        .map(|s| (s.clone(), recorded.outputs_of(s)))
+        .collect();
     let mut dropped = Vec::new();
     for (s, out) in &services {
         let covered = out.iter().filter(|t| topics.contains(t)).count();
@@ -195,14 +183,20 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
             get("first_seq_after")
         );
     }
+    // Relative paths (a scene file, a user node's program) resolve as in the recorded run.
+    let base = rec.base_dir();
     drop(rec);
-    let code = crate::launch(crate::LaunchArgs {
-        file: launch,
-        ticks: None,
-        mode: None,
-        run_dir: args.run_dir,
-        sets: Vec::new(),
-    });
+    let code = match mpl_config::launch_file::load_with_base(&launch, &[], &base) {
+        Ok(loaded) => crate::run_loaded(
+            &loaded,
+            args.run_dir,
+            &mut crate::director::OneEpisode { loaded: &loaded },
+        ),
+        Err(e) => {
+            eprintln!("error: {e}");
+            Ok(2)
+        }
+    };
     let _ = std::fs::remove_dir_all(&dir);
     code
 }

@@ -3,11 +3,11 @@
 
 use std::path::Path;
 
-use mpl_nodes::flocking::{fill_command, site_of_scene, FlockingNode, RobotView};
+use mpl_nodes::flocking::{airspace_of_scene, fill_command, FlockingNode, RobotView};
 use mpl_nodes::preference::flown;
 use mpl_nodes::schedule::PlanSchedule;
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Command, Plan, Preference, Scene, SourceId, Topic};
+use mpl_schema::{Command, Plan, Preference, Scene, Topic};
 use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
@@ -19,18 +19,18 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut flocking = FlockingNode::new(loaded.flocking_config());
     // A restarted flocking process resumes the route where its predecessor was.
     flocking.route.skip_to(checkpoint::load(run_dir));
-    let mut rt = Runtime::new(spec, SourceId::Flocking, "flocking")?;
+    let mut rt = super::runtime(spec, "flocking")?;
     let mut states = super::answering_states(&rt, loaded)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut commands = rt.publisher::<Command>(Topic::Command)?;
     commands.keep_last();
     // With a learner the preference is its Ĥ; without one, the launch file's fixed H.
-    let mut learned = if loaded.has_output_of("learner") {
+    let mut learned = if loaded.reaches(Topic::Preference) {
         Some(rt.subscriber::<Preference>(Topic::Preference)?)
     } else {
         None
     };
-    let mut plans = match loaded.has_output_of("planner") {
+    let mut plans = match loaded.reaches(Topic::Plan) {
         true => Some(PlanFeed::new(&rt, loaded)?),
         false => None,
     };
@@ -57,9 +57,9 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
         // The site arrives once (with history); a newer one replaces it.
         match scenes.latest() {
             Ok(Some(scene)) if !seen_scene.is_new(&scene) => {}
-            Ok(Some(scene)) => match site_of_scene(&scene) {
+            Ok(Some(scene)) => match airspace_of_scene(&scene) {
                 Ok(site) => {
-                    flocking.set_site(site);
+                    flocking.set_airspace(site);
                     scenes_used += 1;
                 }
                 Err(e) => break Err(e.into()),
@@ -114,7 +114,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
             "scenes_used": scenes_used,
             "plans_used": plans.as_ref().map(|p| p.used),
             "plans_late": plans.as_ref().map(|p| p.late),
-            "obstacles": flocking.site().obstacles().count(),
+            "obstacles": flocking.airspace().obstacles().count(),
             "commands_sent": commands.sent(),
             "order": flocking.order(),
         }),
@@ -141,11 +141,13 @@ struct PlanFeed {
 
 impl PlanFeed {
     fn new(rt: &Runtime, loaded: &Loaded) -> anyhow::Result<Self> {
-        let replayed = !loaded.has("planner");
+        // The built-in planner plans on the schedule's ticks; a replay's or a user node's plans
+        // are taken when due.
+        let scheduled = loaded.publisher_of(Topic::Plan) == Some("planner");
         Ok(Self {
             sub: rt.subscriber::<Plan>(Topic::Plan)?,
             schedule: loaded.plan_schedule(),
-            by_valid_from: replayed
+            by_valid_from: !scheduled
                 || loaded.file.run.mode == mpl_config::launch_file::Mode::Realtime,
             queue: Default::default(),
             used: 0,

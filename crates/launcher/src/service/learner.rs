@@ -5,8 +5,8 @@ use std::path::Path;
 
 use mpl_learner::online::Checkpoint;
 use mpl_nodes::learner::LearnerNode;
-use mpl_runtime::{RunSpec, Runtime};
-use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, SourceId, State, Topic};
+use mpl_runtime::RunSpec;
+use mpl_schema::{Episode, EpisodeKind, Instruction, Preference, State, Topic};
 use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
@@ -68,7 +68,7 @@ fn saved_checkpoint(run_dir: &Path) -> Option<(String, Checkpoint, Option<u64>)>
 /// Runs until stopped.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let mut learner = LearnerNode::new(loaded.adapter()?);
-    let mut rt = Runtime::new(spec, SourceId::Learner, "learner")?;
+    let mut rt = super::runtime(spec, "learner")?;
     let mut states = rt.subscriber::<State>(Topic::State)?;
     let mut instructions = rt.subscriber_with_buffer::<Instruction>(Topic::Instruction, 16)?;
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;

@@ -60,6 +60,18 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     }
 }
 
+/// The runtime of built-in service `name`: its node in the run, stamping what it publishes
+/// with the registry's source id.
+pub(crate) fn runtime(
+    spec: &RunSpec,
+    name: &str,
+) -> Result<mpl_runtime::Runtime, mpl_runtime::RuntimeError> {
+    // Every caller names itself with a literal of the registry.
+    let source =
+        mpl_config::registry::built_in(name).map_or(mpl_schema::SourceId::Tool, |b| b.source);
+    mpl_runtime::Runtime::new(spec, source, name)
+}
+
 /// The `state` publisher of a run's physics (or its replay stand-in): beside every reader it
 /// wakes the planner, which reads one state per planning period, on planning ticks only.
 pub(crate) fn state_publisher(
@@ -76,8 +88,8 @@ pub(crate) fn answering_states(
     rt: &mpl_runtime::Runtime,
     loaded: &Loaded,
 ) -> Result<mpl_runtime::Subscriber<mpl_schema::State>, mpl_runtime::RuntimeError> {
-    let woken_by_learner =
-        loaded.file.run.mode == launch_file::Mode::Lockstep && loaded.has_output_of("learner");
+    let woken_by_learner = loaded.file.run.mode == launch_file::Mode::Lockstep
+        && loaded.reaches(mpl_schema::Topic::Preference);
     match woken_by_learner {
         true => rt.subscriber_unwoken(mpl_schema::Topic::State),
         false => rt.subscriber(mpl_schema::Topic::State),

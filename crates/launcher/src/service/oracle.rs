@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use mpl_oracle::{sample_users, Supervisor};
-use mpl_runtime::{RunSpec, Runtime, WaitError};
-use mpl_schema::{trim_nul, Episode, EpisodeKind, Instruction, Preference, SourceId, Topic, Truth};
+use mpl_runtime::{RunSpec, WaitError};
+use mpl_schema::{trim_nul, Episode, EpisodeKind, Instruction, Preference, Topic, Truth};
 use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
@@ -127,7 +127,7 @@ fn unpack(r: &[f64]) -> (u64, [f64; 4], [f64; 20], [f64; 4]) {
 /// Runs until stopped; writes the intervention log at exit.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let fixed = loaded.fixed_preference()?.normalised();
-    let mut rt = Runtime::new(spec, SourceId::Oracle, "oracle")?;
+    let mut rt = super::runtime(spec, "oracle")?;
     let mut states = super::answering_states(&rt, loaded)?;
     let mut prefs = rt.subscriber::<Preference>(Topic::Preference)?;
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
@@ -146,7 +146,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     // New starts applied when the running mission began (a series: one per mission).
     let mut starts_at_mission = 0;
     let mut h_hat = fixed;
-    let learner = loaded.has_output_of("learner");
+    let learner = loaded.reaches(Topic::Preference);
     let mut last_tick: Option<u64> = None;
     let mut journal = None;
     let mut record = Vec::with_capacity(JOURNAL_RECORD);

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use mpl_nodes::physics::{fill_scene, final_state_json, hold_command, mission_json, Horizon};
 use mpl_physics::World;
 use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
-use mpl_schema::{Command, Episode, EpisodeKind, Scene, SourceId, State, Topic, Truth};
+use mpl_schema::{Command, Episode, EpisodeKind, Scene, State, Topic, Truth};
 use serde_json::json;
 
 use mpl_config::launch_file::{Loaded, Mode};
@@ -123,7 +123,7 @@ fn resume(
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let f = &loaded.file;
     let mut world = loaded.world()?;
-    let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
+    let mut rt = super::runtime(spec, "physics")?;
     // The site, once, before ready: the topic keeps it as history for late joiners.
     let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
     scene.publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;

@@ -9,7 +9,7 @@ use mpl_nodes::planner::PlannerNode;
 use mpl_nodes::preference::flown;
 use mpl_planner::team::TeamPlan;
 use mpl_runtime::{Runtime, WaitError};
-use mpl_schema::{Plan, Preference, Scene, SourceId, State, Topic};
+use mpl_schema::{Plan, Preference, Scene, State, Topic};
 use serde_json::json;
 
 use mpl_config::launch_file::{Loaded, Mode};
@@ -19,7 +19,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let f = &loaded.file;
     let schedule = loaded.plan_schedule();
     let mut pref = loaded.fixed_preference()?;
-    let mut rt = Runtime::new(spec, SourceId::Planner, "planner")?;
+    let mut rt = super::runtime(spec, "planner")?;
     // Deep buffers: in lockstep physics runs up to L ticks ahead of the state being planned.
     // Physics wakes the planner only on planning ticks (and repeats); the states between are
     // queued, and the newest of them are still there when it wakes.
@@ -27,7 +27,7 @@ pub fn run(loaded: &Loaded, spec: &mpl_runtime::RunSpec, run_dir: &Path) -> anyh
     let mut states = rt.subscriber_woken_every::<State>(Topic::State, depth, schedule.period)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut plans = rt.publisher::<Plan>(Topic::Plan)?;
-    let mut learned = if loaded.has_output_of("learner") {
+    let mut learned = if loaded.reaches(Topic::Preference) {
         let depth = mpl_runtime::settings(Topic::Preference).max_buffer;
         Some(PreferenceFeed {
             sub: rt.subscriber_with_buffer::<Preference>(Topic::Preference, depth)?,

@@ -128,7 +128,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir)
         .with_context(|| format!("cannot start the recording {}", path.display()))?;
     raise_priority();
-    let mut rt = Runtime::new(spec, SourceId::Tool, "recorder")?;
+    let mut rt = super::runtime(spec, "recorder")?;
     let mut taps = open_taps(&rt)?;
     rt.ready()?;
     let mut busy = Duration::ZERO;

@@ -13,7 +13,7 @@ use anyhow::Context;
 use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
 use mpl_schema::{
     layout::fnv1a64, Command, Episode, EpisodeKind, Header, Instruction, Message, Plan, Preference,
-    Scene, SourceId, State, Topic, Truth,
+    Scene, State, Topic, Truth,
 };
 use serde_json::json;
 
@@ -192,7 +192,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         .flat_map(|s| loaded.outputs_of(s))
         .filter(|t| !topics.contains(t))
         .collect();
-    let mut rt = Runtime::new(spec, SourceId::Physics, "physics")?;
+    let mut rt = super::runtime(spec, "physics")?;
     let mut outs: BTreeMap<Topic, Box<dyn Out>> = BTreeMap::new();
     for t in &topics {
         outs.insert(*t, publisher(&rt, loaded, *t)?);
