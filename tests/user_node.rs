@@ -170,23 +170,28 @@ fn a_rust_node_built_from_the_examples_flies_the_team_in_lockstep() {
          outputs = [\"command\"]\ndepends_on = [\"physics\"]\n",
         example("climb_node").display()
     );
-    let file = write_launch(&temp_dir("climb"), "launch.toml", &text);
-    let run_dir = temp_dir("climb-run").join("run");
-    let out = launch(&file, &run_dir, &[]);
+    let height = flown_height(&write_launch(&temp_dir("climb"), "launch.toml", &text), 200);
+    assert!(
+        (height - 15.0).abs() < 1.0,
+        "mean height {height:.2} m after 10 s"
+    );
+}
+
+/// Launches `file` (lockstep, `ticks` ticks), checks that physics advanced on a command every
+/// tick and that nothing was left behind; the team's final mean height, m.
+fn flown_height(file: &Path, ticks: u64) -> f64 {
+    let run_dir = temp_dir("height-run").join("run");
+    let out = launch(file, &run_dir, &[]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let report = json(&run_dir.join("services/physics.json"));
-    assert_eq!(report["commands_received"], 200, "{report}");
-    let height = centroid(&report["final_state"])[2];
-    assert!(
-        (height - 15.0).abs() < 1.0,
-        "mean height {height:.2} m after 10 s"
-    );
+    assert_eq!(report["commands_received"], ticks, "{report}");
     let summary = json(&run_dir.join("summary.json"));
     assert!(leftover_resources(&summary).is_empty());
+    centroid(&report["final_state"])[2]
 }
 
 #[test]
@@ -204,23 +209,11 @@ fn a_python_node_that_publishes_the_preference_takes_the_learners_place() {
                 [services.physics]\n[services.flocking]\ndepends_on = [\"physics\", \"known\"]\n\
                 [services.known]\ncommand = [\"{python}\", \"known_preference.py\", \"--h\", \"0.5\", \"0.8\", \"0.4\", \"0.5\"]\n\
                 inputs = [\"state\"]\noutputs = [\"preference\"]\ndepends_on = [\"physics\"]\n";
-    let file = write_launch(&dir, "launch.toml", text);
-    let run_dir = temp_dir("known-run").join("run");
-    let out = launch(&file, &run_dir, &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report = json(&run_dir.join("services/physics.json"));
-    assert_eq!(report["commands_received"], 400, "{report}");
-    let height = centroid(&report["final_state"])[2];
+    let height = flown_height(&write_launch(&dir, "launch.toml", text), 400);
     assert!(
         (height - 24.0).abs() < 3.0,
         "mean height {height:.2} m, not the node's 24 m"
     );
-    let summary = json(&run_dir.join("summary.json"));
-    assert!(leftover_resources(&summary).is_empty());
 }
 
 #[test]

@@ -16,19 +16,10 @@ project's Python environment, which has iceoryx2 and the generated schema mirror
 
 import argparse
 import math
-import signal
 import sys
-import time
 
 import mpl_schema as schema
 import transport
-
-stopping = False
-
-
-def _stop(_sig, _frame):
-    global stopping
-    stopping = True
 
 
 def steer(state, goal, speed, apart):
@@ -58,34 +49,17 @@ def main() -> int:
     ap.add_argument("--speed", type=float, default=4.0, help="m/s")
     ap.add_argument("--apart", type=float, default=3.0, help="m")
     a = ap.parse_args()
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    env = transport.RunEnv()
-    node = env.node()
-    states = transport.Tap(env.port(node, "state"))
-    commands = transport.Publisher(env.port(node, "command"))
-    health = transport.Health(env.port(node, "health"), env.name, transport.SOURCE_USER)
-    health.send(transport.HEALTH_READY, 0)
-    answered = 0
-    while not stopping:
-        got = states.drain()
-        if env.mode == "realtime":
-            got = got[-1:]
-        for st in got:
-            # A state sent again (physics waits for a restarted peer) gets the same answer.
-            cmd = schema.Command()
-            v = steer(st, a.goal, a.speed, a.apart)
-            cmd.n_robots = len(v)
-            for i, vi in enumerate(v):
-                for k in range(3):
-                    cmd.v_desired[i][k] = vi[k]
-            commands.send(cmd, st.header.tick, st.header.publish_ns)
-            answered += 1
-        health.beat_if_due(answered)
-        if not got:
-            time.sleep(0.0005)
-    health.send(transport.HEALTH_STOPPING, answered)
-    print(f"{env.name}: answered {answered} states", file=sys.stderr)
+
+    def command(state):
+        cmd = schema.Command()
+        v = steer(state, a.goal, a.speed, a.apart)
+        cmd.n_robots = len(v)
+        for i, vi in enumerate(v):
+            for k in range(3):
+                cmd.v_desired[i][k] = vi[k]
+        return cmd
+
+    transport.answer_every_state("command", command)
     return 0
 
 

@@ -13,9 +13,7 @@ state with the Ĥ of that tick, so they can wait for it.
 over the ranges below)."""
 
 import argparse
-import signal
 import sys
-import time
 
 import mpl_schema as schema
 import transport
@@ -23,13 +21,6 @@ import transport
 # The physical range of each behaviour (spec/mpl.md: inner distance 2..5 m, height 0..30 m,
 # speed 3..8 m/s, safety distance 0..3 m).
 RANGES = [(2.0, 5.0), (0.0, 30.0), (3.0, 8.0), (0.0, 3.0)]
-
-stopping = False
-
-
-def _stop(_sig, _frame):
-    global stopping
-    stopping = True
 
 
 def main() -> int:
@@ -39,31 +30,15 @@ def main() -> int:
     if not all(0.0 <= v <= 1.0 for v in a.h):
         print(f"error: --h {a.h}: every value must lie in 0..1", file=sys.stderr)
         return 2
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    env = transport.RunEnv()
-    node = env.node()
-    states = transport.Tap(env.port(node, "state"))
-    prefs = transport.Publisher(env.port(node, "preference"))
-    health = transport.Health(env.port(node, "health"), env.name, transport.SOURCE_USER)
-    health.send(transport.HEALTH_READY, 0)
-    answered = 0
-    while not stopping:
-        got = states.drain()
-        if env.mode == "realtime":
-            got = got[-1:]
-        for st in got:
-            p = schema.Preference()
-            for i, (v, (lo, hi)) in enumerate(zip(a.h, RANGES)):
-                p.h[i] = v
-                p.h_physical[i] = lo + v * (hi - lo)
-            prefs.send(p, st.header.tick, st.header.publish_ns)
-            answered += 1
-        health.beat_if_due(answered)
-        if not got:
-            time.sleep(0.0005)
-    health.send(transport.HEALTH_STOPPING, answered)
-    print(f"{env.name}: answered {answered} states", file=sys.stderr)
+
+    def preference(_state):
+        p = schema.Preference()
+        for i, (v, (lo, hi)) in enumerate(zip(a.h, RANGES)):
+            p.h[i] = v
+            p.h_physical[i] = lo + v * (hi - lo)
+        return p
+
+    transport.answer_every_state("preference", preference)
     return 0
 
 

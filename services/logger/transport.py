@@ -7,6 +7,7 @@ attribute included."""
 import ctypes
 import json
 import os
+import sys
 import time
 
 import iceoryx2 as iox2
@@ -182,3 +183,36 @@ def open_node(prefix: str, root: str, name: str = "logger"):
         .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
         .create(iox2.ServiceType.Ipc)
     )
+
+
+def answer_every_state(output: str, answer) -> int:
+    """The loop of a user's node that answers states: opens the run from the environment
+    (`RunEnv`), reports ready, and for every `state` (lockstep) or the newest one (real time)
+    publishes `answer(state)`, a message of topic `output` stamped with the state's tick;
+    heartbeats, and stops on SIGTERM or SIGINT. Returns the number of states answered."""
+    import signal
+
+    stopping = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda _s, _f: stopping.append(True))
+    env = RunEnv()
+    node = env.node()
+    states = Tap(env.port(node, "state"))
+    out = Publisher(env.port(node, output))
+    health = Health(env.port(node, "health"), env.name, SOURCE_USER)
+    health.send(HEALTH_READY, 0)
+    answered = 0
+    while not stopping:
+        got = states.drain()
+        if env.mode == "realtime":
+            got = got[-1:]
+        for st in got:
+            # A state sent again (physics waits for a restarted peer) gets the same answer.
+            out.send(answer(st), st.header.tick, st.header.publish_ns)
+            answered += 1
+        health.beat_if_due(answered)
+        if not got:
+            time.sleep(0.0005)
+    health.send(HEALTH_STOPPING, answered)
+    print(f"{env.name}: answered {answered} states", file=sys.stderr)
+    return answered
