@@ -57,8 +57,9 @@ fn replayed(only: Option<&[String]>) -> anyhow::Result<Vec<Topic>> {
     Ok(topics)
 }
 
-/// The launch file of the replay: the recorded one with its relative paths made absolute,
-/// without the services whose topics are replayed, and with a `[replay]` section.
+/// The launch file of the replay: the recorded one without the services whose topics are
+/// replayed, and with a `[replay]` section (its relative paths resolve against the recorded
+/// run's folder, the base the replay is loaded with).
 fn replay_launch(
     rec: &Recording,
     file: &Path,
@@ -70,13 +71,6 @@ fn replay_launch(
         .parse()
         .context("the recording's launch file does not parse")?;
     let base = rec.base_dir();
-    for (section, key) in [("learner", "model"), ("oracle", "users")] {
-        if let Some(v) = doc.get_mut(section).and_then(|s| s.get_mut(key)) {
-            if let Some(p) = v.as_str().filter(|p| Path::new(p).is_relative()) {
-                *v = value(base.join(p).display().to_string());
-            }
-        }
-    }
     // What each recorded service publishes, as the launch file declares it.
     let recorded = mpl_config::launch_file::parse(
         Path::new("<the recording's launch file>"),

@@ -247,6 +247,42 @@ struct LockstepPeers {
     truths: Option<Subscriber<Truth>>,
 }
 
+/// What the lockstep peers answered to the state of a tick.
+enum Answered {
+    /// Both answered: flocking's command, if a commander runs.
+    Tick(Option<mpl_runtime::Received<Command>>),
+    /// A stop was requested while waiting.
+    Stop,
+}
+
+/// Waits for the answers to the state of tick `k`: the oracle's truth first (it usually
+/// comes last: the oracle journals before it answers, so physics then finds the command
+/// queued and sleeps once per tick), then the command.
+fn await_answers(
+    rt: &mut Runtime,
+    peers: &mut LockstepPeers,
+    k: u64,
+    states: &mut Outputs,
+    world: &World,
+    c: &mut Counters,
+) -> anyhow::Result<Answered> {
+    if let Some(truths) = &mut peers.truths {
+        // The oracle must see every state: physics moves on only once it has.
+        if await_tick(rt, truths, k, states, world, c)?.is_none() {
+            return Ok(Answered::Stop);
+        }
+    }
+    if !peers.commander {
+        return Ok(Answered::Tick(None));
+    }
+    Ok(
+        match await_tick(rt, &mut peers.commands, k, states, world, c)? {
+            Some(cmd) => Answered::Tick(Some(cmd)),
+            None => Answered::Stop,
+        },
+    )
+}
+
 fn lockstep(
     rt: &mut Runtime,
     world: &mut World,
@@ -259,20 +295,13 @@ fn lockstep(
     while horizon.running(world) {
         let k = world.tick();
         publish_state(states, world)?;
-        // The oracle's truth first: it usually comes last (the oracle journals before it
-        // answers), so physics then finds the command queued and sleeps once per tick.
-        if let Some(truths) = &mut peers.truths {
-            // The oracle must see every state: physics moves on only once it has.
-            if await_tick(rt, truths, k, states, world, c)?.is_none() {
-                return Ok(());
+        match await_answers(rt, peers, k, states, world, c)? {
+            Answered::Stop => return Ok(()),
+            Answered::Tick(Some(cmd)) => {
+                c.commands += 1;
+                hold_command(&mut hold.v_d, cmd.active());
             }
-        }
-        if peers.commander {
-            let Some(cmd) = await_tick(rt, &mut peers.commands, k, states, world, c)? else {
-                return Ok(());
-            };
-            c.commands += 1;
-            hold_command(&mut hold.v_d, cmd.active());
+            Answered::Tick(None) => {}
         }
         hold.advance(world)?;
         rt.tick_done()?;
@@ -329,13 +358,8 @@ fn series(
         c.finished = false;
         // Every stage answers the final state before the next mission may start.
         let k = world.tick();
-        if peers.commander && await_tick(rt, &mut peers.commands, k, states, world, c)?.is_none() {
+        if let Answered::Stop = await_answers(rt, peers, k, states, world, c)? {
             return Ok(());
-        }
-        if let Some(truths) = &mut peers.truths {
-            if await_tick(rt, truths, k, states, world, c)?.is_none() {
-                return Ok(());
-            }
         }
         mpl_config::run_dir::write_json(
             &mpl_config::run_dir::mission_report(run_dir, n),
