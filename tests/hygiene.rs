@@ -55,15 +55,83 @@ fn a_crashed_launchers_files_are_reported_and_swept_by_the_next_launch() {
     assert!(!spec.root_dir().exists());
 }
 
-/// A live run is private to the user who launched it: its shared-memory files are open to
-/// their owner only (iceoryx2's node counter aside, which holds no data), and a process of
-/// another user can neither join it through `mpl` nor open one of its files. The other-user
-/// half needs root (to act as `nobody`); without it the test says so and checks the modes.
+/// A local user made for one test (`useradd`), removed again (`userdel -r`) when dropped.
+struct TestUser {
+    name: String,
+    uid: u32,
+    gid: u32,
+}
+
+impl TestUser {
+    fn create(tag: &str) -> Self {
+        let name = format!("mpl{tag}{}", std::process::id() % 100_000);
+        let out = std::process::Command::new("useradd")
+            .args([
+                "--system",
+                "--no-create-home",
+                "--shell",
+                "/usr/sbin/nologin",
+                &name,
+            ])
+            .output()
+            .expect("useradd runs");
+        assert!(out.status.success(), "useradd {name}: {out:?}");
+        let id = |flag: &str| -> u32 {
+            let out = std::process::Command::new("id")
+                .args([flag, &name])
+                .output()
+                .unwrap();
+            String::from_utf8_lossy(&out.stdout).trim().parse().unwrap()
+        };
+        Self {
+            uid: id("-u"),
+            gid: id("-g"),
+            name,
+        }
+    }
+
+    /// Runs `program args` as this user alone (no group of root's), from `/`.
+    fn run(&self, program: &std::path::Path, args: &[&str]) -> std::process::Output {
+        std::process::Command::new("setpriv")
+            .arg(format!("--reuid={}", self.uid))
+            .arg(format!("--regid={}", self.gid))
+            .args(["--clear-groups", "--"])
+            .arg(program)
+            .args(args)
+            .current_dir("/")
+            .output()
+            .unwrap_or_else(|e| panic!("running {} as {}: {e}", program.display(), self.name))
+    }
+
+    /// Runs a shell line as this user; true when it succeeded.
+    fn sh(&self, line: &str) -> (bool, String) {
+        let out = self.run(std::path::Path::new("/bin/sh"), &["-c", line]);
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    }
+}
+
+impl Drop for TestUser {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("userdel")
+            .arg(&self.name)
+            .output();
+        let _ = std::fs::remove_dir_all(format!("/tmp/mpl-iox-{}", self.uid));
+    }
+}
+
+/// A live run is private to the user who launched it: its root and every one of its
+/// shared-memory files (iceoryx2's node counter included, which iceoryx2 alone would make
+/// world-writable) are open to their owner only. Another local user, made by the test, can
+/// neither join the run through `mpl`, nor read, write or truncate its files, nor make files
+/// in its root; and a restart after all those tries still works. The other-user half needs
+/// root (`useradd`); without it the test says so and checks the modes.
 #[test]
-fn another_user_cannot_join_or_read_a_run() {
+fn another_user_can_neither_read_write_nor_disrupt_a_run() {
     use std::os::unix::fs::PermissionsExt;
-    use std::os::unix::process::CommandExt;
-    let (_run_dir, mut bg) =
+    let (run_dir, mut bg) =
         Background::ready("private", &["--mode", "realtime", "--ticks", "100000"]);
     let run_id = bg.run_id();
     let spec = RunSpec::new(&run_id, Wakeup::Event).unwrap();
@@ -74,58 +142,83 @@ fn another_user_cannot_join_or_read_a_run() {
         .map(|e| e.path())
         .collect();
     assert!(files.len() > 10, "the run's shared memory: {files:?}");
-    let mut data_file = None;
     for f in &files {
         let mode = std::fs::metadata(f).unwrap().permissions().mode() & 0o777;
-        let name = f.file_name().unwrap().to_string_lossy().into_owned();
-        if name.ends_with(".global_mgmt") {
-            continue;
-        }
-        assert_eq!(mode & 0o077, 0, "{name} is open to others: mode {mode:o}");
-        data_file.get_or_insert(f.clone());
+        assert_eq!(
+            mode & 0o077,
+            0,
+            "{} is open to others: mode {mode:o}",
+            f.display()
+        );
     }
-    let root_mode = std::fs::metadata(spec.root_dir())
-        .unwrap()
-        .permissions()
-        .mode();
-    assert_eq!(root_mode & 0o007, 0, "the run root is open to others");
+    let counter = files
+        .iter()
+        .find(|f| f.to_string_lossy().ends_with(".global_mgmt"))
+        .expect("the run's node counter segment")
+        .clone();
+    let data_file = files
+        .iter()
+        .find(|f| f.to_string_lossy().ends_with(".data"))
+        .expect("a data segment")
+        .clone();
+    let root = mpl_runtime::run::runs_root();
+    let root_mode = std::fs::metadata(&root).unwrap().permissions().mode() & 0o777;
+    assert_eq!(root_mode, 0o700, "{} is mode {root_mode:o}", root.display());
 
     if unsafe { libc::geteuid() } != 0 {
-        eprintln!("not root: the join and open as another user were not tried");
+        eprintln!("not root: the tries as another user were not made");
     } else {
-        // `nobody` may not reach the build's own directory (CI builds under /root), so it
-        // runs a copy of `mpl` from a directory it can enter.
-        let bin_dir = temp_dir("nobody-bin");
+        let other = TestUser::create("iso");
+        // The other user may not reach the build's own directory (CI builds under /root), so
+        // it runs a copy of `mpl` from a directory it can enter.
+        let bin_dir = temp_dir("other-user-bin");
         let bin = bin_dir.join("mpl");
         std::fs::copy(env!("CARGO_BIN_EXE_mpl"), &bin).unwrap();
         for p in [&bin_dir, &bin] {
             std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o755)).unwrap();
         }
-        let as_nobody = |cmd: &mut std::process::Command| {
-            cmd.current_dir("/")
-                .uid(65534)
-                .gid(65534)
-                .output()
-                .unwrap_or_else(|e| panic!("running {cmd:?} as nobody: {e}"))
-        };
-        let echo = as_nobody(
-            std::process::Command::new(&bin)
-                .args(["echo", "state", "--count", "1", "--run", &run_id]),
-        );
+        let echo = other.run(&bin, &["echo", "state", "--count", "1", "--run", &run_id]);
         let err = String::from_utf8_lossy(&echo.stderr);
         assert!(!echo.status.success(), "another user joined the run");
-        assert!(
-            err.contains("a run can only be joined by the user who launched it"),
-            "{err}"
-        );
-        let open = as_nobody(std::process::Command::new("/bin/cat").arg(data_file.unwrap()));
-        let err = String::from_utf8_lossy(&open.stderr);
-        assert!(
-            !open.status.success() && err.contains("Permission denied"),
-            "another user read the run's shared memory: {err}"
-        );
+        assert!(err.contains("runs are private"), "{err}");
+        let tries = [
+            (
+                "read a data segment",
+                format!("cat {}", data_file.display()),
+            ),
+            (
+                "write the node counter",
+                format!("printf garbage-garbage-garbage > {}", counter.display()),
+            ),
+            (
+                "truncate the node counter",
+                format!("truncate -s 0 {}", counter.display()),
+            ),
+            ("list the runs root", format!("ls {}", root.display())),
+            (
+                "make a file in the run root",
+                format!("touch {}/x", spec.root_dir().display()),
+            ),
+        ];
+        for (what, line) in tries {
+            let (ok, err) = other.sh(&line);
+            assert!(
+                !ok && err.contains("Permission denied"),
+                "another user could {what}: {err}"
+            );
+        }
+        // The other user's own runs root is theirs, beside ours.
+        let (ok, err) = other.sh(&format!("{} doctor 2>&1 | grep 'run root'", bin.display()));
+        assert!(ok, "{err}");
         let _ = std::fs::remove_dir_all(&bin_dir);
     }
+    // A restart creates a node, which takes a new id from the node counter.
+    let flocking = service_pid(&run_dir, "flocking").expect("flocking's pid");
+    unsafe { libc::kill(flocking as i32, libc::SIGKILL) };
+    assert!(
+        bg.wait_for_line("flocking is ready again", Duration::from_secs(30)),
+        "flocking was not restarted"
+    );
     bg.signal(libc::SIGINT);
     assert_eq!(bg.wait_exit(Duration::from_secs(10)).0, Some(130));
 }

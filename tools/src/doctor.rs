@@ -2,19 +2,15 @@
 //! files, Python for the logger, the default model) and says what to fix.
 
 use std::ffi::CString;
-use std::os::unix::fs::{MetadataExt, PermissionsExt};
+use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::Command;
 
-use mpl_runtime::run::{known_runs, live_runs, RunSpec, Wakeup, RUNS_ROOT, SHM_DIR};
+use mpl_runtime::run::{known_runs, live_runs, runs_root, RunSpec, Wakeup, SHM_DIR};
 use mpl_runtime::sweep;
 
 /// Free space below which /dev/shm is reported (a 1000-robot run maps about this much).
 const SHM_MIN_FREE: u64 = 256 << 20;
-
-/// The suffix of iceoryx2's per-prefix node counter segment, which iceoryx2 0.10 creates
-/// world-read-writable on purpose (it holds one counter and no payload).
-const GLOBAL_MGMT: &str = ".global_mgmt";
 
 /// How one check came out.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -70,9 +66,6 @@ fn too_open() -> Vec<String> {
             };
             let mode = m.permissions().mode() & 0o777;
             let shm = f.starts_with(SHM_DIR);
-            if f.to_string_lossy().ends_with(GLOBAL_MGMT) {
-                continue;
-            }
             if mode & 0o007 != 0 || (shm && mode & 0o070 != 0) {
                 out.push(format!("{} ({mode:o})", f.display()));
             }
@@ -117,30 +110,14 @@ fn check_shm(r: &mut Report) {
             &format!("cannot create a file in {SHM_DIR}: {e}"),
         ),
     }
-    let root = Path::new(RUNS_ROOT);
-    if let Ok(m) = std::fs::metadata(root) {
-        // SAFETY: getuid has no preconditions.
-        let me = unsafe { libc::getuid() };
-        if m.uid() != me {
-            r.line(
-                Level::Fail,
-                "run root",
-                &format!(
-                    "{RUNS_ROOT} belongs to uid {}, not to you (uid {me}): another user's runs \
-                     live there; remove it or run as that user",
-                    m.uid()
-                ),
-            );
-        } else {
-            r.line(
-                Level::Ok,
-                "run root",
-                &format!(
-                    "{RUNS_ROOT} is yours, mode {:o}",
-                    m.permissions().mode() & 0o777
-                ),
-            );
-        }
+    let root = runs_root();
+    match mpl_runtime::private::ensure_dir(&root) {
+        Ok(()) => r.line(
+            Level::Ok,
+            "run root",
+            &format!("{} is yours and private (700)", root.display()),
+        ),
+        Err(e) => r.line(Level::Fail, "run root", &e.to_string()),
     }
 }
 
@@ -151,9 +128,10 @@ fn check_runs(r: &mut Report) {
         Level::Ok,
         "runs",
         &format!(
-            "{} live, {} with files under {RUNS_ROOT}",
+            "{} live, {} with files under {}",
             live.len(),
-            known.len()
+            known.len(),
+            runs_root().display()
         ),
     );
     let stale = sweep::find();

@@ -44,6 +44,14 @@ pub enum RuntimeError {
         /// The I/O error.
         cause: std::io::Error,
     },
+    /// A file or directory the run needs is not this user's alone.
+    #[error("refusing {path}: {reason}")]
+    NotPrivate {
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The node could not be created.
     #[error("cannot create the iceoryx2 node '{name}': {detail}")]
     Node {

@@ -8,6 +8,7 @@ pub mod clock;
 pub mod error;
 pub mod health;
 pub mod latency;
+pub mod private;
 pub mod pubsub;
 pub mod run;
 pub mod service;

@@ -34,8 +34,11 @@ impl Wakeup {
     }
 }
 
-/// Directory under which every run keeps its iceoryx2 node and service files.
-pub const RUNS_ROOT: &str = "/tmp/mpl-iox";
+/// Directory under which every run of this user keeps its iceoryx2 node and service files:
+/// `/tmp/mpl-iox-<uid>`, 0700 (one per user, so that no user can squat or read another's).
+pub fn runs_root() -> PathBuf {
+    PathBuf::from(format!("/tmp/mpl-iox-{}", crate::private::uid()))
+}
 
 /// Directory where POSIX shared memory appears on Linux.
 pub const SHM_DIR: &str = "/dev/shm";
@@ -79,7 +82,7 @@ impl RunSpec {
 
     /// The run's iceoryx2 root directory.
     pub fn root_dir(&self) -> PathBuf {
-        Path::new(RUNS_ROOT).join(&self.run_id)
+        runs_root().join(&self.run_id)
     }
 
     /// The explicit iceoryx2 configuration of the run (never the machine's global one).
@@ -141,7 +144,7 @@ impl RunSpec {
 
 /// Run ids that have a root directory on this machine (live or stale).
 pub fn known_runs() -> Vec<String> {
-    let mut runs: Vec<String> = std::fs::read_dir(RUNS_ROOT)
+    let mut runs: Vec<String> = std::fs::read_dir(runs_root())
         .into_iter()
         .flatten()
         .flatten()

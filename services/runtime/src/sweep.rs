@@ -6,10 +6,11 @@
 //! written, is never mistaken for a dead one). Shared-memory files with the `mpl<hash>_`
 //! prefix of no known run are orphans and are swept under the same age rule.
 
+use std::os::unix::fs::MetadataExt;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
-use crate::run::{known_runs, live_runs, RunSpec, Wakeup, RUNS_ROOT, SHM_DIR};
+use crate::run::{known_runs, live_runs, runs_root, RunSpec, Wakeup, SHM_DIR};
 
 /// How long a run's files must have been left alone before they count as stale.
 pub const MIN_AGE: Duration = Duration::from_secs(10);
@@ -59,7 +60,10 @@ pub fn find() -> Stale {
     }
     for e in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
+        // Another user's files are theirs to sweep (the sticky /dev/shm would refuse anyway).
+        let ours = e.metadata().is_ok_and(|m| m.uid() == crate::private::uid());
         if is_mpl_shm(&name)
+            && ours
             && !prefixes.iter().any(|p| name.starts_with(p.as_str()))
             && age(&e.path()) >= MIN_AGE
         {
@@ -82,7 +86,7 @@ pub fn sweep() -> Stale {
         }
     }
     for id in &found.runs {
-        let _ = std::fs::remove_dir_all(std::path::Path::new(RUNS_ROOT).join(id));
+        let _ = std::fs::remove_dir_all(runs_root().join(id));
     }
     removed
 }

@@ -28,34 +28,15 @@ macro_rules! with_type {
     };
 }
 
-/// Refuses the runs of another user: their root is not open to us (runs are private).
-fn check_owner() -> anyhow::Result<()> {
-    use std::os::unix::fs::MetadataExt;
-    let root = std::path::Path::new(run::RUNS_ROOT);
-    match std::fs::read_dir(root) {
-        Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
-            let owner = std::fs::metadata(root).map(|m| m.uid()).unwrap_or(u32::MAX);
-            // SAFETY: getuid has no preconditions.
-            let me = unsafe { libc::getuid() };
-            bail!(
-                "the runs under {} belong to uid {owner} and you are uid {me}: a run can only \
-                 be joined by the user who launched it",
-                root.display()
-            )
-        }
-        _ => Ok(()),
-    }
-}
-
 /// The run to inspect: `--run`, or the only live one.
 fn pick_run(run: Option<&str>) -> anyhow::Result<RunSpec> {
-    check_owner()?;
     let live = run::live_runs();
     let id = match run {
         Some(id) => {
             if !live.iter().any(|l| l == id) {
                 bail!(
-                    "run '{id}' is not live; live runs: {}",
+                    "run '{id}' is not live (runs are private: only its user sees it); your live \
+                     runs: {}",
                     if live.is_empty() {
                         "none".into()
                     } else {
