@@ -100,6 +100,37 @@ fn value_out_of_range() {
     );
 }
 
+/// The start grid is checked with the contact rule of every tick: a team that would start
+/// outside the site, in a building or in contact is refused, naming the robots.
+#[test]
+fn a_start_formation_in_contact_is_refused_naming_the_robots() {
+    check(
+        "start-1000",
+        Some(&format!("{GOOD}[scenario]\nrobots = 1000\n")),
+        &[
+            "scenario.robots, scenario.spacing, scenario.start",
+            "the start formation of 1000 robots at spacing 4 m",
+            "outside the site",
+            "in or touching a building",
+        ],
+    );
+    check(
+        "start-dense",
+        Some(&format!("{GOOD}[scenario]\nspacing = 0.5\n")),
+        &[
+            "5 robots at spacing 0.5 m",
+            "8 pairs closer than r_coll (0 and 1,",
+        ],
+    );
+    check(
+        "start-open",
+        Some(&format!(
+            "{GOOD}[scenario]\nsite = {{ open = true }}\nstart = [0.0, 0.0, 0.0]\n"
+        )),
+        &["robots 0, 1, 2, 3, 4 on or under the ground"],
+    );
+}
+
 #[test]
 fn bad_enum_value() {
     check(

@@ -48,6 +48,25 @@ pub enum WorldError {
         /// What is allowed.
         allowed: &'static str,
     },
+    /// The start grid puts robots where they cannot start (in contact at tick 0).
+    #[error(
+        "the start formation of {robots} robots at spacing {spacing} m around {start:?} puts \
+         {problems}; allowed: every robot inside the site, clear of the buildings (body radius \
+         0.5 m) and the ground, and at least r_coll = {r_coll} m from every other (change \
+         scenario.robots, scenario.spacing or scenario.start)"
+    )]
+    StartFormation {
+        /// Number of robots.
+        robots: usize,
+        /// Spacing of the grid, m.
+        spacing: f64,
+        /// Centre of the grid, m.
+        start: [f64; 3],
+        /// Contact distance between robots, m.
+        r_coll: f64,
+        /// Which robots, and what is wrong with them.
+        problems: String,
+    },
 }
 
 /// Everything a world is built from.
@@ -121,12 +140,14 @@ impl World {
     /// rest on a square grid around `start`.
     pub fn new(cfg: WorldConfig) -> Result<Self, WorldError> {
         let positions = grid(cfg.robots, cfg.start, cfg.spacing);
-        Self::with_robots(
+        let w = Self::with_robots(
             cfg,
             positions.into_iter().map(PointMass::at).collect(),
             0,
             None,
-        )
+        )?;
+        w.check_start()?;
+        Ok(w)
     }
 
     /// A world at tick 0 over `site`: robots at rest on a square grid around `cfg.start`
@@ -134,12 +155,66 @@ impl World {
     /// targets to visit.
     pub fn on_site(cfg: WorldConfig, site: &Site) -> Result<Self, WorldError> {
         let positions = grid(cfg.robots, cfg.start, cfg.spacing);
-        Self::with_robots(
+        let w = Self::with_robots(
             cfg,
             positions.into_iter().map(PointMass::at).collect(),
             0,
             Some(site),
-        )
+        )?;
+        w.check_start()?;
+        Ok(w)
+    }
+
+    /// Refuses a start in contact: a robot outside the site, touching a building or the
+    /// ground, or closer than r_coll to another (the contact rule of every tick, at tick 0).
+    fn check_start(&self) -> Result<(), WorldError> {
+        const SHOWN: usize = 5;
+        let which = |bit: u32| -> Vec<usize> {
+            let f = self.contacts.flags();
+            (0..f.len()).filter(|&i| f[i] & bit != 0).collect()
+        };
+        let list = |ids: &[usize]| {
+            let mut s: Vec<String> = ids.iter().take(SHOWN).map(|i| i.to_string()).collect();
+            if ids.len() > SHOWN {
+                s.push(format!("and {} more", ids.len() - SHOWN));
+            }
+            s.join(", ")
+        };
+        let mut problems = Vec::new();
+        for (bit, what) in [
+            (flags::OUTSIDE_SITE, "outside the site"),
+            (flags::OBSTACLE_CONTACT, "in or touching a building"),
+            (flags::GROUND_CONTACT, "on or under the ground"),
+        ] {
+            let ids = which(bit);
+            if !ids.is_empty() {
+                problems.push(format!("robots {} {what}", list(&ids)));
+            }
+        }
+        let pairs = self.contacts.pairs();
+        if !pairs.is_empty() {
+            let shown: Vec<String> = pairs
+                .iter()
+                .take(SHOWN)
+                .map(|(a, b)| format!("{a} and {b}"))
+                .collect();
+            problems.push(format!(
+                "{} pairs closer than r_coll ({}{})",
+                pairs.len(),
+                shown.join(", "),
+                if pairs.len() > SHOWN { ", ..." } else { "" }
+            ));
+        }
+        if problems.is_empty() {
+            return Ok(());
+        }
+        Err(WorldError::StartFormation {
+            robots: self.cfg.robots,
+            spacing: self.cfg.spacing,
+            start: self.cfg.start,
+            r_coll: self.cfg.flaws.r_coll,
+            problems: problems.join("; "),
+        })
     }
 
     /// A world resumed at `tick` from known true states (a restarted physics process), over
@@ -489,7 +564,14 @@ mod tests {
         let mut c = cfg();
         c.robots = 2;
         c.spacing = 0.5;
-        let w = World::new(c).unwrap();
+        let e = World::new(c.clone()).unwrap_err().to_string();
+        assert!(e.contains("1 pairs closer than r_coll (0 and 1)"), "{e}");
+        // Resumed in contact (a restart mid-run may be): counted, not refused.
+        let states: Vec<_> = grid(2, c.start, 0.5)
+            .iter()
+            .map(|p| ([p.x, p.y, p.z], [0.0; 3]))
+            .collect();
+        let w = World::resume(c, 0, &states, None).unwrap();
         assert_eq!(w.collision_events(), 1);
         assert!(w.snapshots().all(|s| s.flags & flags::ROBOT_CONTACT != 0));
     }

@@ -34,7 +34,10 @@ fn fly(site: &site::Site, robots: usize, ticks: u64, brute: bool) -> anyhow::Res
     let cfg = WorldConfig {
         robots,
         start: site.start.center,
-        spacing: 4.0,
+        spacing: match robots > 100 {
+            true => super::pipeline::LARGE_TEAM_SPACING,
+            false => 4.0,
+        },
         tick_s: 0.05,
         flaws: FlawPreset::airsim(),
         seed: 1,

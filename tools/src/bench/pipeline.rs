@@ -176,14 +176,26 @@ fn pinned_chain(file: &Path) -> anyhow::Result<Option<Vec<String>>> {
     Ok(Some(args))
 }
 
+/// The `--set`s of a team of `n`: teams over 100 start at 1.5 m spacing, since a 1000-robot
+/// grid at the default 4 m would start outside the site and in buildings (which `mpl launch`
+/// refuses); 1.5 m fits the generated site's 50 m start plaza.
+fn team(n: u32) -> Vec<String> {
+    let mut sets = vec![format!("scenario.robots={n}")];
+    if n > 100 {
+        sets.push(format!("scenario.spacing={LARGE_TEAM_SPACING}"));
+    }
+    sets
+}
+
+/// Start-grid spacing of teams over 100 robots in the benchmarks, m.
+pub const LARGE_TEAM_SPACING: f64 = 1.5;
+
 /// Ticks per second of `mpl simulate` on `file` (the same node cores in this process, no
 /// IPC), from its first tick to its last, as `summary.json` counts the pipeline's rate from
 /// physics' first state.
 fn simulate_rate(file: &Path, ticks: u64, robots: u32) -> anyhow::Result<f64> {
-    let sets = [
-        format!("run.ticks={ticks}"),
-        format!("scenario.robots={robots}"),
-    ];
+    let mut sets = vec![format!("run.ticks={ticks}")];
+    sets.extend(team(robots));
     let loaded = mpl_config::launch_file::load(file, &sets)?;
     if loaded.has("learner") {
         mpl_train::ensure_model(&loaded)?;
@@ -246,9 +258,10 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
                     ticks.to_string(),
                     "--set".into(),
                     format!("run.wakeup=\"{wakeup}\""),
-                    "--set".into(),
-                    format!("scenario.robots={n}"),
                 ];
+                for set in team(n) {
+                    args.extend(["--set".into(), set]);
+                }
                 args.extend(pins.iter().cloned());
                 let run = launch(file, &args)?;
                 let rate = run.summary["ticks_per_s"].as_f64().unwrap_or(f64::NAN);

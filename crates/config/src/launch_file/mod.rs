@@ -388,7 +388,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
     recording::observers_first(&mut order, &file);
     let user = oracle::resolve_user(path, text, &file.oracle, base)?;
     let site = scenario::resolve_site(path, text, &file.scenario, base)?;
-    Ok(Loaded {
+    let loaded = Loaded {
         file,
         text: text.to_string(),
         order,
@@ -396,7 +396,19 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
         user,
         site,
         user_nodes,
-    })
+    };
+    // The team at tick 0, with the contact rule of every tick: no start in contact.
+    if let Err(e) = mpl_physics::World::on_site(loaded.world_config(), &loaded.site) {
+        let s = &loaded.file.scenario;
+        return Err(ConfigError::at(
+            path,
+            text,
+            s.robots.span(),
+            "scenario.robots, scenario.spacing, scenario.start",
+            e.to_string(),
+        ));
+    }
+    Ok(loaded)
 }
 
 fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> {
