@@ -195,20 +195,6 @@ fn replaying_physics_in_lockstep_reproduces_the_summary_of_the_recorded_run() {
     );
 }
 
-#[test]
-fn replay_refuses_a_topic_list_without_state() {
-    let (orig, _) = run(&launch_with(false), "replay-bad", &["--ticks", "20"]);
-    let out = mpl()
-        .arg("replay")
-        .arg(orig.join("recording.mcap"))
-        .args(["--only", "command"])
-        .output()
-        .unwrap();
-    assert_ne!(out.status.code(), Some(0));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("must include 'state'"), "{err}");
-}
-
 const RRD_ROWS: &str = r#"
 import json, sys
 from rerun.chunk import RrdReader

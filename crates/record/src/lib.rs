@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 use mpl_schema::{all_types, Topic, TypeLayout};
 use thiserror::Error;
 
-pub use reader::{Recorded, Recording};
+pub use reader::{Damage, DamageKind, End, Recorded, Recording, MAX_RECORDING_BYTES};
 pub use writer::Writer;
 
 /// Schema encoding of every channel: the layout text of the type.
@@ -53,7 +53,15 @@ pub enum RecordError {
         /// The library's error.
         detail: String,
     },
-    /// The file is MCAP but not an MPL recording of this schema.
+    /// The file is larger than the reader's limit.
+    #[error("{path}: larger than {limit} bytes, the most a recording may have")]
+    TooLarge {
+        /// The recording.
+        path: String,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// The file is not an MCAP file, or is MCAP but not an MPL recording of this schema.
     #[error("{path}: {detail}")]
     Foreign {
         /// The recording.

@@ -1,7 +1,8 @@
 //! `mpl replay FILE`: publishes a recording back into a fresh run (its own run id and run
 //! directory), always in lockstep. Physics is replaced by a replayer that publishes the
 //! recorded topics tick by tick; the services whose topics are not replayed run live, in
-//! lockstep with it, and the replayer compares what they publish with the recording.
+//! lockstep with it, and the replayer compares what they publish with the recording. The
+//! replay's launch file is built in memory (nothing is written outside its run directory).
 
 use std::path::{Path, PathBuf};
 
@@ -28,6 +29,16 @@ pub struct ReplayArgs {
 /// process of the replay reports its own health.
 const NEVER: [Topic; 2] = [Topic::Episode, Topic::Health];
 
+/// The topics `--only` may list.
+fn replayable() -> String {
+    Topic::ALL
+        .into_iter()
+        .filter(|t| !NEVER.contains(t))
+        .map(|t| t.name())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The replayed topics: `--only`, checked, or every topic but episode and health.
 fn replayed(only: Option<&[String]>) -> anyhow::Result<Vec<Topic>> {
     let topics = match only {
@@ -39,10 +50,14 @@ fn replayed(only: Option<&[String]>) -> anyhow::Result<Vec<Topic>> {
             let mut out = Vec::new();
             for n in names.iter().flat_map(|n| n.split(',')).map(str::trim) {
                 let t = Topic::from_name(n).with_context(|| {
-                    format!("--only: unknown topic '{n}'; allowed: {}", Topic::allowed())
+                    format!("--only: unknown topic '{n}'; allowed: {}", replayable())
                 })?;
                 if NEVER.contains(&t) {
-                    bail!("--only: '{n}' is never replayed (the replay announces its own episode and health)");
+                    bail!(
+                        "--only: '{n}' is never replayed (the replay announces its own episode \
+                         and health); allowed: {}",
+                        replayable()
+                    );
                 }
                 if !out.contains(&t) {
                     out.push(t);
@@ -52,32 +67,30 @@ fn replayed(only: Option<&[String]>) -> anyhow::Result<Vec<Topic>> {
         }
     };
     if !topics.contains(&Topic::State) {
-        bail!("--only must include 'state': the replay stands in for physics");
+        bail!(
+            "--only must include 'state': the replay stands in for physics; allowed: {}",
+            replayable()
+        );
     }
     Ok(topics)
 }
 
 /// The launch file of the replay: the recorded one without the services whose topics are
-/// replayed, and with a `[replay]` section (its relative paths resolve against the recorded
-/// run's folder, the base the replay is loaded with).
+/// replayed, at most `last_tick` ticks, and with a `[replay]` section (its relative paths
+/// resolve against the recorded run's folder, the base the replay is loaded with).
 fn replay_launch(
     rec: &Recording,
+    recorded: &mpl_config::launch_file::Loaded,
     file: &Path,
     topics: &[Topic],
     speed: f64,
+    last_tick: u64,
 ) -> anyhow::Result<String> {
     let mut doc: DocumentMut = rec
         .launch_text()
         .parse()
         .context("the recording's launch file does not parse")?;
-    let base = rec.base_dir();
     // What each recorded service publishes, as the launch file declares it.
-    let recorded = mpl_config::launch_file::parse(
-        Path::new("<the recording's launch file>"),
-        rec.launch_text(),
-        &base,
-    )
-    .context("the recording's launch file")?;
     let services: Vec<(String, Vec<Topic>)> = recorded
         .order
         .iter()
@@ -124,6 +137,11 @@ fn replay_launch(
         doc["run"] = Item::Table(toml_edit::Table::new());
     }
     doc["run"]["mode"] = value("lockstep");
+    // A recording that ends early (cut short, or of a run stopped early) is replayed up to its
+    // last state, which then ends the replay.
+    if last_tick < *recorded.file.run.ticks.get_ref() {
+        doc["run"]["ticks"] = value(i64::try_from(last_tick)?);
+    }
     let name = doc
         .get("name")
         .and_then(|n| n.as_str())
@@ -142,32 +160,142 @@ fn replay_launch(
     Ok(doc.to_string())
 }
 
-/// Runs `mpl replay`; returns the process exit code (that of the launch).
-pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
+/// Bad input to `mpl replay` (exit code 2): the message names the file or flag.
+struct BadInput(String);
+
+impl<E: std::fmt::Display> From<E> for BadInput {
+    fn from(e: E) -> Self {
+        BadInput(e.to_string())
+    }
+}
+
+/// What a checked `mpl replay` runs: the loaded launch file of the replay and what the
+/// recording holds.
+struct Prepared {
+    rec: Recording,
+    loaded: mpl_config::launch_file::Loaded,
+    topics: Vec<Topic>,
+    /// The recorded run's ticks (the replay's may be fewer, when the recording ends early).
+    recorded_ticks: u64,
+}
+
+/// Checks the arguments and the recording and builds the replay's launch file, in memory:
+/// nothing is written outside the replay's run directory.
+fn prepare(args: &ReplayArgs) -> Result<Prepared, BadInput> {
     if !(args.speed.is_finite() && (0.0..=1000.0).contains(&args.speed)) {
-        bail!(
+        return Err(BadInput(format!(
             "--speed {} is out of range; allowed 0..=1000 (0 = as fast as the services take it)",
             args.speed
-        );
+        )));
     }
-    let rec = Recording::open(&args.file)?;
-    let topics = replayed(args.only.as_deref())?;
-    let text = replay_launch(&rec, &args.file, &topics, args.speed)?;
-    let dir = std::env::temp_dir().join(format!("mpl-replay-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let launch = dir.join("launch.toml");
-    std::fs::write(&launch, text).with_context(|| format!("writing {}", launch.display()))?;
+    let topics = replayed(args.only.as_deref()).map_err(|e| BadInput(format!("{e:#}")))?;
+    let rec = Recording::open(&args.file).map_err(|e| BadInput(format!("cannot replay {e}")))?;
+    let shown = args.file.display();
+    let end = rec.end().clone();
+    let Some(last) = end.last_state_tick.filter(|&t| t > 0) else {
+        let why = match &end.damage {
+            Some(d) => format!("{} ({})", d.kind.name(), d.detail),
+            None => "no later state recorded".to_string(),
+        };
+        return Err(BadInput(format!(
+            "{shown} ends at tick {}: {why}; nothing to replay",
+            end.last_state_tick.unwrap_or(0)
+        )));
+    };
+    let base = rec.base_dir();
+    let recorded = recorded_launch(&rec, &args.file)?;
+    let recorded_ticks = *recorded.file.run.ticks.get_ref();
+    let text = replay_launch(&rec, &recorded, &args.file, &topics, args.speed, last)
+        .map_err(|e| BadInput(format!("{shown}: {e:#}")))?;
+    let label = PathBuf::from(format!("{shown} (its launch file, for the replay)"));
+    let loaded = mpl_config::launch_file::parse(&label, &text, &base)
+        .map_err(|e| BadInput(format!("{e}")))?;
+    Ok(Prepared {
+        rec,
+        loaded,
+        topics,
+        recorded_ticks,
+    })
+}
+
+/// The recorded launch file, parsed with the recorded run's folder as its base.
+fn recorded_launch(
+    rec: &Recording,
+    file: &Path,
+) -> Result<mpl_config::launch_file::Loaded, BadInput> {
+    let base = rec.base_dir();
+    let label = PathBuf::from(format!("{} (its recorded launch file)", file.display()));
+    mpl_config::launch_file::parse(&label, rec.launch_text(), &base).map_err(|e| {
+        let mut msg = e.to_string();
+        if !base.is_dir() {
+            msg.push_str(&format!(
+                "\n(relative paths in it resolve against the recorded run's folder {}, which \
+                 is gone)",
+                base.display()
+            ));
+        }
+        BadInput(msg)
+    })
+}
+
+/// `runs/<time>-<name>`, made unique as `mpl launch` does.
+fn default_run_dir(name: &str) -> PathBuf {
+    let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S").to_string();
+    let parent = Path::new("runs");
+    let base = format!("{stamp}-{name}");
+    let mut dir = parent.join(&base);
+    let mut i = 1;
+    while dir.exists() {
+        i += 1;
+        dir = parent.join(format!("{base}-{i}"));
+    }
+    dir
+}
+
+/// Marks the summary of a replay of a damaged recording: not a success, and why.
+fn mark_damaged(run_dir: &Path, why: &str, last: u64, damage: &mpl_record::Damage) {
+    let path = run_dir.join("summary.json");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return;
+    };
+    let Ok(mut summary) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return;
+    };
+    summary["success"] = serde_json::Value::Bool(false);
+    summary["exit_reason"] = why.into();
+    summary["exit_code"] = 1.into();
+    summary["recording"] = serde_json::json!({
+        "ends_at_tick": last,
+        "damage": damage.kind.name(),
+        "detail": damage.detail,
+    });
+    if let Err(e) = mpl_config::run_dir::write_json(&path, &summary) {
+        eprintln!("[mpl] could not mark {}: {e:#}", path.display());
+    }
+}
+
+/// Runs `mpl replay`; returns the process exit code: that of the launch, 2 for bad input
+/// (arguments, an unreadable or foreign recording), 1 when the recording is damaged (it is
+/// replayed up to the tick where it ends).
+pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
+    let p = match prepare(&args) {
+        Ok(p) => p,
+        Err(BadInput(msg)) => {
+            eprintln!("error: {msg}");
+            return Ok(2);
+        }
+    };
+    let shown = args.file.display();
     eprintln!(
-        "[mpl] replaying {} (run {}): {}",
-        args.file.display(),
-        rec.run_id(),
-        topics
+        "[mpl] replaying {shown} (run {}): {}",
+        p.rec.run_id(),
+        p.topics
             .iter()
             .map(|t| t.name())
             .collect::<Vec<_>>()
             .join(", ")
     );
-    for g in rec.gaps() {
+    for g in p.rec.gaps() {
         let get = |k: &str| g.get(k).map_or("?", String::as_str);
         eprintln!(
             "[mpl] the recording marks a restarted publisher on {} (source {}): sequence {} then {}",
@@ -177,20 +305,37 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
             get("first_seq_after")
         );
     }
-    // Relative paths (a scene file, a user node's program) resolve as in the recorded run.
-    let base = rec.base_dir();
-    drop(rec);
-    let code = match mpl_config::launch_file::load_with_base(&launch, &[], &base) {
-        Ok(loaded) => crate::run_loaded(
-            &loaded,
-            args.run_dir,
-            &mut crate::director::OneEpisode { loaded: &loaded },
+    let end = p.rec.end().clone();
+    let last = end.last_state_tick.unwrap_or(0);
+    let damaged = end.damage.as_ref().map(|d| {
+        format!(
+            "{shown} ends at tick {last}: {} ({})",
+            d.kind.name(),
+            d.detail
+        )
+    });
+    match &damaged {
+        Some(why) => eprintln!("[mpl] warning: {why}; replaying up to tick {last}"),
+        None if last < p.recorded_ticks => eprintln!(
+            "[mpl] {shown} ends at tick {last} of the recorded run's {}: replaying up to it",
+            p.recorded_ticks
         ),
-        Err(e) => {
-            eprintln!("error: {e}");
-            Ok(2)
+        None => {}
+    }
+    let run_dir = args
+        .run_dir
+        .unwrap_or_else(|| default_run_dir(p.loaded.file.name.get_ref()));
+    let code = crate::run_loaded(
+        &p.loaded,
+        Some(run_dir.clone()),
+        &mut crate::director::OneEpisode { loaded: &p.loaded },
+    )?;
+    match (damaged, &end.damage) {
+        (Some(why), Some(d)) if code == 0 => {
+            mark_damaged(&run_dir, &why, last, d);
+            eprintln!("error: {why}; the replay stopped there");
+            Ok(1)
         }
-    };
-    let _ = std::fs::remove_dir_all(&dir);
-    code
+        _ => Ok(code),
+    }
 }

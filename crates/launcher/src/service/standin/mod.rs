@@ -18,6 +18,7 @@ use mpl_schema::{
 use serde_json::json;
 
 use mpl_config::launch_file::{Loaded, Mode};
+use mpl_nodes::physics::fill_scene;
 use mpl_record::Recording;
 use order::TickOrder;
 
@@ -27,6 +28,8 @@ const HEADER: usize = core::mem::size_of::<Header>();
 /// Publishes raw recorded payloads of one topic.
 trait Out {
     fn send(&mut self, tick: u64, data: &[u8]) -> anyhow::Result<()>;
+    /// Connects subscribers that joined since (a topic with history hands it to them).
+    fn connect(&mut self) {}
 }
 
 impl<T: Message> Out for Publisher<T> {
@@ -49,6 +52,10 @@ impl<T: Message> Out for Publisher<T> {
             }
         })?;
         Ok(())
+    }
+
+    fn connect(&mut self) {
+        let _ = self.update_connections();
     }
 }
 
@@ -201,6 +208,15 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     for t in &live_topics {
         lives.insert(*t, live(&rt, *t)?);
     }
+    // Physics publishes the scene; when it is not replayed (`--only state`), the stand-in
+    // publishes the launch file's site as physics does, once, kept as history.
+    let scene_from_launch = !topics.contains(&Topic::Scene);
+    let mut scene = None;
+    if scene_from_launch {
+        let mut p = rt.publisher::<Scene>(Topic::Scene)?;
+        p.publish(0, 0, |s| fill_scene(&loaded.site, s))?;
+        scene = Some(p);
+    }
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
     rt.ready()?;
     let f = &loaded.file;
@@ -208,7 +224,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let period =
         (r.speed > 0.0).then(|| Duration::from_secs_f64(*f.run.tick_s.get_ref() / r.speed));
     let mut cmp = Comparison::default();
-    for m in rec.messages()? {
+    for m in rec.messages() {
         if live_topics.contains(&m.topic) {
             cmp.expected
                 .insert((m.topic, m.tick), payload_hash(&m.data));
@@ -225,7 +241,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Err(e) => return Err(e.into()),
         }
         let mut pending_wait: Option<u64> = None;
-        let mut order = TickOrder::new(rec.messages()?.filter(|m| topics.contains(&m.topic)));
+        let mut order = TickOrder::new(rec.messages().filter(|m| topics.contains(&m.topic)));
         let t0 = Instant::now();
         let mut first_tick = None;
         loop {
@@ -280,6 +296,15 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 states += 1;
                 pending_wait = Some(m.tick);
             }
+            if m.topic == Topic::State {
+                // Late subscribers (a restarted planner) get the scene as history.
+                if let Some(p) = scene.as_mut() {
+                    let _ = p.update_connections();
+                }
+                if let Some(out) = outs.get_mut(&Topic::Scene) {
+                    out.connect();
+                }
+            }
             if let Some(out) = outs.get_mut(&m.topic) {
                 out.send(m.tick, &m.data)?;
             }
@@ -304,6 +329,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let (robots, sim_time, collisions, tick) =
         final_state(&last_state).unwrap_or((json!([]), 0.0, 0, 0));
     let finished = ended && tick == *f.run.ticks.get_ref();
+    let end = rec.end();
+    let damage = end
+        .damage
+        .as_ref()
+        .map(|d| json!({"kind": d.kind.name(), "detail": d.detail}));
     mpl_config::run_dir::write_json(
         &mpl_config::run_dir::service_report(run_dir, "physics"),
         &json!({
@@ -321,7 +351,13 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 "topics": topics.iter().map(|t| t.name()).collect::<Vec<_>>(),
                 "states": states,
                 "state_gaps": gaps,
-                "complete": gaps == 0 && finished,
+                "complete": gaps == 0 && finished && damage.is_none(),
+                "scene": if scene_from_launch { "launch file" } else { "recording" },
+                "recording_end": {
+                    "last_state_tick": end.last_state_tick,
+                    "states": end.states,
+                    "damage": damage,
+                },
                 "live": cmp.report(&live_topics),
             },
         }),
