@@ -50,7 +50,7 @@ pub fn uid() -> u32 {
     unsafe { libc::getuid() }
 }
 
-fn refuse(path: &Path, reason: impl Into<String>) -> RuntimeError {
+pub(crate) fn refuse(path: &Path, reason: impl Into<String>) -> RuntimeError {
     RuntimeError::NotPrivate {
         path: path.to_path_buf(),
         reason: reason.into(),

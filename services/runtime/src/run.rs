@@ -1,5 +1,7 @@
 //! One run's identity: its id, its iceoryx2 root and prefix, its wakeup mode.
 
+use std::io::Write;
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 
 use iceoryx2::config::Config;
@@ -81,8 +83,35 @@ impl RunSpec {
     }
 
     /// The run's iceoryx2 root directory.
+    ///
+    /// Named after the prefix, not the id: iceoryx2's event sockets live there, and a Unix
+    /// socket path may have at most 107 bytes, which a long run id would exceed. The id is
+    /// kept in the root's `run_id` file ([`known_runs`] reads it).
     pub fn root_dir(&self) -> PathBuf {
-        runs_root().join(&self.run_id)
+        runs_root().join(self.prefix().trim_end_matches('_'))
+    }
+
+    /// Makes the per-user runs root and the run's root (both 0700, checked to be this user's
+    /// alone) and writes the run's id into it; every process of the run may call it.
+    pub fn claim_root(&self) -> Result<(), RuntimeError> {
+        crate::private::ensure_dir(&runs_root())?;
+        crate::private::ensure_dir(&self.root_dir())?;
+        let file = self.root_dir().join(ID_FILE);
+        let created = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(&file);
+        match created {
+            Ok(mut f) => f
+                .write_all(self.run_id.as_bytes())
+                .map_err(|e| crate::private::refuse(&file, format!("cannot write it: {e}"))),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(()),
+            Err(e) => Err(crate::private::refuse(
+                &file,
+                format!("cannot create it: {e}"),
+            )),
+        }
     }
 
     /// The explicit iceoryx2 configuration of the run (never the machine's global one).
@@ -142,15 +171,42 @@ impl RunSpec {
     }
 }
 
-/// Run ids that have a root directory on this machine (live or stale).
-pub fn known_runs() -> Vec<String> {
-    let mut runs: Vec<String> = std::fs::read_dir(runs_root())
+/// The file in a run's root that holds its id.
+const ID_FILE: &str = "run_id";
+
+/// The id a run root holds, if it holds a valid one that names this root.
+fn id_of_root(dir: &Path) -> Option<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(dir.join(ID_FILE))
+        .ok()?
+        .take(65)
+        .read_to_string(&mut text)
+        .ok()?;
+    let spec = RunSpec::new(text.trim(), Wakeup::Event).ok()?;
+    (spec.root_dir() == dir).then_some(spec.run_id)
+}
+
+/// The directories under this user's runs root, each with the run id it holds (None: a root
+/// whose id file is missing or does not match, left by a crash while it was being made).
+pub fn run_roots() -> Vec<(PathBuf, Option<String>)> {
+    let mut roots: Vec<(PathBuf, Option<String>)> = std::fs::read_dir(runs_root())
         .into_iter()
         .flatten()
         .flatten()
-        .filter(|e| e.path().is_dir())
-        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+        .map(|e| {
+            let id = id_of_root(&e.path());
+            (e.path(), id)
+        })
         .collect();
+    roots.sort();
+    roots
+}
+
+/// Run ids that have a root directory on this machine (live or stale).
+pub fn known_runs() -> Vec<String> {
+    let mut runs: Vec<String> = run_roots().into_iter().filter_map(|(_, id)| id).collect();
     runs.sort();
     runs
 }

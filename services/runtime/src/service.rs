@@ -64,7 +64,7 @@ impl Runtime {
     pub fn new(spec: &RunSpec, source: SourceId, instance: &str) -> Result<Self, RuntimeError> {
         shutdown::install();
         let config = spec.iceoryx_config()?;
-        crate::private::ensure_dir(&crate::run::runs_root())?;
+        spec.claim_root()?;
         crate::private::create_node_counter(&config)?;
         crate::private::check_segments(&spec.prefix())?;
         let node_err = |e: &dyn core::fmt::Debug| RuntimeError::Node {

@@ -10,7 +10,7 @@ use std::os::unix::fs::MetadataExt;
 use std::path::PathBuf;
 use std::time::{Duration, SystemTime};
 
-use crate::run::{known_runs, live_runs, runs_root, RunSpec, Wakeup, SHM_DIR};
+use crate::run::{live_runs, run_roots, RunSpec, Wakeup, SHM_DIR};
 
 /// How long a run's files must have been left alone before they count as stale.
 pub const MIN_AGE: Duration = Duration::from_secs(10);
@@ -20,6 +20,8 @@ pub const MIN_AGE: Duration = Duration::from_secs(10);
 pub struct Stale {
     /// Run ids with files left and no live node.
     pub runs: Vec<String>,
+    /// Their root directories.
+    pub roots: Vec<PathBuf>,
     /// Their files, and orphaned shared-memory files.
     pub files: Vec<PathBuf>,
 }
@@ -44,19 +46,34 @@ fn is_mpl_shm(name: &str) -> bool {
 /// Finds the stale runs and orphaned files, removing nothing.
 pub fn find() -> Stale {
     let live = live_runs();
-    let known = known_runs();
     let mut stale = Stale::default();
     let mut prefixes = Vec::new();
-    for id in &known {
-        let Ok(spec) = RunSpec::new(id, Wakeup::Event) else {
+    for (dir, id) in run_roots() {
+        if age(&dir) < MIN_AGE {
+            if let Some(id) = &id {
+                prefixes.extend(RunSpec::new(id, Wakeup::Event).map(|s| s.prefix()));
+            }
+            continue;
+        }
+        let Some(id) = id else {
+            // A root left without its id (a crash while it was made): its shared memory has
+            // a prefix of no known run and goes with the orphans below.
+            stale
+                .runs
+                .push(dir.file_name().unwrap_or_default().to_string_lossy().into());
+            stale.roots.push(dir);
+            continue;
+        };
+        let Ok(spec) = RunSpec::new(&id, Wakeup::Event) else {
             continue;
         };
         prefixes.push(spec.prefix());
-        if live.contains(id) || age(&spec.root_dir()) < MIN_AGE {
+        if live.contains(&id) {
             continue;
         }
         stale.files.extend(spec.resources());
-        stale.runs.push(id.clone());
+        stale.runs.push(id);
+        stale.roots.push(dir);
     }
     for e in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
@@ -78,6 +95,7 @@ pub fn sweep() -> Stale {
     let found = find();
     let mut removed = Stale {
         runs: found.runs.clone(),
+        roots: found.roots.clone(),
         files: Vec::new(),
     };
     for f in found.files {
@@ -85,8 +103,8 @@ pub fn sweep() -> Stale {
             removed.files.push(f);
         }
     }
-    for id in &found.runs {
-        let _ = std::fs::remove_dir_all(runs_root().join(id));
+    for dir in &found.roots {
+        let _ = std::fs::remove_dir_all(dir);
     }
     removed
 }
