@@ -17,7 +17,7 @@ pub use header::{Header, SourceId};
 pub use layout::{all_types, schema_hash, FieldType, Layout, Ty, TypeLayout, SCHEMA_VERSION};
 pub use limits::*;
 pub use messages::*;
-pub use topic::Topic;
+pub use topic::{Topic, TOPIC_COUNT};
 pub use validate::{Validate, ValidationError};
 
 /// A type that can be sent on an MPL topic: fixed layout, self-validating, all-zero valid.

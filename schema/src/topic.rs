@@ -1,6 +1,9 @@
 //! Topic names of a run. Every topic lives under the run's own iceoryx2 prefix, so runs and
 //! tests never see each other.
 
+/// How many topics there are.
+pub const TOPIC_COUNT: usize = 9;
+
 /// The topics of the pipeline (design section 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Topic {
@@ -26,7 +29,7 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 9] = [
+    pub const ALL: [Topic; TOPIC_COUNT] = [
         Topic::Scene,
         Topic::State,
         Topic::Plan,
@@ -77,6 +80,16 @@ impl Topic {
             Topic::Episode => "Episode",
             Topic::Health => "Health",
         }
+    }
+
+    /// The topic's position in [`Topic::ALL`] (the index of its counters in `Health`).
+    pub fn index(self) -> usize {
+        Self::ALL.iter().position(|t| *t == self).unwrap_or(0)
+    }
+
+    /// The topic at position `i` of [`Topic::ALL`], if any.
+    pub fn from_index(i: usize) -> Option<Topic> {
+        Self::ALL.get(i).copied()
     }
 
     /// All topic names, comma separated (for error messages).

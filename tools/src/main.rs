@@ -195,7 +195,7 @@ fn main() -> ExitCode {
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
-        .with_writer(std::io::stderr)
+        .with_writer(|| LossyStderr(std::io::stderr()))
         .init();
     // Every subcommand that plans (simulate, eval, the planner service, bench) calls LAPACK on
     // tiny matrices: OpenBLAS's worker threads would only spin beside it.
@@ -275,6 +275,21 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::from(1)
         }
+    }
+}
+
+/// Standard error for log lines, whose write errors are dropped: a service whose log is on a
+/// full disk must not panic in the logger (tracing-subscriber reports a failed write with
+/// `eprintln!`, which panics) but fail with its own error.
+struct LossyStderr(std::io::Stderr);
+
+impl std::io::Write for LossyStderr {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        Ok(self.0.write(buf).unwrap_or(buf.len()))
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        let _ = self.0.flush();
+        Ok(())
     }
 }
 

@@ -2,6 +2,7 @@
 //! life, with its output in the run's log directory.
 
 use std::fs::OpenOptions;
+use std::os::unix::fs::OpenOptionsExt;
 use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -9,6 +10,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use mpl_runtime::RunSpec;
+use mpl_schema::{Topic, TOPIC_COUNT};
 
 use mpl_config::launch_file::{Loaded, Restart, ServiceSection};
 use mpl_config::registry::UserNode;
@@ -56,6 +58,13 @@ pub struct Supervised {
     pub incidents: Vec<Incident>,
     /// When the failure now being recovered from was seen.
     pub failed_at: Option<Instant>,
+    /// Per topic (as `Topic::ALL`): valid messages the running process received, from its
+    /// last health notice.
+    pub received: [u64; TOPIC_COUNT],
+    /// Per topic: invalid messages the running process dropped, from its last health notice.
+    pub invalid: [u64; TOPIC_COUNT],
+    /// The topic the running process waited on at its last health notice.
+    pub waiting: Option<Topic>,
 }
 
 /// One failure of a service during a run and what the launcher did about it.
@@ -90,6 +99,9 @@ impl Supervised {
             killed_for: None,
             incidents: Vec::new(),
             failed_at: None,
+            received: [0; TOPIC_COUNT],
+            invalid: [0; TOPIC_COUNT],
+            waiting: None,
         }
     }
 
@@ -101,6 +113,7 @@ impl Supervised {
         let log = OpenOptions::new()
             .create(true)
             .append(true)
+            .mode(0o600)
             .open(&log_path)
             .with_context(|| format!("opening {}", log_path.display()))?;
         let err = log.try_clone()?;
@@ -158,6 +171,9 @@ impl Supervised {
         self.started = Instant::now();
         self.last_heard = self.started;
         self.killed_for = None;
+        self.received = [0; TOPIC_COUNT];
+        self.invalid = [0; TOPIC_COUNT];
+        self.waiting = None;
         Ok(())
     }
 

@@ -6,25 +6,31 @@
 
 pub(crate) mod child;
 pub mod director;
+mod disk;
 mod exit;
 pub mod latency;
+pub mod liveness;
 pub mod replay;
+mod run_lock;
 pub mod service;
 pub(crate) mod sidecar;
+mod start;
 mod summary;
+mod supervise;
 mod user_node;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
-use mpl_runtime::{shutdown, Publisher, RunSpec, Runtime, Subscriber};
-use mpl_schema::{Episode, Health, HealthState, SourceId, Topic};
+use mpl_runtime::{shutdown, RunSpec, Runtime};
+use mpl_schema::{Episode, Health, SourceId, Topic};
 
-use child::{Phase, Supervised};
+use child::Supervised;
 use director::{Director, OneEpisode};
-use exit::describe;
+use liveness::Stall;
 use mpl_config::launch_file::{self, Loaded};
+use start::start_all;
+use supervise::{stop_all, supervise};
 
 /// Options of `mpl launch`.
 pub struct LaunchArgs {
@@ -45,24 +51,29 @@ pub struct LaunchArgs {
 pub enum Outcome {
     /// Physics simulated every tick.
     Completed,
-    /// Ctrl-C or SIGTERM to the launcher.
-    Interrupted,
+    /// A stop signal to the launcher (SIGINT, SIGTERM, SIGHUP or SIGQUIT; None: a stop
+    /// requested otherwise).
+    Interrupted(Option<i32>),
     /// A service failed and its policy did not bring it back.
     Failed(String),
+    /// The liveness rule stopped the run: no tick within its bound, or a stage that publishes
+    /// only invalid messages.
+    Stuck(Stall),
 }
 
 impl Outcome {
-    /// Process exit code of `mpl launch`.
+    /// Process exit code of `mpl launch`: 0 completed, 1 failed or stuck, 128 + the signal
+    /// when a signal ended the run (130 for Ctrl-C, as shells and systemd count it).
     pub fn exit_code(&self) -> i32 {
         match self {
             Outcome::Completed => 0,
-            Outcome::Failed(_) => 1,
-            Outcome::Interrupted => 130,
+            Outcome::Failed(_) | Outcome::Stuck(_) => 1,
+            Outcome::Interrupted(sig) => 128 + sig.unwrap_or(libc::SIGINT),
         }
     }
 }
 
-fn say(msg: &str) {
+pub(crate) fn say(msg: &str) {
     eprintln!("[mpl] {msg}");
 }
 
@@ -133,10 +144,21 @@ pub fn run_loaded(
         Some(d) => d,
         None => unique_dir(Path::new("runs"), &format!("{stamp}-{name}")),
     };
-    for sub in ["logs", "services"] {
-        std::fs::create_dir_all(run_dir.join(sub))
-            .with_context(|| format!("creating {}", run_dir.join(sub).display()))?;
+    // Everything the run writes is private to its user (files 0600, folders 0700; the
+    // services inherit the mask), the mask restored when the run ends.
+    let _umask = run_lock::PrivateUmask::set();
+    if let Err(e) = run_lock::private_dirs(&run_dir) {
+        eprintln!("error: {e:#}");
+        return Ok(2);
     }
+    // Held until this function returns: a second launch into the same folder is refused.
+    let _lock = match run_lock::RunLock::take(&run_dir, &run_id) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return Ok(2);
+        }
+    };
     mpl_config::run_dir::write_atomic(
         &mpl_config::run_dir::launch_file(&run_dir),
         loaded.text.as_bytes(),
@@ -210,8 +232,13 @@ pub fn run_loaded(
             "run completed in {wall:.2} s; summary in {}",
             run_dir.join("summary.json").display()
         )),
-        Outcome::Interrupted => say("run interrupted; every service stopped"),
+        Outcome::Interrupted(sig) => say(&format!(
+            "run interrupted{}; every service stopped",
+            sig.map(|s| format!(" by {}", shutdown::signal_name(s)))
+                .unwrap_or_default()
+        )),
         Outcome::Failed(why) => say(&format!("run failed: {why}")),
+        Outcome::Stuck(stall) => say(&format!("run stopped: {}", stall.why)),
     }
     Ok(outcome.exit_code())
 }
@@ -231,253 +258,4 @@ fn unique_dir(parent: &Path, base: &str) -> PathBuf {
         dir = parent.join(format!("{base}-{i}"));
     }
     dir
-}
-
-/// Reads pending health notices; returns the names that reported ready.
-fn drain_health(
-    health: &mut Subscriber<Health>,
-    services: &mut [Supervised],
-) -> anyhow::Result<Vec<String>> {
-    let mut ready = Vec::new();
-    while let Some(h) = health.try_recv()? {
-        let Some(s) = services
-            .iter_mut()
-            .find(|s| s.name == h.name_str() && s.owns(h.pid))
-        else {
-            continue;
-        };
-        s.ticks = h.ticks;
-        s.last_heard = Instant::now();
-        if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting
-        {
-            s.phase = Phase::Ready;
-            if let (Some(at), Some(last)) = (s.failed_at.take(), s.incidents.last_mut()) {
-                last.recovered_after_s = Some(at.elapsed().as_secs_f64());
-            }
-            ready.push(s.name.clone());
-        }
-    }
-    Ok(ready)
-}
-
-/// Starts every service in order, each only after its dependencies are ready.
-fn start_all(
-    loaded: &Loaded,
-    spec: &RunSpec,
-    run_dir: &Path,
-    services: &mut [Supervised],
-    health: &mut Subscriber<Health>,
-    chatty: bool,
-) -> Result<(), Outcome> {
-    let timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
-    let total = services.len();
-    let fail = |m: String| Outcome::Failed(m);
-    for i in 0..total {
-        services[i]
-            .spawn(run_dir, spec, loaded)
-            .map_err(|e| fail(format!("{e:#}")))?;
-        let t0 = Instant::now();
-        loop {
-            if shutdown::requested() {
-                return Err(Outcome::Interrupted);
-            }
-            drain_health(health, services).map_err(|e| fail(format!("{e:#}")))?;
-            if services[i].phase == Phase::Ready {
-                break;
-            }
-            if let Some(status) = services[i].poll_exit() {
-                services[i].phase = Phase::Exited;
-                return Err(fail(format!(
-                    "service {} exited before it was ready ({}); see {}",
-                    services[i].name,
-                    describe(&status),
-                    mpl_config::run_dir::service_log(run_dir, &services[i].name).display()
-                )));
-            }
-            if t0.elapsed() > timeout {
-                return Err(fail(format!(
-                    "service {} did not report ready within {:?}",
-                    services[i].name, timeout
-                )));
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        let ready = services.iter().filter(|s| s.phase == Phase::Ready).count();
-        if !chatty {
-            continue;
-        }
-        match services.get(i + 1) {
-            Some(next) => say(&format!("{ready}/{total} ready, waiting for {}", next.name)),
-            None => say(&format!("{ready}/{total} ready; episode started")),
-        }
-    }
-    Ok(())
-}
-
-/// Watches the services until physics completes, a stop is requested or a failure cannot be
-/// recovered.
-fn supervise(
-    loaded: &Loaded,
-    spec: &RunSpec,
-    run_dir: &Path,
-    services: &mut [Supervised],
-    health: &mut Subscriber<Health>,
-    episodes: &mut Publisher<Episode>,
-    director: &mut dyn Director,
-) -> anyhow::Result<Outcome> {
-    let total_ticks = *loaded.file.run.ticks.get_ref();
-    let progress = match director.tick_bar() {
-        true => indicatif::ProgressBar::new(total_ticks),
-        false => indicatif::ProgressBar::hidden(),
-    };
-    progress.set_style(
-        indicatif::ProgressStyle::with_template(
-            "[mpl] {bar:30} {pos}/{len} ticks ({per_sec}, {eta} left)",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let launched = Instant::now();
-    let heartbeat_timeout = Duration::from_secs_f64(*loaded.file.run.heartbeat_timeout_s.get_ref());
-    let ready_timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
-    let outcome = loop {
-        if shutdown::requested() {
-            break Outcome::Interrupted;
-        }
-        for name in drain_health(health, services)? {
-            say(&format!("{name} is ready again"));
-            // A restarted service waits for the episode: announce the running one again.
-            director.announce(episodes)?;
-        }
-        if let Err(e) = director.poll(episodes, run_dir) {
-            break Outcome::Failed(format!("{e:#}"));
-        }
-        if let Some(p) = services.iter().find(|s| s.name == "physics") {
-            progress.set_position(p.ticks.min(total_ticks));
-        }
-        let mut failure = None;
-        let mut completed = false;
-        let physics_tick = services
-            .iter()
-            .find(|s| s.name == "physics")
-            .map_or(0, |p| p.ticks);
-        for s in services.iter_mut() {
-            if let Phase::Backoff(at) = s.phase {
-                if Instant::now() >= at {
-                    s.restarts += 1;
-                    say(&format!(
-                        "restarting {} (restart {}/{})",
-                        s.name, s.restarts, s.section.max_restarts
-                    ));
-                    s.spawn(run_dir, spec, loaded)?;
-                }
-                continue;
-            }
-            // A ready service that went silent is stopped (SIGSTOP) or hung, and so is a
-            // restarted one that never reports ready: kill it, and let its policy decide as
-            // for any other failure.
-            let silent = s.phase == Phase::Ready && s.last_heard.elapsed() > heartbeat_timeout;
-            let stuck = s.phase == Phase::Starting && s.started.elapsed() > ready_timeout;
-            if (silent || stuck) && s.killed_for.is_none() {
-                let why = match silent {
-                    true => format!(
-                        "no heartbeat for {:.1} s (stopped or hung)",
-                        s.last_heard.elapsed().as_secs_f64()
-                    ),
-                    false => format!("not ready within {ready_timeout:?} of its restart"),
-                };
-                say(&format!("{}: {why}; killing it", s.name));
-                s.signal(libc::SIGKILL);
-                s.signal(libc::SIGCONT);
-                s.killed_for = Some(why);
-            }
-            let Some(status) = s.poll_exit() else {
-                continue;
-            };
-            if s.name == "physics" && status.success() && summary::physics_finished(run_dir) {
-                s.phase = Phase::Exited;
-                completed = true;
-                continue;
-            }
-            let what = s.exit_reason(&status);
-            let mut incident = child::Incident {
-                at_s: launched.elapsed().as_secs_f64(),
-                physics_tick,
-                what: what.clone(),
-                action: "restarted",
-                recovered_after_s: None,
-            };
-            if s.should_restart() {
-                say(&format!(
-                    "{} stopped ({what}); restarting in {:?}",
-                    s.name,
-                    s.backoff()
-                ));
-                s.phase = Phase::Backoff(Instant::now() + s.backoff());
-                s.failed_at = Some(Instant::now());
-            } else if loaded.is_observer(&s.name) {
-                s.phase = Phase::Exited;
-                incident.action = "observer dropped";
-                say(&format!(
-                    "{} died ({what}); the run goes on without it (what it wrote so far is kept)",
-                    s.name
-                ));
-            } else {
-                s.phase = Phase::Exited;
-                incident.action = "run stopped";
-                let why = if s.section.restart == mpl_config::launch_file::Restart::Never {
-                    format!(
-                        "service {} died ({what}) and its restart policy is \"never\"",
-                        s.name
-                    )
-                } else {
-                    format!(
-                        "service {} died ({what}) after {} restarts (max_restarts = {})",
-                        s.name, s.restarts, s.section.max_restarts
-                    )
-                };
-                failure = Some(why);
-            }
-            s.incidents.push(incident);
-        }
-        if let Some(why) = failure {
-            break Outcome::Failed(why);
-        }
-        if completed {
-            break Outcome::Completed;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    progress.finish_and_clear();
-    Ok(outcome)
-}
-
-/// Asks every running service to stop (SIGTERM, reverse start order), waits up to `grace`,
-/// then kills what is left (SIGKILL to the process group) and reaps everything.
-fn stop_all(services: &mut [Supervised], grace: Duration) {
-    for s in services.iter().rev() {
-        s.signal(libc::SIGTERM);
-    }
-    let t0 = Instant::now();
-    while services.iter().any(|s| s.child.is_some()) && t0.elapsed() < grace {
-        for s in services.iter_mut() {
-            s.poll_exit();
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    for s in services.iter_mut() {
-        if let Some(mut c) = s.child.take() {
-            say(&format!(
-                "{} did not stop within {grace:?}; killing it",
-                s.name
-            ));
-            s.signal(libc::SIGKILL);
-            let _ = c.kill();
-            if let Ok(status) = c.wait() {
-                s.last_exit = Some(status);
-            }
-        }
-        if matches!(s.phase, Phase::Backoff(_)) {
-            s.phase = Phase::Exited;
-        }
-    }
 }

@@ -59,8 +59,9 @@ pub fn write(
     }
     let (reason, success) = match outcome {
         Outcome::Completed => ("completed".to_string(), true),
-        Outcome::Interrupted => ("interrupted".to_string(), false),
+        Outcome::Interrupted(_) => ("interrupted".to_string(), false),
         Outcome::Failed(why) => (why.clone(), false),
+        Outcome::Stuck(stall) => (stall.why.clone(), false),
     };
     let summary = json!({
         "run_id": spec.run_id,
@@ -85,6 +86,13 @@ pub fn write(
         "services": per_service,
     });
     let mut summary = summary;
+    if let Outcome::Interrupted(sig) = outcome {
+        // Which signal ended the run (null: a stop requested otherwise).
+        summary["signal"] = json!(sig.map(mpl_runtime::shutdown::signal_name));
+    }
+    if let Outcome::Stuck(stall) = outcome {
+        summary["stuck"] = json!(stall);
+    }
     if !physics["mission"].is_null() {
         summary["mission"] = physics["mission"].clone();
     }

@@ -5,6 +5,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use super::message;
 use crate::header::SourceId;
 use crate::limits::ID_LEN;
+use crate::topic::TOPIC_COUNT;
 use crate::validate::{code, Validate, ValidationError};
 use crate::{describe, Header};
 
@@ -44,12 +45,28 @@ pub struct Health {
     pub ticks: u64,
     /// Service instance name from launch.toml, UTF-8, NUL padded.
     pub name: [u8; ID_LEN],
+    /// The topic the service waits on right now: its index in `Topic::ALL` plus one, 0 when
+    /// it is not waiting.
+    pub waiting: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// Per topic (indexed as `Topic::ALL`): valid messages this process received so far.
+    pub received: [u64; TOPIC_COUNT],
+    /// Per topic (indexed as `Topic::ALL`): invalid messages this process dropped so far.
+    pub invalid: [u64; TOPIC_COUNT],
 }
 
-describe!(Health as "mpl::Health" { header, state, pid, ticks, name });
+describe!(Health as "mpl::Health" { header, state, pid, ticks, name, waiting, reserved, received, invalid });
 message!(Health);
 
 impl Health {
+    /// The topic the service waits on, if it waits.
+    pub fn waiting_topic(&self) -> Option<crate::Topic> {
+        (self.waiting as usize)
+            .checked_sub(1)
+            .and_then(crate::Topic::from_index)
+    }
+
     /// The instance name as text.
     pub fn name_str(&self) -> &str {
         core::str::from_utf8(trim_nul(&self.name)).unwrap_or("?")
@@ -94,6 +111,13 @@ impl Validate for Health {
         }
         if core::str::from_utf8(trim_nul(&self.name)).is_err() {
             return Err(ValidationError::new("Health", "name", "not UTF-8"));
+        }
+        if self.waiting as usize > TOPIC_COUNT {
+            return Err(ValidationError::new(
+                "Health",
+                "waiting",
+                "not a topic (0: none, 1..=9: Topic::ALL)",
+            ));
         }
         Ok(())
     }

@@ -17,6 +17,7 @@ use mpl_schema::{schema_hash, Header, Message, SourceId, Topic};
 
 use crate::clock::monotonic_ns;
 use crate::error::RuntimeError;
+use crate::health::TopicCounts;
 use crate::latency::TopicLatency;
 use crate::run::Wakeup;
 use crate::settings::settings;
@@ -397,6 +398,8 @@ pub struct Subscriber<T: Message> {
     pub(crate) listener: Option<Listener<ipc::Service>>,
     stats: SubscriberStats,
     latency: Option<Arc<Mutex<TopicLatency>>>,
+    /// The process's per-topic counters, sent with its health notices.
+    counts: Option<Arc<TopicCounts>>,
 }
 
 impl<T: Message> Subscriber<T> {
@@ -407,6 +410,7 @@ impl<T: Message> Subscriber<T> {
         buffer: Option<usize>,
         wake_period: Option<u64>,
         latency: Option<Arc<Mutex<TopicLatency>>>,
+        counts: Option<Arc<TopicCounts>>,
     ) -> Result<Self, RuntimeError> {
         let (pubsub, event) = open_topic::<T>(node, topic)?;
         let event = match wake_period {
@@ -434,6 +438,7 @@ impl<T: Message> Subscriber<T> {
             listener,
             stats: SubscriberStats::default(),
             latency,
+            counts,
         })
     }
 
@@ -450,6 +455,9 @@ impl<T: Message> Subscriber<T> {
             match sample.payload().validate() {
                 Ok(()) => {
                     self.stats.received += 1;
+                    if let Some(c) = &self.counts {
+                        c.valid(self.topic);
+                    }
                     let receive_ns = monotonic_ns();
                     if let Some(l) = &self.latency {
                         // Only this subscriber records into it: the lock is never contended.
@@ -461,6 +469,9 @@ impl<T: Message> Subscriber<T> {
                 }
                 Err(e) => {
                     self.stats.invalid += 1;
+                    if let Some(c) = &self.counts {
+                        c.dropped(self.topic);
+                    }
                     if self.stats.invalid <= 10 || self.stats.invalid.is_power_of_two() {
                         tracing::warn!(
                             topic = self.topic.name(),

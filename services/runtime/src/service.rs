@@ -10,7 +10,7 @@ use mpl_schema::{HealthState, Message, SourceId, Topic};
 use thiserror::Error;
 
 use crate::error::RuntimeError;
-use crate::health::HealthReporter;
+use crate::health::{HealthReporter, TopicCounts};
 use crate::latency::file::{self as latency_file, ServiceLatency};
 use crate::latency::TopicLatency;
 use crate::pubsub::{Publisher, Received, Subscriber};
@@ -20,7 +20,7 @@ use crate::shutdown;
 /// Why a wait ended without the message.
 #[derive(Debug, Error)]
 pub enum WaitError {
-    /// SIGINT/SIGTERM arrived (or a stop was requested).
+    /// A stop signal arrived (SIGINT, SIGTERM, SIGHUP, SIGQUIT; or a stop was requested).
     #[error("stop requested")]
     Shutdown,
     /// The wait took longer than its limit.
@@ -56,6 +56,7 @@ pub struct Runtime {
     instance: String,
     latency: Mutex<Vec<Arc<Mutex<TopicLatency>>>>,
     deadline_misses: u64,
+    counts: Arc<TopicCounts>,
 }
 
 impl Runtime {
@@ -72,7 +73,7 @@ impl Runtime {
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&config)
-            // Our own handler (shutdown.rs) owns SIGINT/SIGTERM.
+            // Our own handler (shutdown.rs) owns the stop signals.
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| node_err(&e))?;
@@ -85,15 +86,21 @@ impl Runtime {
             );
         }
         let health_pub = Publisher::open(&node, Topic::Health, source, spec.wakeup)?;
+        let counts = Arc::new(TopicCounts::default());
         Ok(Self {
             node,
             spec: spec.clone(),
             source,
-            health: Some(HealthReporter::new(health_pub, instance)),
+            health: Some(HealthReporter::new(
+                health_pub,
+                instance,
+                Arc::clone(&counts),
+            )),
             ticks: 0,
             instance: instance.to_string(),
             latency: Mutex::new(Vec::new()),
             deadline_misses: 0,
+            counts,
         })
     }
 
@@ -154,6 +161,7 @@ impl Runtime {
             None,
             None,
             self.recorder(topic),
+            Some(Arc::clone(&self.counts)),
         )
     }
 
@@ -171,6 +179,7 @@ impl Runtime {
             buffer,
             wake_period,
             self.recorder(topic),
+            Some(Arc::clone(&self.counts)),
         )
     }
 
@@ -317,7 +326,22 @@ impl Runtime {
         self.wait_woken_by(sub, Some(waker), limit, wanted)
     }
 
+    /// The wait of [`Self::wait_for_woken_by`], noted in the health notices as a wait on
+    /// `sub`'s topic while it lasts.
     fn wait_woken_by<T: Message, U: Message>(
+        &mut self,
+        sub: &mut Subscriber<T>,
+        waker: Option<&Subscriber<U>>,
+        limit: Option<Duration>,
+        wanted: impl FnMut(&T) -> bool,
+    ) -> Result<Received<T>, WaitError> {
+        self.counts.set_waiting(Some(sub.topic()));
+        let got = self.wait_loop(sub, waker, limit, wanted);
+        self.counts.set_waiting(None);
+        got
+    }
+
+    fn wait_loop<T: Message, U: Message>(
         &mut self,
         sub: &mut Subscriber<T>,
         waker: Option<&Subscriber<U>>,

@@ -226,6 +226,9 @@ mod checkpoint {
 
     /// Saves the waypoint index atomically.
     pub fn save(run_dir: &Path, index: usize) -> anyhow::Result<()> {
-        mpl_config::run_dir::write_atomic(&path(run_dir), format!("{index}\n").as_bytes())
+        Ok(mpl_config::run_dir::write_atomic(
+            &path(run_dir),
+            format!("{index}\n").as_bytes(),
+        )?)
     }
 }

@@ -40,7 +40,10 @@ fn save_checkpoint(
         tick,
         state,
     })?;
-    mpl_config::run_dir::write_atomic(&checkpoint_path(run_dir), &text)
+    Ok(mpl_config::run_dir::write_atomic(
+        &checkpoint_path(run_dir),
+        &text,
+    )?)
 }
 
 /// The checkpoint a previous learner process of this run left: (episode key, state, state

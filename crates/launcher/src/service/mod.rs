@@ -32,8 +32,29 @@ fn load(run_dir: &Path, base_dir: &Path) -> anyhow::Result<Loaded> {
     launch_file::load_with_base(&path, &[], base_dir).context("loading the run's launch file")
 }
 
-/// Runs service `name` until it finishes or is asked to stop.
+/// Runs service `name` until it finishes or is asked to stop. A failure is written to the
+/// service's log, if it can be (its log may be on the full disk that made it fail), and ends
+/// the process with exit code 1, or [`mpl_config::run_dir::EXIT_NO_SPACE`] when the disk is
+/// full: never a panic on a write error.
 pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
+    let Err(e) = run_service(name, args) else {
+        return Ok(());
+    };
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "error: {e:#}");
+    let latency_full = e.chain().any(|c| {
+        matches!(c.downcast_ref::<mpl_runtime::RuntimeError>(),
+            Some(mpl_runtime::RuntimeError::LatencyFile { cause, .. })
+                if mpl_config::run_dir::is_disk_full(cause))
+    });
+    let code = match latency_full || mpl_config::run_dir::error_is_disk_full(&e) {
+        true => mpl_config::run_dir::EXIT_NO_SPACE,
+        false => 1,
+    };
+    std::process::exit(code)
+}
+
+fn run_service(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     let loaded = load(&args.run_dir, &args.base_dir)?;
     let spec = RunSpec::new(&args.run_id, loaded.file.run.wakeup)?;
     if let Some(cpu) = loaded

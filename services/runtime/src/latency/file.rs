@@ -184,8 +184,15 @@ impl ServiceLatency {
             std::fs::create_dir_all(dir)?;
         }
         let tmp = path.with_extension(format!("json.tmp{}", std::process::id()));
-        std::fs::write(&tmp, serde_json::to_vec(&all.to_json())?)?;
-        std::fs::rename(&tmp, path)
+        let written = serde_json::to_vec(&all.to_json())
+            .map_err(std::io::Error::from)
+            .and_then(|bytes| std::fs::write(&tmp, bytes))
+            .and_then(|()| std::fs::rename(&tmp, path));
+        if written.is_err() {
+            // A full disk: no temporary file is left behind.
+            let _ = std::fs::remove_file(&tmp);
+        }
+        written
     }
 }
 

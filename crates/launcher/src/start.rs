@@ -1,0 +1,99 @@
+//! Starting a run's services in dependency order, each after its dependencies reported ready.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use mpl_config::launch_file::Loaded;
+use mpl_runtime::{shutdown, RunSpec, Subscriber};
+use mpl_schema::{Health, HealthState};
+
+use crate::child::{Phase, Supervised};
+use crate::exit::describe;
+use crate::{say, Outcome};
+
+/// Reads pending health notices; returns the names that reported ready.
+pub(crate) fn drain_health(
+    health: &mut Subscriber<Health>,
+    services: &mut [Supervised],
+) -> anyhow::Result<Vec<String>> {
+    let mut ready = Vec::new();
+    while let Some(h) = health.try_recv()? {
+        let Some(s) = services
+            .iter_mut()
+            .find(|s| s.name == h.name_str() && s.owns(h.pid))
+        else {
+            continue;
+        };
+        s.ticks = h.ticks;
+        s.last_heard = Instant::now();
+        s.received = h.received;
+        s.invalid = h.invalid;
+        s.waiting = h.waiting_topic();
+        if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting
+        {
+            s.phase = Phase::Ready;
+            if let (Some(at), Some(last)) = (s.failed_at.take(), s.incidents.last_mut()) {
+                last.recovered_after_s = Some(at.elapsed().as_secs_f64());
+            }
+            ready.push(s.name.clone());
+        }
+    }
+    Ok(ready)
+}
+
+/// Starts every service in order, each only after its dependencies are ready.
+pub(crate) fn start_all(
+    loaded: &Loaded,
+    spec: &RunSpec,
+    run_dir: &Path,
+    services: &mut [Supervised],
+    health: &mut Subscriber<Health>,
+    chatty: bool,
+) -> Result<(), Outcome> {
+    let timeout = Duration::from_secs_f64(*loaded.file.run.ready_timeout_s.get_ref());
+    let total = services.len();
+    let fail = |m: String| Outcome::Failed(m);
+    for i in 0..total {
+        services[i]
+            .spawn(run_dir, spec, loaded)
+            .map_err(|e| fail(format!("{e:#}")))?;
+        let t0 = Instant::now();
+        loop {
+            if shutdown::requested() {
+                return Err(Outcome::Interrupted(shutdown::signal()));
+            }
+            drain_health(health, services).map_err(|e| fail(format!("{e:#}")))?;
+            if services[i].phase == Phase::Ready {
+                break;
+            }
+            if let Some(status) = services[i].poll_exit() {
+                services[i].phase = Phase::Exited;
+                return Err(fail(format!(
+                    "service {} exited before it was ready ({}{}); see {}",
+                    services[i].name,
+                    describe(&status),
+                    crate::disk::note(&status, run_dir)
+                        .map(|n| format!("; {n}"))
+                        .unwrap_or_default(),
+                    mpl_config::run_dir::service_log(run_dir, &services[i].name).display()
+                )));
+            }
+            if t0.elapsed() > timeout {
+                return Err(fail(format!(
+                    "service {} did not report ready within {:?}",
+                    services[i].name, timeout
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let ready = services.iter().filter(|s| s.phase == Phase::Ready).count();
+        if !chatty {
+            continue;
+        }
+        match services.get(i + 1) {
+            Some(next) => say(&format!("{ready}/{total} ready, waiting for {}", next.name)),
+            None => say(&format!("{ready}/{total} ready; episode started")),
+        }
+    }
+    Ok(())
+}
