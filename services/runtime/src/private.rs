@@ -83,6 +83,17 @@ fn check_private(path: &Path, meta: &std::fs::Metadata) -> Result<(), RuntimeErr
 /// Makes the per-user runs root if it is missing (0700) and checks that it is a directory of
 /// ours that no one else can enter; never follows a link there.
 pub fn ensure_dir(dir: &Path) -> Result<(), RuntimeError> {
+    make_private_dir(dir, false)
+}
+
+/// As [`ensure_dir`] for a directory inside a private one: one of ours that is open to group
+/// or others (iceoryx2 makes its root with the umask's mode when a plain iceoryx2 node comes
+/// first) is closed to 0700 rather than refused, since no one else could have entered it.
+pub fn ensure_inner_dir(dir: &Path) -> Result<(), RuntimeError> {
+    make_private_dir(dir, true)
+}
+
+fn make_private_dir(dir: &Path, close: bool) -> Result<(), RuntimeError> {
     match std::fs::DirBuilder::new().mode(0o700).create(dir) {
         Ok(()) => {}
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
@@ -94,6 +105,11 @@ pub fn ensure_dir(dir: &Path) -> Result<(), RuntimeError> {
             dir,
             "it is not a directory (a link or a file is there)",
         ));
+    }
+    if close && meta.uid() == uid() && meta.permissions().mode() & 0o077 != 0 {
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
+            .map_err(|e| refuse(dir, format!("it cannot be made private: {e}")))?;
+        return Ok(());
     }
     check_private(dir, &meta)
 }

@@ -95,7 +95,7 @@ impl RunSpec {
     /// alone) and writes the run's id into it; every process of the run may call it.
     pub fn claim_root(&self) -> Result<(), RuntimeError> {
         crate::private::ensure_dir(&runs_root())?;
-        crate::private::ensure_dir(&self.root_dir())?;
+        crate::private::ensure_inner_dir(&self.root_dir())?;
         let file = self.root_dir().join(ID_FILE);
         let created = std::fs::OpenOptions::new()
             .write(true)

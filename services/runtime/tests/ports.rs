@@ -65,6 +65,10 @@ fn too_many_robots_is_refused_on_receipt() {
 fn a_peer_with_another_schema_is_refused_with_both_hashes() {
     let spec = spec("schema", Wakeup::Event);
     let config = spec.iceoryx_config().unwrap();
+    // As a launcher would have made them before any node of the run (else the plain node
+    // below would create iceoryx2's node counter world-writable, and the run is refused).
+    spec.claim_root().unwrap();
+    mpl_runtime::private::create_node_counter(&config).unwrap();
     let node = NodeBuilder::new()
         .config(&config)
         .create::<ipc::Service>()
