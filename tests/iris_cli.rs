@@ -116,3 +116,62 @@ fn malformed_scenes_exit_2_with_the_field() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing.json"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bad_thresholds_and_limits_on_the_command_line_exit_2_naming_the_flag() {
+    let dir = temp_dir("iris-flags");
+    let path = dir.join("good.json");
+    std::fs::write(
+        &path,
+        r#"{"domain": {"lower": [0, 0], "upper": [10, 10]},
+        "boxes": [{"center": [5, 5], "half_extents": [1, 1]}], "seed": [1, 1]}"#,
+    )
+    .unwrap();
+    let scene = path.to_str().unwrap();
+    for (flag, value, words) in [
+        ("--relative-threshold", "-1", "finite number >= 0"),
+        ("--relative-threshold", "NaN", "finite number >= 0"),
+        ("--absolute-threshold", "inf", "finite number >= 0"),
+        ("--iteration-limit", "0", "allowed 1..=10000"),
+        ("--repeat", "1000000000", "allowed 1..=1000"),
+    ] {
+        let out = iris(&[scene, &format!("{flag}={value}")]);
+        assert_exit(&out, 2);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(flag) && err.contains(words),
+            "{flag}={value}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_dump_that_cannot_be_written_leaves_no_temporary_file() {
+    let dir = temp_dir("iris-dump-fail");
+    let path = dir.join("good.json");
+    std::fs::write(
+        &path,
+        r#"{"domain": {"lower": [0, 0], "upper": [10, 10]},
+        "boxes": [{"center": [5, 5], "half_extents": [1, 1]}], "seed": [1, 1]}"#,
+    )
+    .unwrap();
+    // The dump's path is a folder: the rename onto it fails.
+    let target = dir.join("region.json");
+    std::fs::create_dir(&target).unwrap();
+    let out = iris(&[
+        path.to_str().unwrap(),
+        "--dump-region",
+        target.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("region.json"), "{err}");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["good.json", "region.json"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -184,3 +184,74 @@ fn bad_override() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `mpl launch FILE --set ...` in `dir`: exit 2, stderr holding every one of `expect`, no run
+/// directory.
+fn refused_with(dir: &std::path::Path, file: &std::path::Path, sets: &[&str], expect: &[&str]) {
+    let run_dir = dir.join("run");
+    let mut cmd = mpl();
+    cmd.current_dir(dir).arg("launch").arg(file);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.arg("--run-dir").arg(&run_dir).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{sets:?}: {stderr}");
+    for e in expect {
+        assert!(stderr.contains(e), "{sets:?}: lacks {e:?}:\n{stderr}");
+    }
+    assert!(!run_dir.exists(), "{sets:?}: a run directory was created");
+}
+
+#[test]
+fn an_endless_launch_file_or_model_is_refused_at_its_size_limit() {
+    let dir = temp_dir("endless");
+    refused_with(
+        &dir,
+        std::path::Path::new("/dev/zero"),
+        &[],
+        &["/dev/zero", "allowed at most 1048576 bytes"],
+    );
+    let file = write_launch(
+        &dir,
+        "launch.toml",
+        &format!("{GOOD}\n[services.learner]\ndepends_on = [\"physics\"]\n"),
+    );
+    refused_with(
+        &dir,
+        &file,
+        &["learner.model=/dev/zero"],
+        &["/dev/zero", "allowed at most 67108864 bytes"],
+    );
+}
+
+#[test]
+fn a_sampled_user_past_the_largest_index_is_refused_and_an_inline_table_key_can_be_set() {
+    let dir = temp_dir("sample-index");
+    let text = GOOD.replacen(
+        "[run]",
+        "[oracle]\nsample = { seed = 1, index = 2 }\n\n[run]",
+        1,
+    );
+    let file = write_launch(&dir, "launch.toml", &text);
+    refused_with(
+        &dir,
+        &file,
+        &["oracle.sample.index=4294967295"],
+        &[
+            "oracle.sample.index",
+            "4294967295 is out of range; allowed 0..=9999999",
+        ],
+    );
+    let out = mpl()
+        .current_dir(&dir)
+        .arg("launch")
+        .arg(&file)
+        .args(["--set", "oracle.sample.index=3", "--run-dir"])
+        .arg(dir.join("run3"))
+        .output()
+        .unwrap();
+    assert_exit(&out, 0);
+    let used = std::fs::read_to_string(dir.join("run3").join("launch.toml")).unwrap();
+    assert!(used.contains("index = 3"), "{used}");
+}

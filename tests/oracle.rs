@@ -192,6 +192,54 @@ fn users_sample_and_check() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("allowed: train, val, test"));
+
+    std::fs::write(&file, USERS.replacen("\"reserved\"", "\"reckless\"", 1)).unwrap();
+    let bad = mpl().args(["users", "check"]).arg(&file).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        stderr.contains("users.toml:")
+            && stderr.contains("field `type`: unknown variant `reckless`")
+            && stderr.contains("`aggressive`, `medium`, `reserved`"),
+        "{stderr}"
+    );
+    let bad = mpl()
+        .args(["users", "check", "/dev/zero"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        stderr.contains("/dev/zero") && stderr.contains("allowed at most"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn users_check_of_many_users_into_a_closed_pipe_ends_quietly() {
+    let dir = temp_dir("users-pipe");
+    let file = dir.join("users.toml");
+    let out = mpl()
+        .args(["users", "sample", "--count", "20000", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_exit(&out, 0);
+    let check = mpl().args(["users", "check"]).arg(&file).output().unwrap();
+    assert_exit(&check, 0);
+    assert!(String::from_utf8_lossy(&check.stdout).contains("20000 users"));
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = mpl()
+        .args(["users", "check"])
+        .arg(&file)
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{stderr}");
 }
 
 #[test]

@@ -110,6 +110,47 @@ fn hand_written_scene_files_are_checked_with_clear_errors() {
         &GOOD.replace("\"dimension\": 3", "\"dimension\": 2"),
         &["dimension", "allowed: 3"],
     );
+    // A domain whose reachability grid would not fit in memory (it aborted before).
+    bad_scene(
+        "huge",
+        &GOOD.replace("\"upper\": [100, 100, 50]", "\"upper\": [1e9, 1e9, 50]"),
+        &["domain.upper[0]", "allowed: -1000000..=1000000 m"],
+    );
+    bad_scene(
+        "wide",
+        &GOOD.replace("\"upper\": [100, 100, 50]", "\"upper\": [100, 90000, 50]"),
+        &["domain.upper[1]", "allowed: at most 4000 m"],
+    );
+}
+
+#[test]
+fn a_scene_file_past_its_size_limit_is_refused_without_reading_it_all() {
+    let out = scene(&["show", "/dev/zero"]);
+    assert_exit(&out, 2);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("/dev/zero") && stderr.contains("allowed at most 16777216 bytes"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn show_into_a_closed_pipe_ends_quietly() {
+    let dir = temp_dir("scene-pipe");
+    let file = dir.join("hand.json");
+    std::fs::write(&file, GOOD).unwrap();
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = mpl()
+        .args(["scene", "show"])
+        .arg(&file)
+        .stdout(writer)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{stderr}");
 }
 
 fn launch_text(scenario: &str) -> String {
@@ -152,6 +193,20 @@ fn a_bad_site_in_launch_toml_is_refused_before_anything_starts() {
         "start-in-building",
         "site = \"site.json\"\nstart = [60.0, 60.0, 5.0]",
         &["scenario.start", "inside obstacle boxes[0]"],
+    );
+    refused(
+        "waypoint-far",
+        "site = \"site.json\"\nwaypoints = [[50.0, 50.0, 10.0], [1e308, 0.0, 10.0]]",
+        &[
+            "scenario.waypoints[1]",
+            "outside the site",
+            "[0.0, 0.0, 0.0]..[100.0, 100.0, 50.0]",
+        ],
+    );
+    refused(
+        "waypoint-nan",
+        "site = \"site.json\"\nwaypoints = [[nan, 50.0, 10.0]]",
+        &["scenario.waypoints[0]", "finite"],
     );
 }
 

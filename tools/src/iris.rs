@@ -1,6 +1,7 @@
 //! `mpl iris`: one IRIS run on a scene file, printed as the Drake peer prints it
 //! (`{"seconds", "iterations", "log_volume", "faces"}`), optionally dumping the region.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -34,9 +35,47 @@ pub struct IrisArgs {
     pub keep_seed: bool,
 }
 
+/// Most IRIS calls `--repeat` times.
+pub const MAX_REPEAT: usize = 1000;
+/// Most iterations `--iteration-limit` allows (the peer scenes need fewer than 10).
+pub const MAX_ITERATIONS: u32 = 10_000;
+
+/// The command-line values out of their ranges, as the message to print.
+fn check_args(args: &IrisArgs) -> Result<(), String> {
+    for (flag, v) in [
+        ("--relative-threshold", args.relative_threshold),
+        ("--absolute-threshold", args.absolute_threshold),
+    ] {
+        if let Some(x) = v.filter(|x| !(x.is_finite() && *x >= 0.0)) {
+            return Err(format!(
+                "{flag} {x} is not allowed; allowed: a finite number >= 0 (0: stop only when the \
+                 ellipsoid stops growing)"
+            ));
+        }
+    }
+    if let Some(n) = args
+        .iteration_limit
+        .filter(|n| !(1..=MAX_ITERATIONS).contains(n))
+    {
+        return Err(format!(
+            "--iteration-limit {n} is out of range; allowed 1..={MAX_ITERATIONS}"
+        ));
+    }
+    if !(1..=MAX_REPEAT).contains(&args.repeat) {
+        return Err(format!(
+            "--repeat {} is out of range; allowed 1..={MAX_REPEAT}",
+            args.repeat
+        ));
+    }
+    Ok(())
+}
+
 /// A scene file and its options with the command-line overrides applied.
 pub fn load(args: &IrisArgs) -> anyhow::Result<Result<(Problem, Options), String>> {
-    let text = std::fs::read_to_string(&args.scene)
+    if let Err(message) = check_args(args) {
+        return Ok(Err(message));
+    }
+    let text = mpl_files::read_text_limited(&args.scene, mpl_files::SCENE_FILE_LIMIT)
         .with_context(|| format!("cannot read {}", args.scene.display()))?;
     let (problem, mut options) =
         match Problem::from_scene_json(&text, &args.scene.display().to_string()) {
@@ -96,7 +135,8 @@ fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
-/// Writes the region as JSON to `path` atomically (a temporary file, then a rename).
+/// Writes the region as JSON to `path` atomically: a private temporary file beside it, then a
+/// rename; on any error the temporary file is removed.
 fn dump(path: &Path, region: &Region, seed: &[f64]) -> anyhow::Result<()> {
     let e = &region.ellipsoid;
     let drake_a = e
@@ -113,7 +153,18 @@ fn dump(path: &Path, region: &Region, seed: &[f64]) -> anyhow::Result<()> {
         "iterations": region.iterations,
         "log_volume": region.log_volume(),
     });
-    mpl_config::run_dir::write_json(path, &value)
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(parent)
+        .with_context(|| format!("cannot write beside {}", path.display()))?;
+    serde_json::to_writer_pretty(&mut tmp, &value)?;
+    writeln!(tmp).with_context(|| format!("cannot write {}", path.display()))?;
+    tmp.persist(path)
+        .map_err(|e| e.error)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
 }
 
 /// `mpl iris`: exit code 0, or 2 for a scene file that cannot be used.

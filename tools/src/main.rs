@@ -280,12 +280,16 @@ fn main() -> ExitCode {
 
 impl Cmd {
     /// Whether the subcommand holds no port, child process or half-written file when it prints
-    /// (simulate's first-use model is written atomically before anything is printed), so that
+    /// (simulate's first-use model, scene, user and region files are written atomically
+    /// before anything is printed), so that
     /// a closed stdout (`mpl latency RUN | head`) may end it at once.
     fn only_prints(&self) -> bool {
         matches!(
             self,
             Cmd::Latency { png: None, .. }
+                | Cmd::Scene { .. }
+                | Cmd::Users { .. }
+                | Cmd::Iris(_)
                 | Cmd::Schema { .. }
                 | Cmd::Simulate { .. }
                 | Cmd::Golden

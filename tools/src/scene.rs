@@ -78,29 +78,34 @@ fn summary(site: &Site) -> serde_json::Value {
     })
 }
 
-/// Pixels per metre of the top view.
+/// Pixels per metre of the top view (less for a site wider than [`MAX_PIXELS`] at this scale).
 const SCALE: f64 = 2.0;
+/// Widest and highest the top view gets, pixels.
+const MAX_PIXELS: f64 = 4000.0;
 
-/// Draws the top view of `site` into the PNG `out` (a temporary file, then a rename).
+/// Draws the top view of `site` into the PNG `out` (a private temporary file beside it, then a
+/// rename; removed on any error).
 pub fn draw(site: &Site, out: &Path) -> anyhow::Result<()> {
     let d = &site.domain;
     let (w, h) = (d.upper[0] - d.lower[0], d.upper[1] - d.lower[1]);
-    let size = ((w * SCALE).ceil() as u32, (h * SCALE).ceil() as u32);
-    let tmp = out.with_file_name(format!(
-        ".{}.tmp-{}.png",
-        out.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
+    let scale = SCALE.min(MAX_PIXELS / w.max(h));
+    let size = ((w * scale).ceil() as u32, (h * scale).ceil() as u32);
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = tempfile::Builder::new()
+        .suffix(".png")
+        .tempfile_in(parent)
+        .with_context(|| format!("cannot write beside {}", out.display()))?;
     {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
         root.fill(&WHITE)?;
         // Image y grows downward; the site's y grows upward.
         let px = |x: f64, y: f64| {
             (
-                ((x - d.lower[0]) * SCALE).round() as i32,
-                ((d.upper[1] - y) * SCALE).round() as i32,
+                ((x - d.lower[0]) * scale).round() as i32,
+                ((d.upper[1] - y) * scale).round() as i32,
             )
         };
         for b in &site.boxes {
@@ -143,13 +148,14 @@ pub fn draw(site: &Site, out: &Path) -> anyhow::Result<()> {
             // The visit radius around each target.
             root.draw(&Circle::new(
                 px(t.pos[0], t.pos[1]),
-                (mpl_physics::mission::VISIT_RADIUS * SCALE) as i32,
+                (mpl_physics::mission::VISIT_RADIUS * scale) as i32,
                 color.stroke_width(1),
             ))?;
         }
         root.present()?;
     }
-    std::fs::rename(&tmp, out)
-        .with_context(|| format!("cannot move {} to {}", tmp.display(), out.display()))?;
+    tmp.persist(out)
+        .map_err(|e| e.error)
+        .with_context(|| format!("cannot write {}", out.display()))?;
     Ok(())
 }

@@ -119,10 +119,13 @@ impl Model {
 
     /// Reads a model and checks it against the architecture `expected`.
     pub fn load(path: &Path, expected: &Mlp) -> Result<Self, WeightsError> {
-        let bytes = std::fs::read(path).map_err(|cause| WeightsError::Io {
-            path: path.to_path_buf(),
-            cause,
-        })?;
+        let bytes =
+            mpl_files::read_limited(path, mpl_files::MODEL_FILE_LIMIT).map_err(|cause| {
+                WeightsError::Io {
+                    path: path.to_path_buf(),
+                    cause,
+                }
+            })?;
         let bad = |reason: String| WeightsError::Format {
             path: path.to_path_buf(),
             reason,

@@ -17,7 +17,7 @@ pub mod user_file;
 
 pub use instruction::{instruct, Judgement, PATIENCE_BAND, THRESHOLD};
 pub use interventions::{Intervention, InterventionLog};
-pub use sampler::{sample_users, Split};
+pub use sampler::{sample_user, sample_users, Split, MAX_SAMPLE_INDEX};
 pub use supervisor::{PeriodReport, Supervisor, SupervisorConfig};
 pub use synth::{h_star, situation_of, Family, Situation};
 pub use user::{User, UserError, UserType};

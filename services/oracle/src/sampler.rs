@@ -55,28 +55,58 @@ fn stream(seed: u64, split: Split, family: Family) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(key)
 }
 
+/// Largest index [`sample_user`] accepts: user i follows the draws of users 0..i in one
+/// stream (a normal draw takes a varying number of words), so reaching it takes i draws
+/// (about 0.1 s per million).
+pub const MAX_SAMPLE_INDEX: u32 = 9_999_999;
+
+/// The next user of a stream, without its id.
+fn draw(rng: &mut ChaCha8Rng, family: Family) -> User {
+    let user_type = UserType::from_index(rng.random_range(0..3)).unwrap_or(UserType::Medium);
+    let a = (user_type.a_centre() + A_SD * rng.sample::<f64, _>(StandardNormal)).clamp(-1.0, 1.0);
+    let c = rng.random_range(-1.0..1.0);
+    let b = [0; 4].map(|_| B_SD * rng.sample::<f64, _>(StandardNormal));
+    let c = if family == Family::V1 { c } else { 0.0 };
+    User {
+        id: String::new(),
+        user_type,
+        a,
+        c,
+        b,
+    }
+}
+
 /// Users `0..count` of a split: the same (seed, split, family) always gives the same users,
 /// and user i does not depend on `count`.
 pub fn sample_users(seed: u64, split: Split, family: Family, count: usize) -> Vec<User> {
     let mut rng = stream(seed, split, family);
     (0..count)
-        .map(|i| {
-            let user_type =
-                UserType::from_index(rng.random_range(0..3)).unwrap_or(UserType::Medium);
-            let a = (user_type.a_centre() + A_SD * rng.sample::<f64, _>(StandardNormal))
-                .clamp(-1.0, 1.0);
-            let c = rng.random_range(-1.0..1.0);
-            let b = [0; 4].map(|_| B_SD * rng.sample::<f64, _>(StandardNormal));
-            let c = if family == Family::V1 { c } else { 0.0 };
-            User {
-                id: format!("{}-{seed}-{i:05}", split.name()),
-                user_type,
-                a,
-                c,
-                b,
-            }
+        .map(|i| User {
+            id: id(seed, split, i),
+            ..draw(&mut rng, family)
         })
         .collect()
+}
+
+/// User `index` of a split, the same as `sample_users(..)[index]`, in constant memory; `None`
+/// past [`MAX_SAMPLE_INDEX`].
+pub fn sample_user(seed: u64, split: Split, family: Family, index: u32) -> Option<User> {
+    if index > MAX_SAMPLE_INDEX {
+        return None;
+    }
+    let mut rng = stream(seed, split, family);
+    for _ in 0..index {
+        draw(&mut rng, family);
+    }
+    Some(User {
+        id: id(seed, split, index as usize),
+        ..draw(&mut rng, family)
+    })
+}
+
+/// The id of user `i`: `{split}-{seed}-{i:05}`.
+fn id(seed: u64, split: Split, i: usize) -> String {
+    format!("{}-{seed}-{i:05}", split.name())
 }
 
 #[cfg(test)]
@@ -91,6 +121,16 @@ mod tests {
         let t = sample_users(3, Split::Test, Family::V1, 50);
         assert!(a.iter().zip(&t).all(|(x, y)| x.a != y.a));
         assert!(a.iter().all(|u| u.validate().is_ok()));
+        for i in [0, 7, 49] {
+            assert_eq!(
+                sample_user(3, Split::Train, Family::V1, i).unwrap(),
+                a[i as usize]
+            );
+        }
+        assert_eq!(
+            sample_user(3, Split::Train, Family::V1, MAX_SAMPLE_INDEX + 1),
+            None
+        );
     }
 
     #[test]

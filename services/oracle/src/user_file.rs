@@ -62,9 +62,14 @@ struct DocOut<'a> {
     user: &'a [User],
 }
 
+/// Where each `[[user]]` entry starts, bytes.
+fn entry_starts(text: &str) -> Vec<usize> {
+    text.match_indices("[[user]]").map(|(i, _)| i).collect()
+}
+
 /// The `[[user]]` entry (1-based) that contains byte `offset`, and its `id` if it has one.
 fn entry_at(text: &str, offset: usize) -> (Option<usize>, Option<String>) {
-    let starts: Vec<usize> = text.match_indices("[[user]]").map(|(i, _)| i).collect();
+    let starts = entry_starts(text);
     let Some(k) = starts.iter().rposition(|s| *s <= offset) else {
         return (None, None);
     };
@@ -81,11 +86,35 @@ fn entry_at(text: &str, offset: usize) -> (Option<usize>, Option<String>) {
     (Some(k + 1), id)
 }
 
-/// Byte range of the `index`-th (0-based) `[[user]]` entry.
-fn entry_range(text: &str, index: usize) -> Option<std::ops::Range<usize>> {
-    let starts: Vec<usize> = text.match_indices("[[user]]").map(|(i, _)| i).collect();
+/// Byte range of the `index`-th (0-based) `[[user]]` entry, of the entries starting at
+/// `starts`.
+fn entry_range(text: &str, starts: &[usize], index: usize) -> Option<std::ops::Range<usize>> {
     let start = *starts.get(index)?;
     Some(start..starts.get(index + 1).copied().unwrap_or(text.len()))
+}
+
+/// The key of the `key = value` line holding byte `offset` (the field a parse error is in).
+fn key_at(text: &str, offset: usize) -> Option<&str> {
+    let offset = offset.min(text.len());
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let (key, _) = text[start..].split_once('=')?;
+    let key = key.trim();
+    (!key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+    .then_some(key)
+}
+
+/// Allowed values of a field, for the parse errors that do not list them.
+fn allowed_of(key: &str) -> Option<&'static str> {
+    match key {
+        "type" => Some("allowed: aggressive, medium, reserved"),
+        "a" | "c" => Some("allowed: a number in -1..=1"),
+        "b" => Some("allowed: 4 numbers, each in -1..=1"),
+        "id" => Some("allowed: a string, unique in the file"),
+        _ => None,
+    }
 }
 
 /// The line of `field = ...` inside the entry spanning `span`.
@@ -127,13 +156,27 @@ pub fn parse_users(path: &Path, text: &str) -> Result<Vec<User>, UserFileError> 
         } else {
             0
         };
-        err(line, entry, user, e.message().trim().to_string())
+        let message = e.message().trim();
+        let message = match e.span().and_then(|s| key_at(text, s.start)) {
+            Some(key) => match allowed_of(key).filter(|_| !message.contains("expected one of")) {
+                Some(allowed) => format!("field `{key}`: {message}; {allowed}"),
+                None => format!("field `{key}`: {message}"),
+            },
+            None => message.to_string(),
+        };
+        err(line, entry, user, message)
     })?;
+    let starts = entry_starts(text);
     let mut seen = HashSet::new();
     let mut users = Vec::with_capacity(doc.user.len());
+    // Lines counted on from the previous entry, not from the top of the file each time: a
+    // file of 20,000 users is checked in linear time.
+    let (mut at, mut line) = (0, 1);
     for (i, spanned) in doc.user.into_iter().enumerate() {
-        let line = line_of(text, spanned.span().start);
-        let span = entry_range(text, i).unwrap_or(spanned.span());
+        let start = spanned.span().start.clamp(at, text.len());
+        line += text[at..start].matches('\n').count();
+        at = start;
+        let span = entry_range(text, &starts, i).unwrap_or(spanned.span());
         let u = spanned.into_inner();
         u.validate().map_err(|e| {
             err(
@@ -161,12 +204,14 @@ pub fn parse_users(path: &Path, text: &str) -> Result<Vec<User>, UserFileError> 
 
 /// Reads and parses a user file.
 pub fn load_users(path: &Path) -> Result<Vec<User>, UserFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| UserFileError {
-        path: path.to_path_buf(),
-        line: 0,
-        entry: None,
-        user: None,
-        message: format!("cannot read the user file: {e}"),
+    let text = mpl_files::read_text_limited(path, mpl_files::USER_FILE_LIMIT).map_err(|e| {
+        UserFileError {
+            path: path.to_path_buf(),
+            line: 0,
+            entry: None,
+            user: None,
+            message: format!("cannot read the user file: {e}"),
+        }
     })?;
     parse_users(path, &text)
 }
@@ -244,7 +289,7 @@ b = [0.0, 0.0, 0.0, 0.0]
         let m = bad(&GOOD.replace("\"reserved\"", "\"grumpy\""));
         assert!(
             m.contains("\"volunteer-07\" (entry 1)")
-                && m.contains("unknown variant `grumpy`")
+                && m.contains("field `type`: unknown variant `grumpy`")
                 && m.contains("`aggressive`, `medium`, `reserved`"),
             "{m}"
         );
@@ -255,11 +300,42 @@ b = [0.0, 0.0, 0.0, 0.0]
         );
         let m = bad(&GOOD.replace("b = [0.0, 0.0, 0.0, 0.0]", "b = [0.0, 0.0, 2.0, 0.0]"));
         assert!(m.contains("b[2] = 2 is out of range"), "{m}");
+        let m = bad(&GOOD.replace("a = -0.72", "a = \"x\""));
+        assert!(
+            m.contains("users.toml:5") && m.contains("field `a`") && m.contains("-1..=1"),
+            "{m}"
+        );
         let m = bad("");
         assert!(m.contains("no [[user]] entries"), "{m}");
         let m = bad(&GOOD.replace("id = \"volunteer-08\"\n", ""));
         assert!(
             m.contains("entry 2") && m.contains("missing field `id`"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn lines_and_entries_are_right_deep_in_a_large_file() {
+        let users = crate::sample_users(1, crate::Split::Test, crate::Family::V1, 3000);
+        let text = users_to_toml(&users);
+        assert_eq!(parse_users(Path::new("u.toml"), &text).unwrap(), users);
+        let last = &users[2999].id;
+        let broken = text.replacen(
+            &format!("id = \"{last}\""),
+            &format!("id = \"{last}\"\nmood = 1"),
+            1,
+        );
+        let m = bad(&broken);
+        let line = broken[..broken.find("mood").unwrap()].matches('\n').count() + 1;
+        assert!(
+            m.contains(&format!("users.toml:{line}:")) && m.contains("entry 3000"),
+            "{m}"
+        );
+        let dup = text.replacen(&users[2998].id, last, 1);
+        let m = bad(&dup);
+        let line = dup[..dup.rfind("[[user]]").unwrap()].matches('\n').count() + 1;
+        assert!(
+            m.contains(&format!("users.toml:{line}:")) && m.contains("duplicate"),
             "{m}"
         );
     }

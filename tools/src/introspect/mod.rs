@@ -99,9 +99,9 @@ fn ports<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<Option<(usize
 pub fn topics(run: Option<&str>) -> anyhow::Result<i32> {
     let spec = pick_run(run)?;
     let rt = observer(&spec, "topics")?;
-    println!("run {}", spec.run_id);
-    println!(
-        "{:<12} {:<18} {:>10} {:>11}",
+    let mut text = format!("run {}\n", spec.run_id);
+    text += &format!(
+        "{:<12} {:<18} {:>10} {:>11}\n",
         "topic", "message", "publishers", "subscribers"
     );
     for topic in Topic::ALL {
@@ -113,9 +113,27 @@ pub fn topics(run: Option<&str>) -> anyhow::Result<i32> {
             Some((p, s)) => (p.to_string(), s.to_string()),
             None => ("-".to_string(), "-".to_string()),
         };
-        println!("{:<12} {:<18} {:>10} {:>11}", topic.name(), type_name, p, s);
+        text += &format!(
+            "{:<12} {:<18} {:>10} {:>11}\n",
+            topic.name(),
+            type_name,
+            p,
+            s
+        );
     }
+    emit(&text)?;
     Ok(0)
+}
+
+/// Writes `text` to stdout; false when the reader has gone (`mpl hz state | head -1`), which
+/// ends a printer quietly, as it ends any Unix filter.
+fn emit(text: &str) -> std::io::Result<bool> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
+        Err(e) => Err(e),
+    }
 }
 
 fn echo_typed<T: Message>(
@@ -173,11 +191,10 @@ fn hz_typed<T: Message>(
             got = true;
         }
         if window.elapsed() >= Duration::from_secs(1) {
-            println!(
-                "{}: {:.1} Hz",
-                topic.name(),
-                in_window as f64 / window.elapsed().as_secs_f64()
-            );
+            let rate = in_window as f64 / window.elapsed().as_secs_f64();
+            if !emit(&format!("{}: {rate:.1} Hz\n", topic.name()))? {
+                return Ok(0);
+            }
             window = Instant::now();
             in_window = 0;
         }
@@ -186,11 +203,11 @@ fn hz_typed<T: Message>(
         }
     }
     let secs = start.elapsed().as_secs_f64();
-    println!(
-        "{}: {total} messages in {secs:.2} s, mean {:.1} Hz",
+    emit(&format!(
+        "{}: {total} messages in {secs:.2} s, mean {:.1} Hz\n",
         topic.name(),
         total as f64 / secs.max(1e-9)
-    );
+    ))?;
     Ok(0)
 }
 

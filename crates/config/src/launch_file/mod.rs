@@ -361,7 +361,8 @@ pub fn load_with_base(
     overrides: &[String],
     base: &Path,
 ) -> Result<Loaded, ConfigError> {
-    let original = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, &e))?;
+    let original = mpl_files::read_text_limited(path, mpl_files::LAUNCH_FILE_LIMIT)
+        .map_err(|e| ConfigError::io(path, &e))?;
     let text = overrides::apply(path, &original, overrides)?;
     parse(path, &text, base).map_err(|mut e| {
         if !overrides.is_empty() {
@@ -501,13 +502,13 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
         ));
     }
     ranged(&f.scenario.spacing, "scenario.spacing", 0.5, 100.0)?;
-    if f.scenario.waypoints.len() > mpl_schema::MAX_WAYPOINTS {
+    if f.scenario.waypoints.get_ref().len() > mpl_schema::MAX_WAYPOINTS {
         return Err(err(
-            0..0,
+            f.scenario.waypoints.span(),
             "scenario.waypoints",
             format!(
                 "{} waypoints; allowed at most {}",
-                f.scenario.waypoints.len(),
+                f.scenario.waypoints.get_ref().len(),
                 mpl_schema::MAX_WAYPOINTS
             ),
         ));

@@ -2,7 +2,9 @@
 
 use std::path::Path;
 
-use mpl_oracle::{load_users, sample_users, Family, Split, SupervisorConfig, User};
+use mpl_oracle::{
+    load_users, sample_user, Family, Split, SupervisorConfig, User, MAX_SAMPLE_INDEX,
+};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -162,8 +164,13 @@ pub fn resolve_user(
                 .as_ref()
                 .map(|s| (s.get_ref().seed, s.get_ref().index, s.get_ref().split))
                 .unwrap_or((0, 0, SplitName::Test));
-            let users = sample_users(seed, split.split(), o.family, index as usize + 1);
-            Ok(users[index as usize].clone())
+            sample_user(seed, split.split(), o.family, index).ok_or_else(|| {
+                err(
+                    sample.as_ref().map_or(0..0, |s| s.span()),
+                    "oracle.sample.index",
+                    format!("{index} is out of range; allowed 0..={MAX_SAMPLE_INDEX}"),
+                )
+            })
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use toml_edit::{DocumentMut, Item, Value};
+use toml_edit::{DocumentMut, Item, TableLike, Value};
 
 use super::ConfigError;
 
@@ -37,13 +37,25 @@ pub fn apply(path: &Path, text: &str, overrides: &[String]) -> Result<String, Co
             .trim()
             .parse()
             .unwrap_or_else(|_| Value::from(raw.trim()));
-        let mut table = doc.as_table_mut();
+        // Into tables and inline tables (`sample = { index = 1 }`) alike; a missing one is made
+        // of the kind that its parent can hold.
+        let mut table: &mut dyn TableLike = doc.as_table_mut();
+        let mut inline = false;
         for p in &parts[..parts.len() - 1] {
-            let entry = table
-                .entry(p)
-                .or_insert(Item::Table(toml_edit::Table::new()));
-            table = entry
-                .as_table_mut()
+            if table.get(p).is_none() {
+                table.insert(
+                    p,
+                    if inline {
+                        Item::Value(Value::InlineTable(Default::default()))
+                    } else {
+                        Item::Table(toml_edit::Table::new())
+                    },
+                );
+            }
+            let item = table.get_mut(p).expect("inserted above");
+            inline |= item.is_inline_table();
+            table = item
+                .as_table_like_mut()
                 .ok_or_else(|| bad(format!("'{p}' in '{key}' is not a table")))?;
         }
         table.insert(parts[parts.len() - 1], Item::Value(value));
@@ -70,5 +82,44 @@ mod tests {
             "{out}"
         );
         assert!(apply(Path::new("x.toml"), "", &["nokey".into()]).is_err());
+        assert!(apply(
+            Path::new("x.toml"),
+            "[run]\nticks = 5\n",
+            &["run.ticks.x=1".into()]
+        )
+        .is_err());
+    }
+
+    #[test]
+    fn sets_a_key_of_an_inline_table_and_makes_missing_ones() {
+        let text = "[oracle]\nsample = { seed = 2, index = 1 }\n";
+        let out = apply(
+            Path::new("x.toml"),
+            text,
+            &[
+                "oracle.sample.index=3".into(),
+                "oracle.sample.deep.x=1".into(),
+            ],
+        )
+        .unwrap();
+        let v: toml::Value = toml::from_str(&out).unwrap();
+        assert_eq!(
+            v["oracle"]["sample"]["index"].as_integer(),
+            Some(3),
+            "{out}"
+        );
+        assert_eq!(v["oracle"]["sample"]["seed"].as_integer(), Some(2), "{out}");
+        assert_eq!(
+            v["oracle"]["sample"]["deep"]["x"].as_integer(),
+            Some(1),
+            "{out}"
+        );
+        let out = apply(Path::new("x.toml"), "", &["oracle.sample.index=3".into()]).unwrap();
+        let v: toml::Value = toml::from_str(&out).unwrap();
+        assert_eq!(
+            v["oracle"]["sample"]["index"].as_integer(),
+            Some(3),
+            "{out}"
+        );
     }
 }

@@ -34,8 +34,8 @@ pub struct ScenarioSection {
     #[serde(default = "default_spacing")]
     pub spacing: Spanned<f64>,
     /// Waypoints `[[x, y, z], ...]`, m (default: the site's targets, nearest first).
-    #[serde(default)]
-    pub waypoints: Vec<[f64; 3]>,
+    #[serde(default = "no_waypoints")]
+    pub waypoints: Spanned<Vec<[f64; 3]>>,
 }
 
 impl Default for ScenarioSection {
@@ -45,9 +45,13 @@ impl Default for ScenarioSection {
             site: None,
             start: None,
             spacing: default_spacing(),
-            waypoints: Vec::new(),
+            waypoints: no_waypoints(),
         }
     }
+}
+
+fn no_waypoints() -> Spanned<Vec<[f64; 3]>> {
+    Spanned::new(0..0, Vec::new())
 }
 
 fn default_robots() -> Spanned<u32> {
@@ -145,7 +149,36 @@ pub fn resolve_site(
             ));
         }
     }
+    check_waypoints(path, text, s, &site)?;
     Ok(Arc::new(site))
+}
+
+/// Every given waypoint is finite and inside the site's domain.
+fn check_waypoints(
+    path: &Path,
+    text: &str,
+    s: &ScenarioSection,
+    site: &Site,
+) -> Result<(), ConfigError> {
+    let (lower, upper) = (site.domain.lower, site.domain.upper);
+    match s
+        .waypoints
+        .get_ref()
+        .iter()
+        .position(|w| !site.domain.contains(*w))
+    {
+        Some(i) => Err(ConfigError::at(
+            path,
+            text,
+            s.waypoints.span(),
+            &format!("scenario.waypoints[{i}]"),
+            format!(
+                "{:?} lies outside the site; allowed: finite, inside {lower:?}..{upper:?}",
+                s.waypoints.get_ref()[i]
+            ),
+        )),
+        None => Ok(()),
+    }
 }
 
 impl ScenarioSection {
@@ -159,8 +192,8 @@ impl ScenarioSection {
     /// The route the flock follows: `waypoints` when given, else the site's targets in
     /// nearest-first order from the start, at the start altitude.
     pub fn route(&self, site: &Site) -> Vec<[f64; 3]> {
-        if !self.waypoints.is_empty() {
-            return self.waypoints.clone();
+        if !self.waypoints.get_ref().is_empty() {
+            return self.waypoints.get_ref().clone();
         }
         let start = self.start_of(site);
         mpl_physics::site::nearest_first(&site.targets, start)

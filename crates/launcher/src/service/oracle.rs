@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use mpl_oracle::{sample_users, Supervisor};
+use mpl_oracle::{sample_user, Supervisor};
 use mpl_runtime::{RunSpec, WaitError};
 use mpl_schema::{trim_nul, Episode, EpisodeKind, Instruction, Preference, Topic, Truth};
 use serde_json::json;
@@ -29,8 +29,9 @@ fn user_for(loaded: &Loaded, e: &Episode) -> mpl_oracle::User {
         .as_ref()
         .map(|s| (s.get_ref().seed, s.get_ref().split.split()))
         .unwrap_or((0, mpl_oracle::Split::Test));
-    sample_users(seed, split, o.family, e.user_index as usize + 1)
-        .pop()
+    u32::try_from(e.user_index)
+        .ok()
+        .and_then(|i| sample_user(seed, split, o.family, i))
         .unwrap_or_else(|| loaded.user.clone())
 }
 

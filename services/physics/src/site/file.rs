@@ -142,10 +142,13 @@ impl Site {
 
     /// Reads and validates a scene file.
     pub fn load(file: &Path) -> Result<Site, SceneError> {
-        let text = std::fs::read_to_string(file).map_err(|cause| SceneError::Io {
-            file: file.to_path_buf(),
-            cause,
-        })?;
+        let text =
+            mpl_files::read_text_limited(file, mpl_files::SCENE_FILE_LIMIT).map_err(|cause| {
+                SceneError::Io {
+                    file: file.to_path_buf(),
+                    cause,
+                }
+            })?;
         Self::from_json(file, &text)
     }
 
@@ -221,6 +224,21 @@ mod tests {
         );
         let e = err(&GOOD.replace("\"lower\": [0, 0, 0]", "\"lower\": [0, 0]"));
         assert!(e.contains("domain.lower") && e.contains("exactly 3"), "{e}");
+        let e = err(&GOOD.replace("[100, 100, 50]", "[5000, 100, 50]"));
+        assert!(
+            e.contains("domain.upper[0]") && e.contains("allowed: at most 4000 m"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("[100, 100, 50]", "[100, 100, 5000]"));
+        assert!(
+            e.contains("domain.upper[2]") && e.contains("at most 1000 m"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("\"lower\": [0, 0, 0]", "\"lower\": [-1e300, 0, 0]"));
+        assert!(
+            e.contains("domain.lower[0]") && e.contains("1000000"),
+            "{e}"
+        );
         let e = err(&GOOD.replace("\"seed\"", "\"sed\""));
         assert!(e.contains("sed"), "{e}");
     }

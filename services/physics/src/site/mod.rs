@@ -20,6 +20,13 @@ pub use generate::generate;
 pub const MAX_BOXES: usize = 1024;
 /// Most targets a site may hold (the `scene` message carries at most this many).
 pub const MAX_TARGETS: usize = 64;
+/// Widest a site may be along x and along y, m: the reachability grid has a cell per square
+/// metre (4000 m x 4000 m: 16 million cells, 32 MB), the default site is 400 m.
+pub const MAX_EXTENT_XY: f64 = 4000.0;
+/// Highest a site may be (upper z - lower z), m.
+pub const MAX_EXTENT_Z: f64 = 1000.0;
+/// Largest magnitude of a domain coordinate, m (f64 keeps sub-millimetre steps up to it).
+pub const MAX_COORDINATE: f64 = 1.0e6;
 
 /// Axis-aligned bounds of the site, m.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -208,6 +215,17 @@ impl Site {
         let d = &self.domain;
         finite("domain.lower", &d.lower)?;
         finite("domain.upper", &d.upper)?;
+        for (name, v) in [("lower", d.lower), ("upper", d.upper)] {
+            if let Some(k) = v.iter().position(|x| x.abs() > MAX_COORDINATE) {
+                return Err(bad(
+                    format!("domain.{name}[{k}]"),
+                    format!(
+                        "{} is not allowed; allowed: -{MAX_COORDINATE}..={MAX_COORDINATE} m",
+                        v[k]
+                    ),
+                ));
+            }
+        }
         for k in 0..3 {
             if d.upper[k] <= d.lower[k] {
                 return Err(bad(
@@ -215,6 +233,23 @@ impl Site {
                     format!(
                         "{} is not above domain.lower[{k}] = {}; allowed: upper > lower on every axis",
                         d.upper[k], d.lower[k]
+                    ),
+                ));
+            }
+        }
+        for k in 0..3 {
+            let (extent, max) = (
+                d.upper[k] - d.lower[k],
+                [MAX_EXTENT_XY, MAX_EXTENT_XY, MAX_EXTENT_Z][k],
+            );
+            if extent > max {
+                return Err(bad(
+                    format!("domain.upper[{k}]"),
+                    format!(
+                        "{} makes the site {extent} m {} (domain.lower[{k}] = {}); allowed: at most {max} m",
+                        d.upper[k],
+                        if k == 2 { "high" } else { "wide" },
+                        d.lower[k]
                     ),
                 ));
             }

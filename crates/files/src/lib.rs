@@ -1,0 +1,113 @@
+//! Bounded reads of the files a user names: a file (or a device such as `/dev/zero`, whose
+//! size the file system reports as 0) is read up to a limit and refused past it, so a wrong
+//! path never grows memory until the kernel ends the process. No other `mpl-*` crate below it:
+//! every layer, the algorithm libraries included, may use it.
+
+use std::fmt;
+use std::fs::File;
+use std::io::{self, Read};
+use std::path::Path;
+
+/// Largest launch file read, bytes (the default deployment is 3 KB).
+pub const LAUNCH_FILE_LIMIT: u64 = 1 << 20;
+/// Largest scene file read, bytes (1024 boxes and 64 targets, pretty-printed, are 0.3 MB).
+pub const SCENE_FILE_LIMIT: u64 = 16 << 20;
+/// Largest user file read, bytes (1,000,000 users, the most `mpl users sample` writes, are
+/// about 190 MB; 20,000 are 3.8 MB).
+pub const USER_FILE_LIMIT: u64 = 256 << 20;
+/// Largest model file read, bytes (the default model is 47 KB).
+pub const MODEL_FILE_LIMIT: u64 = 64 << 20;
+
+/// A file past its limit; the `io::Error` payload of [`read_limited`] (kind `FileTooLarge`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TooLarge {
+    /// The size the file system reports, when that is past the limit (a device reports 0).
+    pub size: Option<u64>,
+    /// The limit, bytes.
+    pub limit: u64,
+}
+
+impl std::error::Error for TooLarge {}
+
+impl fmt::Display for TooLarge {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.size {
+            Some(size) => write!(f, "the file is {}", bytes(size))?,
+            None => write!(f, "the file goes on past the limit")?,
+        }
+        write!(
+            f,
+            "; allowed at most {} (is it the right file?)",
+            bytes(self.limit)
+        )
+    }
+}
+
+/// `n` bytes, with MiB where that is shorter to read.
+fn bytes(n: u64) -> String {
+    if n >= 1 << 20 {
+        format!("{n} bytes ({:.1} MiB)", n as f64 / (1u64 << 20) as f64)
+    } else {
+        format!("{n} bytes")
+    }
+}
+
+/// The bytes of `path`, at most `limit` of them: a longer file (or an endless device) is an
+/// error of kind `FileTooLarge` carrying [`TooLarge`], after reading no more than `limit + 1`.
+pub fn read_limited(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
+    let file = File::open(path)?;
+    let size = file.metadata()?.len();
+    let too_large =
+        |size: Option<u64>| io::Error::new(io::ErrorKind::FileTooLarge, TooLarge { size, limit });
+    if size > limit {
+        return Err(too_large(Some(size)));
+    }
+    let mut out = Vec::with_capacity(size as usize);
+    file.take(limit.saturating_add(1)).read_to_end(&mut out)?;
+    if out.len() as u64 > limit {
+        return Err(too_large(None));
+    }
+    Ok(out)
+}
+
+/// As [`read_limited`], as UTF-8 text (other bytes: an error of kind `InvalidData`).
+pub fn read_text_limited(path: &Path, limit: u64) -> io::Result<String> {
+    String::from_utf8(read_limited(path, limit)?).map_err(|_| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            "the file is not UTF-8 text (is it the right file?)",
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_endless_device_is_refused_after_the_limit() {
+        let e = read_limited(Path::new("/dev/zero"), 1000).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::FileTooLarge);
+        assert_eq!(
+            e.to_string(),
+            "the file goes on past the limit; allowed at most 1000 bytes (is it the right file?)"
+        );
+    }
+
+    #[test]
+    fn a_file_up_to_the_limit_is_read_and_one_past_it_refused_with_its_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("f");
+        std::fs::write(&f, vec![b'x'; 3 << 20]).unwrap();
+        assert_eq!(read_limited(&f, 3 << 20).unwrap().len(), 3 << 20);
+        let e = read_limited(&f, (3 << 20) - 1).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("the file is 3145728 bytes (3.0 MiB); allowed at most 3145727"),
+            "{e}"
+        );
+        std::fs::write(&f, [0xff, 0xfe]).unwrap();
+        let e = read_text_limited(&f, 10).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::InvalidData);
+    }
+}
