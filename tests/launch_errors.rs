@@ -255,3 +255,46 @@ fn a_sampled_user_past_the_largest_index_is_refused_and_an_inline_table_key_can_
     let used = std::fs::read_to_string(dir.join("run3").join("launch.toml")).unwrap();
     assert!(used.contains("index = 3"), "{used}");
 }
+
+#[test]
+fn a_python_mirror_of_another_schema_is_refused_in_one_line() {
+    let Ok(python) = std::env::var("MPL_RECORDING_PYTHON") else {
+        panic!("MPL_RECORDING_PYTHON is not set: run the tests with tools/test");
+    };
+    let dir = temp_dir("py-schema");
+    let logger = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../services/logger");
+    let prefix = format!("mpltest{}_", std::process::id());
+    // One node opens `health` with this build's schema, a second with a stale mirror's hash.
+    let script = format!(
+        r#"import sys
+sys.path.insert(0, {logger:?})
+import transport, mpl_schema as schema
+s = {{"max_publishers": 2, "max_subscribers": 4, "max_nodes": 8, "max_buffer": 4, "history": 0, "safe_overflow": True}}
+first = transport.Port(transport.open_node({prefix:?}, {root:?}, "a"), "health", s)
+schema.SCHEMA_HASH = "0000000000000000"
+transport.Port(transport.open_node({prefix:?}, {root:?}, "b"), "health", s)
+"#,
+        logger = logger.display().to_string(),
+        root = dir.display().to_string(),
+    );
+    let out = std::process::Command::new(python)
+        .args(["-c", &script])
+        .output()
+        .unwrap();
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        if e.file_name().to_string_lossy().starts_with(&prefix) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(!stderr.contains("Traceback"), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("'health'")
+            && stderr.contains("0000000000000000")
+            && stderr.contains("mpl schema python"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

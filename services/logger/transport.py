@@ -43,17 +43,25 @@ class Port:
         self.type = schema.TOPICS[topic]
         self.settings = settings
         name = iox2.ServiceName.new("mpl/" + topic)
-        self.service = (
-            node.service_builder(name)
-            .publish_subscribe(self.type)
-            .max_publishers(settings["max_publishers"])
-            .max_subscribers(settings["max_subscribers"])
-            .max_nodes(settings["max_nodes"])
-            .subscriber_max_buffer_size(settings["max_buffer"])
-            .history_size(settings["history"])
-            .enable_safe_overflow(settings["safe_overflow"])
-            .open_or_create_with_attributes(_verifier())
-        )
+        try:
+            self.service = (
+                node.service_builder(name)
+                .publish_subscribe(self.type)
+                .max_publishers(settings["max_publishers"])
+                .max_subscribers(settings["max_subscribers"])
+                .max_nodes(settings["max_nodes"])
+                .subscriber_max_buffer_size(settings["max_buffer"])
+                .history_size(settings["history"])
+                .enable_safe_overflow(settings["safe_overflow"])
+                .open_or_create_with_attributes(_verifier())
+            )
+        except Exception as e:  # iceoryx2 refuses another schema or layout: one clear line
+            raise SystemExit(
+                f"error: the run's topic {topic!r} does not accept mpl_schema.py (schema "
+                f"{schema.SCHEMA_HASH}, {self.type.__name__} of {ctypes.sizeof(self.type)} bytes): "
+                f"{type(e).__name__} {e}; regenerate it with `mpl schema python` from the "
+                f"build that runs it"
+            ) from None
         self.event = (
             node.service_builder(name)
             .event()
@@ -145,11 +153,30 @@ class Publisher:
         self.seq += 1
 
 
+_RUN_ENV = [
+    "MPL_RUN_ID",
+    "MPL_RUN_DIR",
+    "MPL_NODE_NAME",
+    "MPL_IOX_PREFIX",
+    "MPL_IOX_ROOT",
+    "MPL_TOPIC_SETTINGS",
+    "MPL_SCHEMA_HASH",
+    "MPL_TICK_S",
+    "MPL_MODE",
+]
+
+
 class RunEnv:
     """What `mpl launch` tells a user's node in its environment: the run, its iceoryx2 prefix
     and root, the topic settings and schema hash, the node's name, the tick and the mode."""
 
     def __init__(self, environ=os.environ):
+        missing = [k for k in _RUN_ENV if k not in environ]
+        if missing:
+            raise SystemExit(
+                f"error: {', '.join(missing)} not set: a node of your own is started by "
+                f"`mpl launch` from a launch file's [services.NAME] command"
+            )
         self.run_id = environ["MPL_RUN_ID"]
         self.run_dir = environ["MPL_RUN_DIR"]
         self.name = environ["MPL_NODE_NAME"]
