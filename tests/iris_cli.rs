@@ -117,9 +117,8 @@ fn malformed_scenes_exit_2_with_the_field() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn bad_thresholds_and_limits_on_the_command_line_exit_2_naming_the_flag() {
-    let dir = temp_dir("iris-flags");
+/// A 10 m x 10 m 2-D scene with one box, written to `dir/good.json`.
+fn small_scene(dir: &Path) -> PathBuf {
     let path = dir.join("good.json");
     std::fs::write(
         &path,
@@ -127,6 +126,13 @@ fn bad_thresholds_and_limits_on_the_command_line_exit_2_naming_the_flag() {
         "boxes": [{"center": [5, 5], "half_extents": [1, 1]}], "seed": [1, 1]}"#,
     )
     .unwrap();
+    path
+}
+
+#[test]
+fn bad_thresholds_and_limits_on_the_command_line_exit_2_naming_the_flag() {
+    let dir = temp_dir("iris-flags");
+    let path = small_scene(&dir);
     let scene = path.to_str().unwrap();
     for (flag, value, words) in [
         ("--relative-threshold", "-1", "finite number >= 0"),
@@ -149,13 +155,7 @@ fn bad_thresholds_and_limits_on_the_command_line_exit_2_naming_the_flag() {
 #[test]
 fn a_dump_that_cannot_be_written_leaves_no_temporary_file() {
     let dir = temp_dir("iris-dump-fail");
-    let path = dir.join("good.json");
-    std::fs::write(
-        &path,
-        r#"{"domain": {"lower": [0, 0], "upper": [10, 10]},
-        "boxes": [{"center": [5, 5], "half_extents": [1, 1]}], "seed": [1, 1]}"#,
-    )
-    .unwrap();
+    let path = small_scene(&dir);
     // The dump's path is a folder: the rename onto it fails.
     let target = dir.join("region.json");
     std::fs::create_dir(&target).unwrap();

@@ -228,18 +228,7 @@ fn users_check_of_many_users_into_a_closed_pipe_ends_quietly() {
     let check = mpl().args(["users", "check"]).arg(&file).output().unwrap();
     assert_exit(&check, 0);
     assert!(String::from_utf8_lossy(&check.stdout).contains("20000 users"));
-    let (reader, writer) = std::io::pipe().unwrap();
-    drop(reader);
-    let out = mpl()
-        .args(["users", "check"])
-        .arg(&file)
-        .stdout(writer)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    use std::os::unix::process::ExitStatusExt;
-    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{stderr}");
+    assert_ends_quietly_on_a_closed_pipe(mpl().args(["users", "check"]).arg(&file));
 }
 
 #[test]

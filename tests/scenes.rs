@@ -139,18 +139,7 @@ fn show_into_a_closed_pipe_ends_quietly() {
     let dir = temp_dir("scene-pipe");
     let file = dir.join("hand.json");
     std::fs::write(&file, GOOD).unwrap();
-    let (reader, writer) = std::io::pipe().unwrap();
-    drop(reader);
-    let out = mpl()
-        .args(["scene", "show"])
-        .arg(&file)
-        .stdout(writer)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    use std::os::unix::process::ExitStatusExt;
-    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{stderr}");
+    assert_ends_quietly_on_a_closed_pipe(mpl().args(["scene", "show"]).arg(&file));
 }
 
 fn launch_text(scenario: &str) -> String {

@@ -290,3 +290,15 @@ pub fn wait_for_pid(run_dir: &std::path::Path, service: &str) -> u32 {
     }
     panic!("service {service} never appeared");
 }
+
+/// Runs `cmd` with its stdout a pipe whose reader has gone (`mpl ... | head -1`): it must end
+/// by SIGPIPE, as any Unix filter does, without a panic.
+pub fn assert_ends_quietly_on_a_closed_pipe(cmd: &mut Command) {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = cmd.stdout(writer).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{stderr}");
+}

@@ -61,9 +61,10 @@ impl Plan {
                 a.train_steps
             );
         }
-        let base_text = std::fs::read_to_string(&a.launch)
-            .with_context(|| format!("--launch: cannot read {}", a.launch.display()))?;
+        // Read once, within the launch file's size limit; without overrides its text is the
+        // file's.
         let base = mpl_config::launch_file::load(&a.launch, &[]).context("--launch")?;
+        let base_text = base.text.clone();
         let family = base.file.oracle.family;
         let (users, users_source) = match &a.users {
             Some(file) => {

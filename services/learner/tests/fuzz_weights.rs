@@ -118,4 +118,21 @@ proptest! {
             Err(e) => prop_assert!(e.to_string().contains(&*bad.to_string_lossy()), "{}", e),
         }
     }
+
+    #[test]
+    fn arbitrary_bytes_fail_naming_the_file(
+        bytes in prop::collection::vec(any::<u8>(), 0..4096),
+        header_len in prop_oneof![any::<u64>(), 0u64..4096],
+    ) {
+        let m = Mlp::new(&[20, 8, 4]);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.safetensors");
+        let mut data = header_len.to_le_bytes().to_vec();
+        data.extend(&bytes);
+        std::fs::write(&path, &data).unwrap();
+        match Model::load(&path, &m) {
+            Ok(model) => prop_assert!(model.params.iter().all(|p| p.is_finite())),
+            Err(e) => prop_assert!(e.to_string().starts_with(&*path.to_string_lossy()), "{}", e),
+        }
+    }
 }

@@ -6,7 +6,7 @@
 use std::collections::HashSet;
 use std::path::Path;
 
-use mpl_oracle::user_file::parse_users;
+use mpl_oracle::user_file::{load_users, parse_users};
 use proptest::prelude::*;
 
 /// Generated files tried.
@@ -124,6 +124,25 @@ proptest! {
                 let shown = e.to_string();
                 prop_assert!(shown.starts_with("lab/users.toml"), "{shown}");
                 prop_assert!(shown.len() > "lab/users.toml: ".len(), "{shown}");
+            }
+        }
+    }
+
+    #[test]
+    fn arbitrary_bytes_on_disk_fail_naming_the_file_or_give_valid_users(
+        text in file(),
+        bytes in prop::collection::vec(any::<u8>(), 0..512),
+    ) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("users.toml");
+        let mut data = text.into_bytes();
+        data.extend(&bytes);
+        std::fs::write(&path, &data).unwrap();
+        match load_users(&path) {
+            Ok(users) => prop_assert!(users.iter().all(|u| u.validate().is_ok())),
+            Err(e) => {
+                prop_assert_eq!(&e.path, &path);
+                prop_assert!(e.to_string().starts_with(&*path.to_string_lossy()), "{}", e);
             }
         }
     }

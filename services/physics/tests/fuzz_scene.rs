@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use mpl_physics::site::{generate, Site};
+use mpl_physics::site::{generate, reach, SceneError, Site};
 use proptest::prelude::*;
 use serde_json::Value;
 
@@ -17,7 +17,7 @@ fn json_value() -> impl Strategy<Value = Value> {
     prop_oneof![
         (-1e6..1e6f64).prop_map(|v| serde_json::json!(v)),
         any::<i64>().prop_map(|v| serde_json::json!(v)),
-        prop::sample::select(vec![0.0, -0.0, 1e-300, -1.0, 1e300, f64::MAX])
+        prop::sample::select(vec![0.0, -0.0, 1e-300, -1.0, 1e300, f64::MAX, 4001.0, 1e9])
             .prop_map(|v| serde_json::json!(v)),
         Just(Value::Null),
         any::<bool>().prop_map(Value::Bool),
@@ -126,6 +126,8 @@ fn check(text: &str) -> Result<(), TestCaseError> {
             let again = Site::from_json(file, &site.to_json());
             prop_assert!(again.is_ok(), "its own JSON is refused: {:?}", again.err());
             prop_assert_eq!(again.unwrap().to_json(), site.to_json());
+            // What an accepted domain implies stays bounded: the reachability grid is built.
+            let _ = reach::unreachable_targets(&site);
         }
         Err(e) => {
             let msg = e.to_string();
@@ -156,5 +158,29 @@ proptest! {
         let at = cut.index(text.len());
         let at = (0..=at).rev().find(|&i| text.is_char_boundary(i)).unwrap_or(0);
         check(&format!("{}{garbage}", &text[..at]))?;
+    }
+
+    #[test]
+    fn arbitrary_bytes_on_disk_give_a_typed_error_naming_the_file(
+        bytes in prop::collection::vec(any::<u8>(), 0..2048),
+        keep in any::<prop::sample::Index>(),
+    ) {
+        let good = generate(1).to_json();
+        let mut data = good.as_bytes()[..keep.index(good.len() + 1)].to_vec();
+        data.extend(&bytes);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("scene.json");
+        std::fs::write(&path, &data).unwrap();
+        match Site::load(&path) {
+            Ok(site) => prop_assert!(site.validate().is_ok()),
+            Err(e) => {
+                let typed = matches!(
+                    e,
+                    SceneError::Io { .. } | SceneError::Json { .. } | SceneError::Invalid { .. }
+                );
+                prop_assert!(typed);
+                prop_assert!(e.to_string().starts_with(&*path.to_string_lossy()), "{e}");
+            }
+        }
     }
 }

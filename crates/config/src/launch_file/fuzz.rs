@@ -6,7 +6,7 @@ use std::path::Path;
 
 use proptest::prelude::*;
 
-use super::{overrides, parse};
+use super::{load, overrides, parse};
 
 /// Mutated files tried, and override lists tried.
 const CASES: u32 = 1500;
@@ -23,6 +23,9 @@ fn toml_value() -> impl Strategy<Value = String> {
         prop::collection::vec(-100.0..100.0f64, 0..5).prop_map(|v| format!("{v:?}")),
         Just("{ seed = -1, index = 99999999, split = \"nope\" }".to_string()),
         Just("[\"physics\", \"physics\", \"nobody\"]".to_string()),
+        Just("4294967295".to_string()),
+        Just("[[1e308, 0.0, 10.0], [nan, 1.0, 2.0]]".to_string()),
+        Just("\"/dev/zero\"".to_string()),
     ]
 }
 
@@ -83,6 +86,11 @@ fn set_key() -> impl Strategy<Value = String> {
             "physics.preset",
             "preference.fixed",
             "oracle.period_ticks",
+            "oracle.sample.index",
+            "oracle.sample.seed",
+            "scenario.waypoints",
+            "scenario.site",
+            "learner.model",
             "learner.buffer",
             "services.physics.restart",
             "services.oracle.depends_on",
@@ -106,6 +114,22 @@ proptest! {
         if let Err(e) = parse(path, &text, Path::new(".")) {
             let shown = e.to_string();
             prop_assert!(shown.starts_with("lab/launch.toml"), "{shown}");
+        }
+    }
+
+    #[test]
+    fn arbitrary_bytes_on_disk_load_or_fail_naming_the_file(
+        bytes in prop::collection::vec(any::<u8>(), 0..2048),
+        keep in any::<prop::sample::Index>(),
+    ) {
+        // Raw bytes, or the default file cut at some point with the bytes after it.
+        let mut data = DEFAULT.as_bytes()[..keep.index(DEFAULT.len() + 1)].to_vec();
+        data.extend(&bytes);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("launch.toml");
+        std::fs::write(&path, &data).unwrap();
+        if let Err(e) = load(&path, &[]) {
+            prop_assert!(e.to_string().starts_with(&*path.to_string_lossy()), "{e}");
         }
     }
 
