@@ -126,11 +126,12 @@ impl Drop for TestUser {
 /// shared-memory files (iceoryx2's node counter included, which iceoryx2 alone would make
 /// world-writable) are open to their owner only. Another local user, made by the test, can
 /// neither join the run through `mpl`, nor read, write or truncate its files, nor make files
-/// in its root; and a restart after all those tries still works. The other-user half needs
+/// in its root, but runs their own launch beside it; and a restart after all those tries
+/// still works. The other-user half needs
 /// root (`useradd`); without it the test says so and checks the modes.
 #[test]
 fn another_user_can_neither_read_write_nor_disrupt_a_run() {
-    use std::os::unix::fs::PermissionsExt;
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
     let (run_dir, mut bg) =
         Background::ready("private", &["--mode", "realtime", "--ticks", "100000"]);
     let run_id = bg.run_id();
@@ -207,9 +208,28 @@ fn another_user_can_neither_read_write_nor_disrupt_a_run() {
                 "another user could {what}: {err}"
             );
         }
-        // The other user's own runs root is theirs, beside ours.
-        let (ok, err) = other.sh(&format!("{} doctor 2>&1 | grep 'run root'", bin.display()));
-        assert!(ok, "{err}");
+        // The other user runs their own launch beside ours, under their own runs root.
+        let home = temp_dir("other-user-home");
+        let file = write_launch(
+            &home,
+            "launch.toml",
+            "name = \"other\"\n[run]\nticks = 5\n[scenario]\nsite = { open = true }\n\
+             [services.physics]\n[services.flocking]\ndepends_on = [\"physics\"]\n",
+        );
+        std::os::unix::fs::chown(&home, Some(other.uid), Some(other.gid)).unwrap();
+        let (ok, err) = other.sh(&format!(
+            "{} launch {} --run-dir {}/run",
+            bin.display(),
+            file.display(),
+            home.display()
+        ));
+        assert!(ok, "the other user's own run failed beside ours: {err}");
+        let theirs = std::fs::metadata(format!("/tmp/mpl-iox-{}", other.uid)).unwrap();
+        assert_eq!(
+            (theirs.uid(), theirs.permissions().mode() & 0o777),
+            (other.uid, 0o700)
+        );
+        let _ = std::fs::remove_dir_all(&home);
         let _ = std::fs::remove_dir_all(&bin_dir);
     }
     // A restart creates a node, which takes a new id from the node counter.

@@ -1,7 +1,6 @@
 //! `mpl doctor`: checks what a run needs from this machine (shared memory, permissions, stale
 //! files, Python for the logger, the default model) and says what to fix.
 
-use std::ffi::CString;
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::Command;
@@ -38,14 +37,7 @@ impl Report {
 
 /// (total, available) bytes of the file system holding `path`.
 fn space(path: &Path) -> Option<(u64, u64)> {
-    let c = CString::new(path.as_os_str().as_encoded_bytes()).ok()?;
-    // SAFETY: statvfs writes into the zeroed struct; `c` is a valid C string.
-    let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
-    if unsafe { libc::statvfs(c.as_ptr(), &mut s) } != 0 {
-        return None;
-    }
-    let frsize = s.f_frsize as u64;
-    Some((s.f_blocks as u64 * frsize, s.f_bavail as u64 * frsize))
+    mpl_launcher::disk::space(path).map(|(free, total)| (total, free))
 }
 
 fn mib(b: u64) -> String {

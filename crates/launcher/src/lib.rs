@@ -6,7 +6,7 @@
 
 pub(crate) mod child;
 pub mod director;
-mod disk;
+pub mod disk;
 mod exit;
 pub mod latency;
 pub mod liveness;
@@ -142,7 +142,7 @@ pub fn run_loaded(
     let run_id = format!("{stamp}-{name}-{:04x}", std::process::id() & 0xffff);
     let run_dir = match run_dir {
         Some(d) => d,
-        None => unique_dir(Path::new("runs"), &format!("{stamp}-{name}")),
+        None => default_run_dir(&stamp, &name),
     };
     // Everything the run writes is private to its user (files 0600, folders 0700; the
     // services inherit the mask), the mask restored when the run ends.
@@ -250,8 +250,11 @@ fn remove_journals(run_dir: &Path, services: &[Supervised]) {
     }
 }
 
-fn unique_dir(parent: &Path, base: &str) -> PathBuf {
-    let mut dir = parent.join(base);
+/// `runs/<stamp>-<name>`, with `-2`, `-3`, ... added when that folder exists.
+pub(crate) fn default_run_dir(stamp: &str, name: &str) -> PathBuf {
+    let parent = Path::new("runs");
+    let base = format!("{stamp}-{name}");
+    let mut dir = parent.join(&base);
     let mut i = 1;
     while dir.exists() {
         i += 1;

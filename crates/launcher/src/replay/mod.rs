@@ -238,20 +238,6 @@ fn recorded_launch(
     })
 }
 
-/// `runs/<time>-<name>`, made unique as `mpl launch` does.
-fn default_run_dir(name: &str) -> PathBuf {
-    let stamp = chrono::Local::now().format("%Y%m%d-%H%M%S").to_string();
-    let parent = Path::new("runs");
-    let base = format!("{stamp}-{name}");
-    let mut dir = parent.join(&base);
-    let mut i = 1;
-    while dir.exists() {
-        i += 1;
-        dir = parent.join(format!("{base}-{i}"));
-    }
-    dir
-}
-
 /// Marks the summary of a replay of a damaged recording: not a success, and why.
 fn mark_damaged(run_dir: &Path, why: &str, last: u64, damage: &mpl_record::Damage) {
     let path = run_dir.join("summary.json");
@@ -322,9 +308,12 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
         ),
         None => {}
     }
-    let run_dir = args
-        .run_dir
-        .unwrap_or_else(|| default_run_dir(p.loaded.file.name.get_ref()));
+    let run_dir = args.run_dir.unwrap_or_else(|| {
+        crate::default_run_dir(
+            &chrono::Local::now().format("%Y%m%d-%H%M%S").to_string(),
+            p.loaded.file.name.get_ref(),
+        )
+    });
     let code = crate::run_loaded(
         &p.loaded,
         Some(run_dir.clone()),
