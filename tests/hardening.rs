@@ -176,6 +176,14 @@ fn run_directory_files_are_private_to_their_user() {
     ] {
         assert_eq!(mode(&run_dir.join(f)), 0o600, "{f}");
     }
+    // A folder the user named that exists already (`--run-dir /tmp`, say) keeps its mode; the
+    // run's own files in it are still private.
+    let shared = temp_dir("shared-run-dir");
+    std::fs::set_permissions(&shared, std::fs::Permissions::from_mode(0o1777)).unwrap();
+    assert_exit(&launch(&default_launch(), &shared, &["--ticks", "5"]), 0);
+    let kept = std::fs::metadata(&shared).unwrap().permissions().mode() & 0o7777;
+    assert_eq!(kept, 0o1777, "the existing --run-dir's mode was changed");
+    assert_eq!(mode(&shared.join("summary.json")), 0o600);
 }
 
 /// A tmpfs mounted for one test, unmounted (and its mount point removed) on drop.

@@ -208,6 +208,10 @@ fn another_user_can_neither_read_write_nor_disrupt_a_run() {
                 "another user could {what}: {err}"
             );
         }
+        // Anyone may make a name in /dev/shm, the run's prefix too: it must not stop the run.
+        let squat = format!("/dev/shm/{}squatted.data", spec.prefix());
+        let (ok, err) = other.sh(&format!("touch {squat}"));
+        assert!(ok, "{err}");
         // The other user runs their own launch beside ours, under their own runs root.
         let home = temp_dir("other-user-home");
         let file = write_launch(
@@ -241,4 +245,5 @@ fn another_user_can_neither_read_write_nor_disrupt_a_run() {
     );
     bg.signal(libc::SIGINT);
     assert_eq!(bg.wait_exit(Duration::from_secs(10)).0, Some(130));
+    let _ = std::fs::remove_file(format!("/dev/shm/{}squatted.data", spec.prefix()));
 }

@@ -27,6 +27,15 @@ pub enum Topic {
     Health,
 }
 
+// `Topic::index` is the discriminant: `ALL` lists the variants in declaration order.
+const _: () = {
+    let mut i = 0;
+    while i < TOPIC_COUNT {
+        assert!(Topic::ALL[i] as usize == i);
+        i += 1;
+    }
+};
+
 impl Topic {
     /// Every topic.
     pub const ALL: [Topic; TOPIC_COUNT] = [
@@ -84,7 +93,7 @@ impl Topic {
 
     /// The topic's position in [`Topic::ALL`] (the index of its counters in `Health`).
     pub fn index(self) -> usize {
-        Self::ALL.iter().position(|t| *t == self).unwrap_or(0)
+        self as usize
     }
 
     /// The topic at position `i` of [`Topic::ALL`], if any.

@@ -49,9 +49,9 @@ pub fn describe_io(e: &std::io::Error) -> String {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file (`PATH.tmp.PID`, created anew with the
-/// mode the umask leaves, never through a link) and a rename; on failure the temporary file is removed and the error
-/// names `path` and the cause.
+/// Writes `bytes` to `path` through a temporary file (`path` with its extension replaced by
+/// `tmp.PID`, created anew with the mode the umask leaves, never through a link) and a
+/// rename; on failure the temporary file is removed and the error names `path` and the cause.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
     let fail = |cause| {

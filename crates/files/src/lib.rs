@@ -55,6 +55,15 @@ fn bytes(n: u64) -> String {
 /// The bytes of `path`, at most `limit` of them: a longer file (or an endless device) is an
 /// error of kind `FileTooLarge` carrying [`TooLarge`], after reading no more than `limit + 1`.
 pub fn read_limited(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
+    use std::os::unix::fs::FileTypeExt;
+    // Opening a FIFO blocks until someone writes to it: refuse it (and a socket) before.
+    let kind = std::fs::metadata(path)?.file_type();
+    if kind.is_fifo() || kind.is_socket() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "it is a FIFO or a socket, not a file (is it the right file?)",
+        ));
+    }
     let file = File::open(path)?;
     let size = file.metadata()?.len();
     let too_large =
@@ -83,6 +92,19 @@ pub fn read_text_limited(path: &Path, limit: u64) -> io::Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fifo_is_refused_without_waiting_for_a_writer() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("fifo");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let e = read_limited(&fifo, 1000).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::InvalidInput, "{e}");
+    }
 
     #[test]
     fn an_endless_device_is_refused_after_the_limit() {

@@ -5,7 +5,8 @@
 //!
 //! The bound is `2 × run.heartbeat_timeout_s` (10 s by default): a stage may stay silent for
 //! `heartbeat_timeout_s` before it counts as hung, so a healthy tick never takes longer than
-//! that, and twice that leaves room for the one slow stage of a tick (a plan) on top.
+//! that, and twice that leaves room for the one slow stage of a tick (a plan) on top; a paced
+//! run (a replay at `--speed 0.01`, say) gets at least three of its ticks.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -46,6 +47,16 @@ struct Streak {
 }
 
 impl Streak {
+    /// No streak: the counters of service `s` on topic `i` as they are now.
+    fn fresh(s: &Supervised, i: usize) -> Self {
+        Self {
+            valid: s.received[i],
+            invalid: s.invalid[i],
+            since: None,
+            last_drop: None,
+        }
+    }
+
     /// A streak that has lasted `bound` and still goes on (an invalid message within the last
     /// half of it: a reader that dropped one message and then heard nothing is not stuck on
     /// invalid ones).
@@ -64,15 +75,20 @@ pub struct Liveness {
     bound: Duration,
     physics_tick: Option<u64>,
     progress: Instant,
-    /// Invalid messages per (reader, topic) when the last tick completed.
-    invalid_at_progress: BTreeMap<(String, usize), u64>,
-    streaks: BTreeMap<(String, usize), Streak>,
+    /// Invalid messages per service (in the launch order) and topic when the last tick
+    /// completed.
+    invalid_at_progress: Vec<[u64; TOPIC_COUNT]>,
+    /// The streak of invalid messages per service and topic.
+    streaks: Vec<[Streak; TOPIC_COUNT]>,
 }
 
 /// `2 × run.heartbeat_timeout_s`: how long a run may go without a tick (lockstep), and a
-/// topic's readers without a valid message while they drop invalid ones.
+/// topic's readers without a valid message while they drop invalid ones; at least three
+/// ticks of a paced run (`run.tick_s / run.speed`, a slowed replay say).
 pub fn bound(loaded: &Loaded) -> Duration {
-    Duration::from_secs_f64(2.0 * *loaded.file.run.heartbeat_timeout_s.get_ref())
+    let r = &loaded.file.run;
+    let paced_tick = *r.tick_s.get_ref() / *r.speed.get_ref();
+    Duration::from_secs_f64((2.0 * *r.heartbeat_timeout_s.get_ref()).max(3.0 * paced_tick))
 }
 
 impl Liveness {
@@ -83,8 +99,8 @@ impl Liveness {
             bound: bound(loaded),
             physics_tick: None,
             progress: Instant::now(),
-            invalid_at_progress: BTreeMap::new(),
-            streaks: BTreeMap::new(),
+            invalid_at_progress: Vec::new(),
+            streaks: Vec::new(),
         }
     }
 
@@ -100,16 +116,16 @@ impl Liveness {
     }
 
     fn update_streaks(&mut self, services: &[Supervised], now: Instant) {
-        for s in services {
-            for i in 0..TOPIC_COUNT {
+        if self.streaks.len() != services.len() {
+            self.streaks = services
+                .iter()
+                .map(|s| std::array::from_fn(|i| Streak::fresh(s, i)))
+                .collect();
+        }
+        for (s, streaks) in services.iter().zip(&mut self.streaks) {
+            for (i, st) in streaks.iter_mut().enumerate() {
                 let (valid, invalid) = (s.received[i], s.invalid[i]);
-                let fresh = Streak {
-                    valid,
-                    invalid,
-                    since: None,
-                    last_drop: None,
-                };
-                let st = self.streaks.entry((s.name.clone(), i)).or_insert(fresh);
+                let fresh = Streak::fresh(s, i);
                 // A valid message (or a restarted process, whose counters start again) ends
                 // the streak.
                 if valid != st.valid || invalid < st.invalid || s.phase != Phase::Ready {
@@ -137,16 +153,16 @@ impl Liveness {
         services: &[Supervised],
         now: Instant,
     ) -> Option<Stall> {
-        let ((reader, i), streak) = self
-            .streaks
-            .iter()
-            .find(|(_, st)| st.broken(now, self.bound))?;
-        let topic = Topic::from_index(*i)?;
-        let dropped = dropped_on(services, *i);
+        let (reader, i, streak) = services.iter().zip(&self.streaks).find_map(|(s, st)| {
+            let i = st.iter().position(|t| t.broken(now, self.bound))?;
+            Some((&s.name, i, st[i]))
+        })?;
+        let topic = Topic::from_index(i)?;
+        let dropped = dropped_on(services, i);
         let stage = loaded.publisher_of(topic).map(str::to_string);
         let why = format!(
             "{} publishes only invalid messages on '{}': {reader} received none valid for {:.1} s \
-             (bound {:.1} s = 2 x run.heartbeat_timeout_s) and dropped {} invalid ({}); \
+             (bound {:.1} s: 2 x run.heartbeat_timeout_s, at least 3 paced ticks) and dropped {} invalid ({}); \
              the run is stopped at physics tick {}",
             stage.as_deref().unwrap_or("its publisher"),
             topic.name(),
@@ -179,10 +195,11 @@ impl Liveness {
         if !self.lockstep || between || restarting || self.physics_tick != Some(physics.ticks) {
             self.physics_tick = Some(physics.ticks);
             self.progress = now;
-            self.invalid_at_progress = services
-                .iter()
-                .flat_map(|s| (0..TOPIC_COUNT).map(move |i| ((s.name.clone(), i), s.invalid[i])))
-                .collect();
+            if self.lockstep {
+                self.invalid_at_progress.clear();
+                self.invalid_at_progress
+                    .extend(services.iter().map(|s| s.invalid));
+            }
             return None;
         }
         let stalled = now.duration_since(self.progress);
@@ -192,17 +209,13 @@ impl Liveness {
         // The topic on which invalid messages were dropped since the last tick is the stuck
         // one; without such drops, follow who waits on whom from physics.
         let fresh = (0..TOPIC_COUNT).find(|&i| {
-            services.iter().any(|s| {
-                let before = self
-                    .invalid_at_progress
-                    .get(&(s.name.clone(), i))
-                    .copied()
-                    .unwrap_or(0);
+            services.iter().enumerate().any(|(k, s)| {
+                let before = self.invalid_at_progress.get(k).map_or(0, |b| b[i]);
                 s.invalid[i] > before
             })
         });
         let head = format!(
-            "no tick completed for {:.1} s (bound {:.1} s = 2 x run.heartbeat_timeout_s) at \
+            "no tick completed for {:.1} s (bound {:.1} s: 2 x run.heartbeat_timeout_s, at least 3 paced ticks) at \
              physics tick {}",
             stalled.as_secs_f64(),
             self.bound.as_secs_f64(),
@@ -228,12 +241,12 @@ impl Liveness {
                     .unwrap_or_default();
                 let cause = match &stage {
                     Some(st) => format!(
-                        "{st} is stuck{} ({chain}; 0 invalid messages dropped)",
+                        "{st} is stuck{} ({chain}; no invalid message dropped since the last tick)",
                         topic
                             .map(|t| format!(" on '{}'", t.name()))
                             .unwrap_or_default()
                     ),
-                    None => format!("{chain}; 0 invalid messages dropped"),
+                    None => format!("{chain}; no invalid message dropped since the last tick"),
                 };
                 (stage, topic, dropped, cause)
             }

@@ -4,7 +4,7 @@
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, Write};
-use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -37,17 +37,25 @@ impl Drop for PrivateUmask {
     }
 }
 
-/// Creates the run directory with its `logs/` and `services/` folders, and makes all three
-/// 0700 (a reused `--run-dir` too).
+/// Creates the run directory with its `logs/` and `services/` folders, each one it creates
+/// 0700; a folder that exists keeps its mode (a `--run-dir` such as `/tmp` or `.` is the
+/// user's, not the run's: its files are still 0600 by the mask).
 pub fn private_dirs(run_dir: &Path) -> anyhow::Result<()> {
+    use std::os::unix::fs::DirBuilderExt;
+    if let Some(parent) = run_dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
     for dir in [
         run_dir.to_path_buf(),
         run_dir.join("logs"),
         run_dir.join("services"),
     ] {
-        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700))
-            .with_context(|| format!("making {} private (0700)", dir.display()))?;
+        match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && dir.is_dir() => {}
+            Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
+        }
     }
     Ok(())
 }

@@ -92,8 +92,8 @@ fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, RecordError> {
         path: shown(),
         cause,
     };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let meta = file.metadata().map_err(io)?;
+    // Checked before the open, which would block on a FIFO.
+    let meta = std::fs::metadata(path).map_err(io)?;
     if !meta.is_file() {
         return Err(RecordError::Foreign {
             path: shown(),
@@ -108,7 +108,8 @@ fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, RecordError> {
     if meta.len() > limit {
         return Err(too_large());
     }
-    let mut bytes = Vec::new();
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
     file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 > limit {
         return Err(too_large());

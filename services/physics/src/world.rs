@@ -52,8 +52,9 @@ pub enum WorldError {
     #[error(
         "the start formation of {robots} robots at spacing {spacing} m around {start:?} puts \
          {problems}; allowed: every robot inside the site, clear of the buildings (body radius \
-         0.5 m) and the ground, and at least r_coll = {r_coll} m from every other (change \
-         scenario.robots, scenario.spacing or scenario.start)"
+         {r_body} m) and the ground, and at least r_coll = {r_coll} m from every other (change \
+         scenario.robots, scenario.spacing or scenario.start)",
+        r_body = R_BODY
     )]
     StartFormation {
         /// Number of robots.

@@ -12,7 +12,7 @@
 //! and not open to group or others, and refuses to join otherwise.
 
 use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use iceoryx2::config::Config;
 use iceoryx2::prelude::{FileName, SemanticString};
@@ -31,6 +31,8 @@ use crate::run::SHM_DIR;
 
 /// iceoryx2's type name of its node-counter state: its storage's file name hashes it.
 const COUNTER_TYPE: &str = "iceoryx2::node::global_management_segment::State";
+/// The end of the node counter's file name (iceoryx2's `global_mgmt_suffix`).
+const COUNTER_SUFFIX: &str = ".global_mgmt";
 /// iceoryx2's storage name of the node counter.
 const COUNTER_NAME: &[u8] = b"node";
 
@@ -114,23 +116,24 @@ fn make_private_dir(dir: &Path, close: bool) -> Result<(), RuntimeError> {
     check_private(dir, &meta)
 }
 
-/// The run's files in shared memory (every name that starts with its prefix).
-fn shm_files(prefix: &str) -> Vec<PathBuf> {
-    std::fs::read_dir(SHM_DIR)
+/// Checks the run's node counter (`<prefix>…_node.<version>.global_mgmt`), the one
+/// shared-memory file every node of the run opens by a name known in advance: ours, and closed
+/// to group and others. Other names with the run's prefix are not judged: anyone may make a
+/// name in `/dev/shm`, and iceoryx2 opens only segments whose random names its own nodes made.
+pub fn check_segments(prefix: &str) -> Result<(), RuntimeError> {
+    let counters = std::fs::read_dir(SHM_DIR)
         .into_iter()
         .flatten()
         .flatten()
-        .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
-        .map(|e| e.path())
-        .collect()
-}
-
-/// Checks every shared-memory file of the run: ours, and closed to group and others.
-pub fn check_segments(prefix: &str) -> Result<(), RuntimeError> {
-    for f in shm_files(prefix) {
+        .filter(|e| {
+            let name = e.file_name();
+            let name = name.to_string_lossy();
+            name.starts_with(prefix) && name.ends_with(COUNTER_SUFFIX)
+        });
+    for f in counters {
         // A file removed meanwhile (a node of the run cleaning up) is no concern.
-        if let Ok(meta) = std::fs::symlink_metadata(&f) {
-            check_private(&f, &meta)?;
+        if let Ok(meta) = std::fs::symlink_metadata(f.path()) {
+            check_private(&f.path(), &meta)?;
         }
     }
     Ok(())
@@ -181,6 +184,7 @@ pub fn create_node_counter(config: &Config) -> Result<(), RuntimeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn scratch(tag: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("mpl-private-{tag}-{}", std::process::id()));

@@ -172,7 +172,12 @@ impl<E: std::fmt::Display> From<E> for BadInput {
 /// What a checked `mpl replay` runs: the loaded launch file of the replay and what the
 /// recording holds.
 struct Prepared {
-    rec: Recording,
+    /// The recorded run's id.
+    run_id: String,
+    /// The restarted publishers the recording marks.
+    gaps: Vec<std::collections::BTreeMap<String, String>>,
+    /// Where the recording ends.
+    end: mpl_record::End,
     loaded: mpl_config::launch_file::Loaded,
     topics: Vec<Topic>,
     /// The recorded run's ticks (the replay's may be fewer, when the recording ends early).
@@ -210,8 +215,11 @@ fn prepare(args: &ReplayArgs) -> Result<Prepared, BadInput> {
     let label = PathBuf::from(format!("{shown} (its launch file, for the replay)"));
     let loaded = mpl_config::launch_file::parse(&label, &text, &base)
         .map_err(|e| BadInput(format!("{e}")))?;
+    // The recording itself is dropped here: the stand-in reads its own copy.
     Ok(Prepared {
-        rec,
+        run_id: rec.run_id().to_string(),
+        gaps: rec.gaps().to_vec(),
+        end,
         loaded,
         topics,
         recorded_ticks,
@@ -274,14 +282,14 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
     let shown = args.file.display();
     eprintln!(
         "[mpl] replaying {shown} (run {}): {}",
-        p.rec.run_id(),
+        p.run_id,
         p.topics
             .iter()
             .map(|t| t.name())
             .collect::<Vec<_>>()
             .join(", ")
     );
-    for g in p.rec.gaps() {
+    for g in &p.gaps {
         let get = |k: &str| g.get(k).map_or("?", String::as_str);
         eprintln!(
             "[mpl] the recording marks a restarted publisher on {} (source {}): sequence {} then {}",
@@ -291,7 +299,7 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
             get("first_seq_after")
         );
     }
-    let end = p.rec.end().clone();
+    let end = p.end;
     let last = end.last_state_tick.unwrap_or(0);
     let damaged = end.damage.as_ref().map(|d| {
         format!(
