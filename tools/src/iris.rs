@@ -1,7 +1,6 @@
 //! `mpl iris`: one IRIS run on a scene file, printed as the Drake peer prints it
 //! (`{"seconds", "iterations", "log_volume", "faces"}`), optionally dumping the region.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -153,18 +152,7 @@ fn dump(path: &Path, region: &Region, seed: &[f64]) -> anyhow::Result<()> {
         "iterations": region.iterations,
         "log_volume": region.log_volume(),
     });
-    let parent = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(parent)
-        .with_context(|| format!("cannot write beside {}", path.display()))?;
-    serde_json::to_writer_pretty(&mut tmp, &value)?;
-    writeln!(tmp).with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
-        .map_err(|e| e.error)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    mpl_config::run_dir::write_json(path, &value)
 }
 
 /// `mpl iris`: exit code 0, or 2 for a scene file that cannot be used.

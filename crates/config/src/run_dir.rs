@@ -1,8 +1,6 @@
 //! Files of a run directory: written atomically so that no reader ever sees half a file, and
 //! no temporary file is left when a write fails (a full disk).
 
-use std::io::Write;
-use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 
 /// The exit code of a service that stopped because the disk of its run directory is full
@@ -49,30 +47,13 @@ pub fn describe_io(e: &std::io::Error) -> String {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file (`path` with its extension replaced by
-/// `tmp.PID`, created anew with the mode the umask leaves, never through a link) and a
-/// rename; on failure the temporary file is removed and the error names `path` and the cause.
+/// Writes `bytes` to `path` atomically ([`mpl_files::write_atomic`]: no temporary file left on
+/// failure); the error names `path` and the cause.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
-    let fail = |cause| {
-        let _ = std::fs::remove_file(&tmp);
-        WriteError {
-            path: path.to_path_buf(),
-            cause,
-        }
-    };
-    // One left by an earlier process of the same id.
-    let _ = std::fs::remove_file(&tmp);
-    let mut file = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .mode(0o666)
-        .custom_flags(libc::O_NOFOLLOW)
-        .open(&tmp)
-        .map_err(fail)?;
-    file.write_all(bytes).map_err(fail)?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(fail)
+    mpl_files::write_atomic(path, bytes).map_err(|cause| WriteError {
+        path: path.to_path_buf(),
+        cause,
+    })
 }
 
 /// Writes `value` as pretty JSON to `path`, atomically.

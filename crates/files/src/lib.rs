@@ -1,12 +1,15 @@
-//! Bounded reads of the files a user names: a file (or a device such as `/dev/zero`, whose
-//! size the file system reports as 0) is read up to a limit and refused past it, so a wrong
-//! path never grows memory until the kernel ends the process. No other `mpl-*` crate below it:
-//! every layer, the algorithm libraries included, may use it.
+//! Bounded reads of the files a user names, and atomic writes of the files the project makes.
+//! A file (or a device such as `/dev/zero`, whose size the file system reports as 0) is read
+//! up to a limit and refused past it, so a wrong path never grows memory until the kernel ends
+//! the process; a file is written through a temporary file beside it and a rename, so no
+//! reader sees half of it and a failed write (a full disk) leaves nothing behind. No other
+//! `mpl-*` crate below it: every layer, the algorithm libraries included, may use it.
 
 use std::fmt;
 use std::fs::File;
-use std::io::{self, Read};
-use std::path::Path;
+use std::io::{self, Read, Write};
+use std::os::unix::fs::OpenOptionsExt;
+use std::path::{Path, PathBuf};
 
 /// Largest launch file read, bytes (the default deployment is 3 KB).
 pub const LAUNCH_FILE_LIMIT: u64 = 1 << 20;
@@ -89,9 +92,62 @@ pub fn read_text_limited(path: &Path, limit: u64) -> io::Result<String> {
     })
 }
 
+/// The temporary file [`write_atomic`] writes `path` through: `.NAME.tmp.PID` beside it.
+pub fn temporary_for(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp.{}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` through a temporary file beside it (created anew with the mode
+/// the umask leaves, never through a link) and a rename; on failure the temporary file is
+/// removed and the OS error returned.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let tmp = temporary_for(path);
+    // One left by an earlier process of the same id.
+    let _ = std::fs::remove_file(&tmp);
+    let written = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o666)
+        .custom_flags(O_NOFOLLOW)
+        .open(&tmp)
+        .and_then(|mut file| file.write_all(bytes))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
+/// `O_NOFOLLOW` of Linux (the same on every architecture it runs on).
+const O_NOFOLLOW: i32 = 0o400000;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_failed_atomic_write_leaves_no_temporary_file_and_a_good_one_replaces_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("summary.json");
+        write_atomic(&f, b"one").unwrap();
+        write_atomic(&f, b"two").unwrap();
+        assert_eq!(std::fs::read(&f).unwrap(), b"two");
+        // A folder where the file should go: the rename fails, after the write succeeded.
+        let target = dir.path().join("busy.json");
+        std::fs::create_dir_all(target.join("inside")).unwrap();
+        assert!(write_atomic(&target, b"{}").is_err());
+        let mut left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["busy.json", "summary.json"]);
+    }
 
     #[test]
     fn a_fifo_is_refused_without_waiting_for_a_writer() {

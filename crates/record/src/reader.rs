@@ -5,7 +5,6 @@
 //! either a [`Recording`] or a [`RecordError`], never a panic.
 
 use std::collections::BTreeMap;
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
 use mpl_schema::Topic;
@@ -101,20 +100,13 @@ fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, RecordError> {
                 .to_string(),
         });
     }
-    let too_large = || RecordError::TooLarge {
-        path: shown(),
-        limit,
-    };
-    if meta.len() > limit {
-        return Err(too_large());
-    }
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
-    if bytes.len() as u64 > limit {
-        return Err(too_large());
-    }
-    Ok(bytes)
+    mpl_files::read_limited(path, limit).map_err(|cause| match cause.kind() {
+        std::io::ErrorKind::FileTooLarge => RecordError::TooLarge {
+            path: shown(),
+            limit,
+        },
+        _ => io(cause),
+    })
 }
 
 /// The kind of damage a reader error at this point means.

@@ -112,9 +112,7 @@ impl Model {
             path: path.to_path_buf(),
             reason: e.to_string(),
         })?;
-        let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
-        std::fs::write(&tmp, data).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        mpl_files::write_atomic(path, &data).map_err(io)
     }
 
     /// Reads a model and checks it against the architecture `expected`.

@@ -223,9 +223,7 @@ pub fn users_to_toml(users: &[User]) -> String {
 
 /// Writes `users` to `path` atomically (temporary file, then rename).
 pub fn save_users(path: &Path, users: &[User]) -> std::io::Result<()> {
-    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
-    std::fs::write(&tmp, users_to_toml(users))?;
-    std::fs::rename(&tmp, path)
+    mpl_files::write_atomic(path, users_to_toml(users).as_bytes())
 }
 
 #[cfg(test)]

@@ -163,16 +163,7 @@ impl Site {
             file: file.to_path_buf(),
             cause,
         };
-        let name = file
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "scene.json".into());
-        let tmp = file.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-        std::fs::write(&tmp, self.to_json() + "\n").map_err(io)?;
-        std::fs::rename(&tmp, file).map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            io(e)
-        })
+        mpl_files::write_atomic(file, (self.to_json() + "\n").as_bytes()).map_err(io)
     }
 }
 

@@ -183,16 +183,8 @@ impl ServiceLatency {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir)?;
         }
-        let tmp = path.with_extension(format!("json.tmp{}", std::process::id()));
-        let written = serde_json::to_vec(&all.to_json())
-            .map_err(std::io::Error::from)
-            .and_then(|bytes| std::fs::write(&tmp, bytes))
-            .and_then(|()| std::fs::rename(&tmp, path));
-        if written.is_err() {
-            // A full disk: no temporary file is left behind.
-            let _ = std::fs::remove_file(&tmp);
-        }
-        written
+        let bytes = serde_json::to_vec(&all.to_json()).map_err(std::io::Error::from)?;
+        mpl_files::write_atomic(path, &bytes)
     }
 }
 
