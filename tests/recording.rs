@@ -108,7 +108,7 @@ fn the_mcap_of_a_short_run_is_read_by_the_mcap_package_with_every_message_counte
     let s = &got["schemas"]["state"];
     assert_eq!(s[0], "mpl::State");
     assert_eq!(s[1], "mpl-layout");
-    assert_eq!(s[2], "mpl-repr-c");
+    assert_eq!(s[2], "mpl-repr-c-trimmed");
     assert_eq!(s[3], summary["schema_hash"]);
     let total: u64 = got["counts"]
         .as_object()

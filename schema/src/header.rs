@@ -65,11 +65,13 @@ pub enum SourceId {
     Logger = 8,
     /// A user's own node (a launch file's `[services.NAME] command = [...]`).
     User = 9,
+    /// The recorder (MCAP).
+    Recorder = 10,
 }
 
 impl SourceId {
     /// Every source, in id order.
-    pub const ALL: [SourceId; 9] = [
+    pub const ALL: [SourceId; 10] = [
         SourceId::Physics,
         SourceId::Planner,
         SourceId::Flocking,
@@ -79,6 +81,7 @@ impl SourceId {
         SourceId::Tool,
         SourceId::Logger,
         SourceId::User,
+        SourceId::Recorder,
     ];
 
     /// The source with this wire value, if any.
@@ -101,6 +104,7 @@ impl SourceId {
             SourceId::Tool => "tool",
             SourceId::Logger => "logger",
             SourceId::User => "user",
+            SourceId::Recorder => "recorder",
         }
     }
 

@@ -175,6 +175,7 @@ pub fn all_types() -> Vec<TypeLayout> {
         Truth::layout(),
         Episode::layout(),
         Health::layout(),
+        Observed::layout(),
     ]
 }
 

@@ -2,7 +2,7 @@
 //! tests never see each other.
 
 /// How many topics there are.
-pub const TOPIC_COUNT: usize = 9;
+pub const TOPIC_COUNT: usize = 10;
 
 /// The topics of the pipeline (design section 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -25,6 +25,8 @@ pub enum Topic {
     Episode,
     /// Service health.
     Health,
+    /// Observers' acknowledgements (lockstep back-pressure).
+    Observed,
 }
 
 // `Topic::index` is the discriminant: `ALL` lists the variants in declaration order.
@@ -48,6 +50,7 @@ impl Topic {
         Topic::Truth,
         Topic::Episode,
         Topic::Health,
+        Topic::Observed,
     ];
 
     /// Topic name, e.g. `state`; the iceoryx2 service is `mpl/<name>`.
@@ -62,6 +65,7 @@ impl Topic {
             Topic::Truth => "truth",
             Topic::Episode => "episode",
             Topic::Health => "health",
+            Topic::Observed => "observed",
         }
     }
 
@@ -88,6 +92,7 @@ impl Topic {
             Topic::Truth => "Truth",
             Topic::Episode => "Episode",
             Topic::Health => "Health",
+            Topic::Observed => "Observed",
         }
     }
 

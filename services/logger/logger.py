@@ -22,7 +22,10 @@ from content import Content
 
 FILE_NAME = "recording.rrd"
 # Topics in the order they are drained on each wakeup (causes before effects).
-ORDER = ["scene", "state", "plan", "preference", "command", "instruction", "truth", "episode", "health"]
+ORDER = [
+    "scene", "state", "plan", "preference", "command", "instruction", "truth", "episode", "health",
+    "observed",
+]
 
 stopping = False
 
@@ -73,6 +76,8 @@ def main() -> int:
     ports = {t: transport.Port(node, t, settings[t]) for t in ORDER}
     taps = {t: transport.Tap(ports[t]) for t in ORDER}
     health = transport.Health(ports["health"], "logger")
+    # Lockstep back-pressure: physics waits for the acknowledgement of what was taken.
+    acks = transport.Publisher(ports["observed"], transport.SOURCE_LOGGER)
     content = Content(a.tick_s)
     health.send(transport.HEALTH_READY, 0)
     print(f"logger: recording {path}", file=sys.stderr, flush=True)
@@ -81,6 +86,7 @@ def main() -> int:
     while True:
         last = stopping
         got = 0
+        newest = None
         for t in ORDER:
             msgs = taps[t].drain()
             if not msgs:
@@ -90,12 +96,19 @@ def main() -> int:
                 stats["largest_backlog"] = max(stats["largest_backlog"], len(msgs))
                 stats["column_batches"] += len(msgs) >= 8
                 content.states(msgs)
-            elif t in ("episode", "health"):
+                newest = msgs[-1].header
+            elif t in ("episode", "health", "observed"):
                 continue
             else:
                 handler = getattr(content, t)
                 for m in msgs:
                     handler(m)
+        if newest is not None:
+            # Every topic was drained after the newest state: what was queued before it is in.
+            ack = schema.Observed()
+            ack.observer, ack.state_seq = transport.SOURCE_LOGGER, newest.seq
+            ack.lost = sum(tap.lost for tap in taps.values())
+            acks.send(ack, newest.tick, newest.origin_ns)
         stats["wakeups"] += 1
         health.beat_if_due(content.rows)
         if last:

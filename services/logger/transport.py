@@ -95,9 +95,12 @@ class Tap:
             sample.delete()
             h = msg.header
             last = self.last_seq.get(h.source)
-            # From each source's sequence 0: a first (or restarted) source's earlier
-            # messages were never seen either.
-            self.lost += h.seq - last - 1 if last is not None and h.seq > last else h.seq
+            # From the first message seen of each source, as the recorder counts (what a
+            # source sent before this subscriber existed, e.g. the ready notice of a service
+            # started before the logger, was never queued for it); a restarted source (its
+            # sequence starts again) lost what came before the message seen.
+            if last is not None:
+                self.lost += h.seq - last - 1 if h.seq > last else h.seq
             self.last_seq[h.source] = h.seq
             self.received += 1
             out.append(msg)

@@ -50,11 +50,13 @@ enum Cmd {
     Replay {
         /// The recording (`recording.mcap` of a run directory).
         file: PathBuf,
-        /// Pace: X times the recorded tick rate; 0 = as fast as the services take it.
-        #[arg(long, default_value_t = 1.0)]
-        speed: f64,
-        /// Topics to publish from the recording, comma separated (default: all but episode
-        /// and health); the services that publish them are not started.
+        /// Pace: X times the recorded tick rate; 0 = as fast as the services take it
+        /// (default: 0 for a lockstep recording, 1 for a real-time one).
+        #[arg(long)]
+        speed: Option<f64>,
+        /// Topics to publish from the recording, comma separated (default: scene,state, what
+        /// physics published); the services that publish them are not started, every other
+        /// one runs live and is compared with the recording.
         #[arg(long, value_delimiter = ',')]
         only: Option<Vec<String>>,
         /// Run directory (default runs/<time>-<name>-replay).

@@ -84,7 +84,7 @@ pub const BUILT_IN: [BuiltIn; 7] = [
     },
     BuiltIn {
         name: "recorder",
-        source: SourceId::Tool,
+        source: SourceId::Recorder,
         about: "writes recording.mcap",
         inputs: &Topic::ALL,
         outputs: &[],
@@ -125,6 +125,10 @@ pub struct UserNode {
 /// Topics the launcher publishes (`episode`) or every process does (`health`).
 pub const FROM_THE_LAUNCHER: [Topic; 2] = [Topic::Episode, Topic::Health];
 
+/// What the built-in observers (and the launcher, for a dropped one) publish besides health:
+/// their acknowledgements, never replayed.
+pub const FROM_THE_OBSERVERS: [Topic; 1] = [Topic::Observed];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -137,7 +141,7 @@ mod tests {
                 .filter(|s| s.outputs.contains(&t))
                 .map(|s| s.name)
                 .collect();
-            match FROM_THE_LAUNCHER.contains(&t) {
+            match FROM_THE_LAUNCHER.contains(&t) || FROM_THE_OBSERVERS.contains(&t) {
                 true => assert!(publishers.is_empty(), "{t:?}: {publishers:?}"),
                 false => assert_eq!(publishers.len(), 1, "{t:?}: {publishers:?}"),
             }

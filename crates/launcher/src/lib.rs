@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use mpl_runtime::{shutdown, RunSpec, Runtime};
-use mpl_schema::{Episode, Health, SourceId, Topic};
+use mpl_schema::{Episode, Health, Observed, SourceId, Topic};
 
 use child::Supervised;
 use director::{Director, OneEpisode};
@@ -186,24 +186,27 @@ pub fn run_loaded(
     }
     let outcome = {
         let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
-        let mut health = rt.subscriber_with_buffer::<Health>(
-            Topic::Health,
-            mpl_runtime::settings(Topic::Health).max_buffer,
-        )?;
-        let mut episodes = rt.publisher::<Episode>(Topic::Episode)?;
-        let outcome = match start_all(loaded, &spec, &run_dir, &mut services, &mut health, chatty) {
-            Ok(()) => match director.begin(&mut episodes) {
+        let mut ports = supervise::Ports {
+            health: rt.subscriber_with_buffer::<Health>(
+                Topic::Health,
+                mpl_runtime::settings(Topic::Health).max_buffer,
+            )?,
+            episodes: rt.publisher::<Episode>(Topic::Episode)?,
+            observed: rt.publisher::<Observed>(Topic::Observed)?,
+        };
+        let started = start_all(
+            loaded,
+            &spec,
+            &run_dir,
+            &mut services,
+            &mut ports.health,
+            chatty,
+        );
+        let outcome = match started {
+            Ok(()) => match director.begin(&mut ports.episodes) {
                 Err(e) => Outcome::Failed(format!("{e:#}")),
-                Ok(()) => supervise(
-                    loaded,
-                    &spec,
-                    &run_dir,
-                    &mut services,
-                    &mut health,
-                    &mut episodes,
-                    director,
-                )
-                .unwrap_or_else(|e| Outcome::Failed(format!("{e:#}"))),
+                Ok(()) => supervise(loaded, &spec, &run_dir, &mut services, &mut ports, director)
+                    .unwrap_or_else(|e| Outcome::Failed(format!("{e:#}"))),
             },
             Err(o) => o,
         };
@@ -212,7 +215,7 @@ pub fn run_loaded(
             Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()),
         );
         remove_journals(&run_dir, &services);
-        drop((health, episodes));
+        drop(ports);
         if let Err(e) = rt.write_latency(&run_dir) {
             say(&format!("{e}"));
         }
@@ -221,7 +224,7 @@ pub fn run_loaded(
     };
     let removed = spec.remove_resources();
     let wall = started.elapsed().as_secs_f64();
-    summary::write(&run_dir, loaded, &spec, &services, &outcome, wall, removed)?;
+    let kept = summary::write(&run_dir, loaded, &spec, &services, &outcome, wall, removed)?;
     let mut names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
     names.push("launcher".into());
     if let Err(e) = latency::write(&run_dir, loaded, &spec, &names) {
@@ -239,6 +242,25 @@ pub fn run_loaded(
         )),
         Outcome::Failed(why) => say(&format!("run failed: {why}")),
         Outcome::Stuck(stall) => say(&format!("run stopped: {}", stall.why)),
+    }
+    // Said even when the director is quiet: an incomplete recording cannot be reviewed whole
+    // nor replayed.
+    for k in &kept {
+        match k.lost {
+            0 => say(&format!(
+                "{}: {} complete, nothing lost",
+                k.name,
+                k.file.as_deref().unwrap_or("its file")
+            )),
+            u64::MAX => crate::say(&format!(
+                "{} left no report: what it lost is unknown (logs/{}.log)",
+                k.name, k.name
+            )),
+            n => crate::say(&format!(
+                "{} lost {n} messages (services/{}.json has them per topic)",
+                k.name, k.name
+            )),
+        }
     }
     Ok(outcome.exit_code())
 }

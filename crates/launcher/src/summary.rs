@@ -24,7 +24,36 @@ pub fn physics_finished(run_dir: &Path) -> bool {
         .unwrap_or(false)
 }
 
-/// Writes `summary.json`.
+/// What an observer (recorder, logger) kept of the run, from its report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Kept {
+    /// The service's name.
+    pub name: &'static str,
+    /// Its file (the first one of the run), if it reported one.
+    pub file: Option<String>,
+    /// Messages it lost (gaps in the sequence numbers it received).
+    pub lost: u64,
+}
+
+/// The observers' losses, for `summary.json` and the end-of-run line.
+fn kept(run_dir: &Path, loaded: &Loaded) -> Vec<Kept> {
+    ["recorder", "logger"]
+        .into_iter()
+        .filter(|n| loaded.has(n))
+        .map(|name| {
+            let r = read_report(run_dir, name);
+            Kept {
+                name,
+                file: r["file"].as_str().map(str::to_string),
+                // No report (the observer died before writing it): its losses are unknown,
+                // which is said as the whole run lost.
+                lost: r["messages_lost"].as_u64().unwrap_or(u64::MAX),
+            }
+        })
+        .collect()
+}
+
+/// Writes `summary.json`; returns what the observers kept.
 pub fn write(
     run_dir: &Path,
     loaded: &Loaded,
@@ -33,7 +62,7 @@ pub fn write(
     outcome: &Outcome,
     wall_s: f64,
     removed: usize,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Vec<Kept>> {
     let physics = read_report(run_dir, "physics");
     let ticks = physics["ticks"].as_u64().unwrap_or(0);
     let physics_wall = physics["wall_s"].as_f64().unwrap_or(0.0);
@@ -114,5 +143,19 @@ pub fn write(
         // The order parameters of spec/flocking.md section 6 (the flocking service's report).
         summary["flocking"] = flocking["order"].clone();
     }
-    mpl_config::run_dir::write_json(&run_dir.join("summary.json"), &summary)
+    let kept = kept(run_dir, loaded);
+    // `messages_lost` null: the observer left no report, so what it lost is unknown.
+    summary["observers"] = kept
+        .iter()
+        .map(|k| {
+            let lost = (k.lost != u64::MAX).then_some(k.lost);
+            (
+                k.name.to_string(),
+                json!({"file": k.file, "messages_lost": lost}),
+            )
+        })
+        .collect::<serde_json::Map<_, _>>()
+        .into();
+    mpl_config::run_dir::write_json(&run_dir.join("summary.json"), &summary)?;
+    Ok(kept)
 }

@@ -6,13 +6,23 @@ use std::time::{Duration, Instant};
 
 use mpl_config::launch_file::Loaded;
 use mpl_runtime::{shutdown, Publisher, RunSpec, Subscriber};
-use mpl_schema::{Episode, Health};
+use mpl_schema::{Episode, Health, Observed};
 
 use crate::child::{self, Phase, Supervised};
 use crate::director::Director;
 use crate::liveness::Liveness;
 use crate::start::drain_health;
 use crate::{say, summary, Outcome};
+
+/// The launcher's own ports in the run.
+pub(crate) struct Ports {
+    /// Every service's notices.
+    pub health: Subscriber<Health>,
+    /// The episodes the director publishes.
+    pub episodes: Publisher<Episode>,
+    /// Notices that an observer was dropped (no state publisher waits for it any more).
+    pub observed: Publisher<Observed>,
+}
 
 /// Watches the services until physics completes, a stop is requested or a failure cannot be
 /// recovered.
@@ -21,10 +31,14 @@ pub(crate) fn supervise(
     spec: &RunSpec,
     run_dir: &Path,
     services: &mut [Supervised],
-    health: &mut Subscriber<Health>,
-    episodes: &mut Publisher<Episode>,
+    ports: &mut Ports,
     director: &mut dyn Director,
 ) -> anyhow::Result<Outcome> {
+    let Ports {
+        health,
+        episodes,
+        observed,
+    } = ports;
     let total_ticks = *loaded.file.run.ticks.get_ref();
     let progress = match director.tick_bar() {
         true => indicatif::ProgressBar::new(total_ticks),
@@ -121,6 +135,9 @@ pub(crate) fn supervise(
             } else if loaded.is_observer(&s.name) {
                 s.phase = Phase::Exited;
                 incident.action = "observer dropped";
+                if let Some(b) = mpl_config::registry::built_in(&s.name) {
+                    mpl_runtime::observed::publish_dropped(observed, b.source)?;
+                }
                 say(&format!(
                     "{} died ({what}); the run goes on without it (what it wrote so far is kept)",
                     s.name

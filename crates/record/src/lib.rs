@@ -5,7 +5,8 @@
 //!   the type's layout lines (as in `mpl schema layout`, nested types first);
 //! - channel: topic = the topic name (`state`), message encoding [`MESSAGE_ENCODING`],
 //!   metadata `mpl.schema` (the schema hash) and `size` (bytes per message);
-//! - message: the payload bytes exactly as they were in shared memory; `log_time` = the
+//! - message: the payload bytes as they were in shared memory less their trailing zero bytes
+//!   (pad with zeros to the channel's `size` for the exact bytes); `log_time` = the
 //!   recorder's receive time and `publish_time` = the header's publish stamp (both
 //!   CLOCK_MONOTONIC ns); `sequence` = the header's sequence number;
 //! - metadata record [`LAUNCH_METADATA`]: the run id, the schema hash and the launch file as
@@ -27,8 +28,9 @@ pub use writer::Writer;
 
 /// Schema encoding of every channel: the layout text of the type.
 pub const SCHEMA_ENCODING: &str = "mpl-layout";
-/// Message encoding of every channel: the raw `#[repr(C)]` bytes (little endian, x86-64/arm64).
-pub const MESSAGE_ENCODING: &str = "mpl-repr-c";
+/// Message encoding of every channel: the raw `#[repr(C)]` bytes (little endian, x86-64/arm64)
+/// without their trailing zero bytes, which the reader restores up to the channel's `size`.
+pub const MESSAGE_ENCODING: &str = "mpl-repr-c-trimmed";
 /// Name of the metadata record that holds the run id, schema hash and launch file.
 pub const LAUNCH_METADATA: &str = "mpl.run";
 /// Name of the metadata records that mark a restarted publisher (a gap in its stream).

@@ -287,28 +287,26 @@ impl Recording {
             });
             let Some(topic) = topic else { continue };
             let size = topic_layout(topic).size;
-            if m.data.len() != size {
+            if m.data.len() > size {
                 reader = None;
                 return Some(Err(Damage {
                     kind: DamageKind::Corrupted,
                     detail: format!(
-                        "a {} message of {} bytes, not {size} (sequence {})",
+                        "a {} message of {} bytes, more than {size} (sequence {})",
                         topic.name(),
                         m.data.len(),
                         m.sequence
                     ),
                 }));
             }
-            let tick = m
-                .data
+            // The writer dropped the trailing zero bytes: the exact bytes again.
+            let mut data = m.data.into_owned();
+            data.resize(size, 0);
+            let tick = data
                 .get(..8)
                 .and_then(|b| b.try_into().ok())
                 .map_or(0, u64::from_le_bytes);
-            return Some(Ok(Recorded {
-                topic,
-                tick,
-                data: m.data.into_owned(),
-            }));
+            return Some(Ok(Recorded { topic, tick, data }));
         })
     }
 }

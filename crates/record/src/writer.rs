@@ -102,8 +102,9 @@ impl Writer {
         }
     }
 
-    /// Writes one message of `topic`: its raw bytes, its sequence number, its publish stamp
-    /// and the time it was received.
+    /// Writes one message of `topic`: its raw bytes less their trailing zero bytes (a team
+    /// of 5 fills 1 % of a `State`; the reader restores them), its sequence number, its
+    /// publish stamp and the time it was received.
     pub fn write(
         &mut self,
         topic: Topic,
@@ -119,7 +120,7 @@ impl Writer {
             publish_time: publish_ns,
         };
         self.inner
-            .write_to_known_channel(&header, bytes)
+            .write_to_known_channel(&header, trimmed(bytes))
             .map_err(|e| self.err(e))?;
         let c = self.counts.entry(topic).or_default();
         c.messages += 1;
@@ -151,7 +152,7 @@ impl Writer {
             .map_err(|e| self.err(e))
     }
 
-    /// Counts so far, per topic.
+    /// Counts so far, per topic (bytes: untrimmed).
     pub fn counts(&self) -> &BTreeMap<Topic, TopicCounts> {
         &self.counts
     }
@@ -170,5 +171,47 @@ impl Writer {
             .sync_all()
             .map_err(|cause| RecordError::Io { path, cause })?;
         Ok(self.counts)
+    }
+}
+
+/// `bytes` without its trailing zero bytes, found a word at a time.
+pub(crate) fn trimmed(bytes: &[u8]) -> &[u8] {
+    let words = bytes.len() / 8;
+    let tail = &bytes[words * 8..];
+    let mut end = bytes.len();
+    if tail.iter().all(|&b| b == 0) {
+        end = words * 8;
+        let last = bytes[..end]
+            .chunks_exact(8)
+            .rposition(|w| u64::from_ne_bytes(w.try_into().unwrap_or_default()) != 0);
+        end = last.map_or(0, |i| i * 8 + 8);
+    }
+    let used = bytes[..end]
+        .iter()
+        .rposition(|&b| b != 0)
+        .map_or(0, |i| i + 1);
+    &bytes[..used]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::trimmed;
+
+    #[test]
+    fn trimming_drops_exactly_the_trailing_zero_bytes() {
+        for len in 0..40 {
+            for last in 0..len {
+                let mut b = vec![0u8; len];
+                b[last] = 7;
+                assert_eq!(
+                    trimmed(&b).len(),
+                    last + 1,
+                    "len {len}, last non-zero {last}"
+                );
+            }
+            assert!(trimmed(&vec![0u8; len]).is_empty());
+        }
+        let b = [1u8, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 3, 0, 0];
+        assert_eq!(trimmed(&b), &b[..12]);
     }
 }

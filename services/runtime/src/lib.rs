@@ -8,6 +8,7 @@ pub mod clock;
 pub mod error;
 pub mod health;
 pub mod latency;
+pub mod observed;
 pub mod private;
 pub mod pubsub;
 pub mod run;
@@ -18,7 +19,8 @@ pub mod sweep;
 
 pub use clock::monotonic_ns;
 pub use error::RuntimeError;
+pub use observed::{Acknowledger, GateStats, ObserverGate};
 pub use pubsub::{Publisher, Received, Subscriber};
 pub use run::{RunSpec, Wakeup};
 pub use service::{Runtime, WaitError};
-pub use settings::{settings, TopicSettings};
+pub use settings::{settings, TopicSettings, OBSERVER_WINDOW};

@@ -26,7 +26,7 @@ pub struct TopicSettings {
 ///
 /// Each publisher preallocates `max_subscribers * (max_buffer + 2) + history + 2` samples in
 /// shared memory, so the big per-robot topics keep these numbers small.
-pub fn settings(topic: Topic) -> TopicSettings {
+pub const fn settings(topic: Topic) -> TopicSettings {
     let base = TopicSettings {
         max_publishers: 2,
         max_subscribers: 8,
@@ -43,9 +43,15 @@ pub fn settings(topic: Topic) -> TopicSettings {
             ..base
         },
         Topic::Command => base,
-        // Large and published rarely; late joiners need the last one.
-        Topic::Scene | Topic::Plan => TopicSettings {
+        // Large and published once; late joiners need it.
+        Topic::Scene => TopicSettings {
             max_buffer: 4,
+            pipeline_buffer: 2,
+            ..base
+        },
+        // Published every planning period (as often as every tick); late joiners need the
+        // last one; an observer may be a whole window behind.
+        Topic::Plan => TopicSettings {
             pipeline_buffer: 2,
             ..base
         },
@@ -62,5 +68,30 @@ pub fn settings(topic: Topic) -> TopicSettings {
             ..base
         },
         Topic::Instruction | Topic::Preference | Topic::Truth => base,
+        // Every observer acknowledges, the launcher says when one is dropped; physics reads.
+        Topic::Observed => TopicSettings {
+            max_publishers: 6,
+            history: 0,
+            ..base
+        },
     }
 }
+
+/// Lockstep back-pressure: physics publishes the state of sequence number `s` only once every
+/// listed observer has acknowledged (`observed`) the state `s - OBSERVER_WINDOW` or a later
+/// one. An observer is then at most this many states behind, and at most about as many
+/// messages of any per-tick topic wait in its buffer, which holds `max_buffer` (checked below):
+/// nothing is overwritten before it has taken it.
+pub const OBSERVER_WINDOW: u64 = 8;
+
+// Every topic a tick may publish on holds two windows (a tick's answers arrive after its state).
+const _: () = {
+    let mut i = 0;
+    while i < mpl_schema::TOPIC_COUNT {
+        let t = Topic::ALL[i];
+        if !matches!(t, Topic::Scene | Topic::Episode) {
+            assert!(settings(t).max_buffer as u64 >= 2 * OBSERVER_WINDOW);
+        }
+        i += 1;
+    }
+};

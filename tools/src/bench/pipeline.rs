@@ -216,9 +216,19 @@ fn median(values: &mut [f64]) -> f64 {
     values[values.len() / 2]
 }
 
-/// `mpl bench lockstep`: ticks per second of lockstep runs, event wakeup and busy polling,
-/// and event wakeup with the chain pinned (see [`pinned_chain`]), each beside `mpl simulate`
-/// of the same file measured in the same invocation (the ratio column).
+/// The `--set`s that switch the observers (recorder, logger) off.
+const NO_OBSERVERS: [&str; 4] = [
+    "--set",
+    "recorder.enabled=false",
+    "--set",
+    "logger.enabled=false",
+];
+
+/// `mpl bench lockstep`: ticks per second of lockstep runs without the observers (event
+/// wakeup, busy polling, event wakeup with the chain pinned, see [`pinned_chain`]) and with
+/// them as `file` lists them (event wakeup: the recorder and the logger, lossless by
+/// back-pressure), each beside `mpl simulate` of the same file measured in the same
+/// invocation (the ratio column), and the observers' row beside the first one.
 pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow::Result<i32> {
     println!(
         "| robots | wakeup | ticks | ticks/s per run | median ticks/s | × simulate | e2e p50 µs (median run) |"
@@ -226,17 +236,30 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
     println!("|---|---|---|---|---|---|---|");
     let mut machine = None;
     let pinned = pinned_chain(file)?;
+    let off = || {
+        NO_OBSERVERS
+            .iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>()
+    };
     let mut configs: Vec<(&str, &str, Vec<String>)> = vec![
-        ("event", "event", vec![]),
-        ("busy-poll", "busy-poll", vec![]),
+        ("event", "event", off()),
+        (
+            "event",
+            "event, with the file's observers (recorder + logger, lossless)",
+            vec![],
+        ),
+        ("busy-poll", "busy-poll", off()),
     ];
-    if let Some(pins) = pinned {
+    if let Some(mut pins) = pinned {
+        pins.extend(off());
         configs.push((
             "event",
             "event, pinned: planner on CPU 1, the rest on 0",
             pins,
         ));
     }
+    let mut observed = Vec::new();
     for &n in robots {
         let mut sims = Vec::new();
         for _ in 0..runs.max(1) {
@@ -248,6 +271,7 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
             "| {n} | mpl simulate (one process, no IPC) | {ticks} | {} | {sim:.0} | 1 | |",
             all.join(" / ")
         );
+        let mut medians = Vec::new();
         for (wakeup, label, pins) in &configs {
             let mut rates = Vec::new();
             for _ in 0..runs.max(1) {
@@ -271,14 +295,19 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
             let all: Vec<String> = rates.iter().map(|r| format!("{:.0}", r.0)).collect();
             rates.sort_by(|a, b| a.0.total_cmp(&b.0));
             let (median, e2e) = rates[rates.len() / 2];
+            medians.push(median);
             println!(
                 "| {n} | {label} | {ticks} | {} | {median:.0} | {:.2} | {e2e:.1} |",
                 all.join(" / "),
                 median / sim
             );
         }
+        observed.push((n, medians[1] / medians[0]));
     }
     println!();
+    for (n, ratio) in observed {
+        println!("{n} robots: with the observers {ratio:.2}x the rate without them (event wakeup)");
+    }
     println!("{}", machine.unwrap_or_default());
     Ok(0)
 }

@@ -8,7 +8,8 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail};
 use mpl_runtime::{run, RunSpec, Runtime, Wakeup};
 use mpl_schema::{
-    Command, Episode, Health, Instruction, Message, Plan, Preference, Scene, State, Topic, Truth,
+    Command, Episode, Health, Instruction, Message, Observed, Plan, Preference, Scene, State,
+    Topic, Truth,
 };
 
 /// Calls `$f::<T>($args)` with the message type `T` of `$topic`.
@@ -24,6 +25,7 @@ macro_rules! with_type {
             Topic::Truth => $f::<Truth>($($args),*),
             Topic::Episode => $f::<Episode>($($args),*),
             Topic::Health => $f::<Health>($($args),*),
+            Topic::Observed => $f::<Observed>($($args),*),
         }
     };
 }

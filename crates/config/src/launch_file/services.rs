@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use mpl_schema::Topic;
+use mpl_schema::{SourceId, Topic};
 
 use super::{ConfigError, LaunchFile, Loaded, ServiceSection};
 use crate::registry::{self, UserNode};
@@ -244,6 +244,17 @@ impl Loaded {
             Some(b) => b.observer,
             None => self.user_node(name).is_some_and(|u| u.observer),
         }
+    }
+
+    /// The source ids of the running built-in observers: they acknowledge on `observed` what
+    /// they have taken, and in lockstep the state's publisher waits for them.
+    pub fn acknowledging_observers(&self) -> Vec<SourceId> {
+        self.order
+            .iter()
+            .filter_map(|s| registry::built_in(s))
+            .filter(|b| b.observer)
+            .map(|b| b.source)
+            .collect()
     }
 
     /// The running service that publishes `topic`, if one does.

@@ -16,18 +16,24 @@ use mpl_record::Recording;
 pub struct ReplayArgs {
     /// The `.mcap` recording.
     pub file: PathBuf,
-    /// `--speed X`: X times the recorded tick rate; 0 = as fast as the services take it.
-    pub speed: f64,
-    /// `--only a,b`: the topics to publish from the recording (default: all but `episode`
-    /// and `health`).
+    /// `--speed X`: X times the recorded tick rate; 0 = as fast as the services take it
+    /// (default: 0 for a lockstep recording, 1 for a real-time one).
+    pub speed: Option<f64>,
+    /// `--only a,b`: the topics to publish from the recording (default: `scene,state`, what
+    /// physics published).
     pub only: Option<Vec<String>>,
     /// `--run-dir DIR`.
     pub run_dir: Option<PathBuf>,
 }
 
-/// Topics never replayed: the launcher of the replay announces its own episode, and every
-/// process of the replay reports its own health.
-const NEVER: [Topic; 2] = [Topic::Episode, Topic::Health];
+/// Topics never replayed: the launcher of the replay announces its own episode, every
+/// process of the replay reports its own health, and the replay's observers acknowledge what
+/// they themselves took.
+const NEVER: [Topic; 3] = [Topic::Episode, Topic::Health, Topic::Observed];
+
+/// Topics replayed without `--only`: what physics published. Every other service runs live
+/// and what it publishes is compared with the recording.
+const DEFAULT: [Topic; 2] = [Topic::Scene, Topic::State];
 
 /// The topics `--only` may list.
 fn replayable() -> String {
@@ -39,13 +45,10 @@ fn replayable() -> String {
         .join(", ")
 }
 
-/// The replayed topics: `--only`, checked, or every topic but episode and health.
+/// The replayed topics: `--only`, checked, or what physics published.
 fn replayed(only: Option<&[String]>) -> anyhow::Result<Vec<Topic>> {
     let topics = match only {
-        None => Topic::ALL
-            .into_iter()
-            .filter(|t| !NEVER.contains(t))
-            .collect(),
+        None => DEFAULT.to_vec(),
         Some(names) => {
             let mut out = Vec::new();
             for n in names.iter().flat_map(|n| n.split(',')).map(str::trim) {
@@ -182,16 +185,20 @@ struct Prepared {
     topics: Vec<Topic>,
     /// The recorded run's ticks (the replay's may be fewer, when the recording ends early).
     recorded_ticks: u64,
+    /// The pace, times the recorded tick rate (0: as fast as the services take it).
+    speed: f64,
 }
 
 /// Checks the arguments and the recording and builds the replay's launch file, in memory:
 /// nothing is written outside the replay's run directory.
 fn prepare(args: &ReplayArgs) -> Result<Prepared, BadInput> {
-    if !(args.speed.is_finite() && (0.0..=1000.0).contains(&args.speed)) {
-        return Err(BadInput(format!(
-            "--speed {} is out of range; allowed 0..=1000 (0 = as fast as the services take it)",
-            args.speed
-        )));
+    if let Some(speed) = args.speed {
+        if !(speed.is_finite() && (0.0..=1000.0).contains(&speed)) {
+            return Err(BadInput(format!(
+                "--speed {speed} is out of range; allowed 0..=1000 (0 = as fast as the \
+                 services take it)"
+            )));
+        }
     }
     let topics = replayed(args.only.as_deref()).map_err(|e| BadInput(format!("{e:#}")))?;
     let rec = Recording::open(&args.file).map_err(|e| BadInput(format!("cannot replay {e}")))?;
@@ -210,7 +217,12 @@ fn prepare(args: &ReplayArgs) -> Result<Prepared, BadInput> {
     let base = rec.base_dir();
     let recorded = recorded_launch(&rec, &args.file)?;
     let recorded_ticks = *recorded.file.run.ticks.get_ref();
-    let text = replay_launch(&rec, &recorded, &args.file, &topics, args.speed, last)
+    // A lockstep run's pace was its pipeline's, not the clock's: replay it as fast as it goes.
+    let speed = args.speed.unwrap_or(match recorded.file.run.mode {
+        mpl_config::launch_file::Mode::Lockstep => 0.0,
+        _ => 1.0,
+    });
+    let text = replay_launch(&rec, &recorded, &args.file, &topics, speed, last)
         .map_err(|e| BadInput(format!("{shown}: {e:#}")))?;
     let label = PathBuf::from(format!("{shown} (its launch file, for the replay)"));
     let loaded = mpl_config::launch_file::parse(&label, &text, &base)
@@ -223,6 +235,7 @@ fn prepare(args: &ReplayArgs) -> Result<Prepared, BadInput> {
         loaded,
         topics,
         recorded_ticks,
+        speed,
     })
 }
 
@@ -281,13 +294,18 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
     };
     let shown = args.file.display();
     eprintln!(
-        "[mpl] replaying {shown} (run {}): {}",
+        "[mpl] replaying {shown} (run {}): {}; {}",
         p.run_id,
         p.topics
             .iter()
             .map(|t| t.name())
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", "),
+        if p.speed == 0.0 {
+            "as fast as the services take it".to_string()
+        } else {
+            format!("{}x the recorded tick rate", p.speed)
+        }
     );
     for g in &p.gaps {
         let get = |k: &str| g.get(k).map_or("?", String::as_str);
@@ -327,6 +345,7 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
         Some(run_dir.clone()),
         &mut crate::director::OneEpisode { loaded: &p.loaded },
     )?;
+    tell_comparison(&run_dir);
     match (damaged, &end.damage) {
         (Some(why), Some(d)) if code == 0 => {
             mark_damaged(&run_dir, &why, last, d);
@@ -334,5 +353,59 @@ pub fn replay(args: ReplayArgs) -> anyhow::Result<i32> {
             Ok(1)
         }
         _ => Ok(code),
+    }
+}
+
+/// Says at the end of a replay how the live services compared with the recording and whether
+/// the recording was replayed whole; true when everything was equal and nothing missing.
+fn tell_comparison(run_dir: &Path) -> bool {
+    let path = mpl_config::run_dir::service_report(run_dir, "physics");
+    let Some(replay) = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .map(|r| r["replay"].clone())
+    else {
+        eprintln!(
+            "[mpl] the replayer left no report ({}): nothing was compared",
+            path.display()
+        );
+        return false;
+    };
+    let mut equal = Vec::new();
+    let mut off = Vec::new();
+    for (topic, c) in replay["live"].as_object().into_iter().flatten() {
+        let n = |k: &str| c[k].as_u64().unwrap_or(0);
+        equal.push(format!("{topic} {}", n("equal")));
+        for k in ["differ", "missing", "unrecorded"] {
+            if n(k) > 0 {
+                off.push(format!("{topic}: {} {k}", n(k)));
+            }
+        }
+    }
+    let gaps = replay["state_gaps"].as_u64().unwrap_or(0);
+    if gaps > 0 {
+        off.push(format!("{gaps} states missing from the recording"));
+    }
+    if replay["complete"] != serde_json::Value::Bool(true) && gaps == 0 {
+        off.push("the recording was not replayed to its end".to_string());
+    }
+    if off.is_empty() {
+        eprintln!(
+            "[mpl] replay reproduced the recording: every live message equal ({})",
+            if equal.is_empty() {
+                "no live service".to_string()
+            } else {
+                equal.join(", ")
+            }
+        );
+        true
+    } else {
+        eprintln!(
+            "[mpl] replay differs from the recording: {} (equal: {}; per topic in {})",
+            off.join("; "),
+            equal.join(", "),
+            path.display()
+        );
+        false
     }
 }

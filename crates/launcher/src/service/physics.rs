@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use mpl_nodes::physics::{fill_scene, final_state_json, hold_command, mission_json, Horizon};
 use mpl_physics::World;
-use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
+use mpl_runtime::{ObserverGate, Publisher, RunSpec, Runtime, Subscriber, WaitError};
 use mpl_schema::{Command, Episode, EpisodeKind, Scene, State, Topic, Truth};
 use serde_json::json;
 
@@ -26,6 +26,26 @@ struct Outputs {
     /// When the first state went out: the pipeline's rate counts from here, not from the
     /// start-up of the services.
     first_state: Option<Instant>,
+    /// Lockstep with observers: a state goes out only once they have kept up.
+    gate: Option<ObserverGate>,
+}
+
+/// Lockstep: publishes the state of the tick once every observer has taken enough of the
+/// earlier ones (back-pressure, so that they lose nothing). False: a stop was requested.
+fn publish_state_admitted(
+    rt: &mut Runtime,
+    out: &mut Outputs,
+    world: &World,
+) -> anyhow::Result<bool> {
+    if let Some(gate) = &mut out.gate {
+        match gate.admit(rt, out.state.sent()) {
+            Ok(()) => {}
+            Err(WaitError::Shutdown) => return Ok(false),
+            Err(e) => return Err(e.into()),
+        }
+    }
+    publish_state(out, world)?;
+    Ok(true)
 }
 
 fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
@@ -132,6 +152,12 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         scene,
         scene_connection_errors: 0,
         first_state: None,
+        gate: match (f.run.mode, loaded.acknowledging_observers()) {
+            (Mode::Lockstep, observers) if !observers.is_empty() => {
+                Some(ObserverGate::new(&rt, &observers)?)
+            }
+            _ => None,
+        },
     };
     let mut peers = LockstepPeers {
         commands: rt.subscriber::<Command>(Topic::Command)?,
@@ -210,6 +236,10 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             "held_command_ticks": c.held_ticks,
             "resumed_at_tick": c.resumed_at,
             "scene_connection_errors": states.scene_connection_errors,
+            "observer_gate": states.gate.as_ref().map(|g| {
+                let s = g.stats();
+                json!({"waits": s.waits, "waited_s": s.waited_s, "dropped": s.dropped})
+            }),
             "mission": mission_json(&world),
             "final_state": final_state,
         }),
@@ -294,7 +324,9 @@ fn lockstep(
 ) -> anyhow::Result<()> {
     while horizon.running(world) {
         let k = world.tick();
-        publish_state(states, world)?;
+        if !publish_state_admitted(rt, states, world)? {
+            return Ok(());
+        }
         match await_answers(rt, peers, k, states, world, c)? {
             Answered::Stop => return Ok(()),
             Answered::Tick(Some(cmd)) => {
@@ -307,7 +339,9 @@ fn lockstep(
         rt.tick_done()?;
     }
     // The final state, so every subscriber sees where the run ended.
-    publish_state(states, world)?;
+    if !publish_state_admitted(rt, states, world)? {
+        return Ok(());
+    }
     c.finished = true;
     Ok(())
 }

@@ -7,10 +7,10 @@ use std::path::Path;
 use std::time::Duration;
 
 use anyhow::Context;
-use mpl_runtime::{RunSpec, Runtime, Subscriber};
+use mpl_runtime::{Acknowledger, RunSpec, Runtime, Subscriber};
 use mpl_schema::{
-    Command, Episode, Health, Instruction, Message, Plan, Preference, Scene, SourceId, State,
-    Topic, Truth,
+    Command, Episode, Header, Health, Instruction, Message, Observed, Plan, Preference, Scene,
+    SourceId, State, Topic, Truth,
 };
 use serde_json::json;
 
@@ -30,6 +30,10 @@ trait Tap {
     fn drain(&mut self, out: &mut Writer) -> anyhow::Result<usize>;
     /// The counters for the report.
     fn report(&self) -> serde_json::Value;
+    /// The header of the newest message taken, if any.
+    fn newest(&self) -> Option<Header>;
+    /// Messages lost so far.
+    fn lost(&self) -> u64;
 }
 
 struct TopicTap<T: Message> {
@@ -42,6 +46,8 @@ struct TopicTap<T: Message> {
     restarts: u64,
     /// The subscriber's buffer depth.
     depth: usize,
+    /// Header of the newest message taken.
+    newest: Option<Header>,
 }
 
 impl<T: Message> Tap for TopicTap<T> {
@@ -52,7 +58,8 @@ impl<T: Message> Tap for TopicTap<T> {
                 break;
             };
             let h = *m.header();
-            // Tools (the recorder itself, `mpl` commands, test probes) share one source id:
+            self.newest = Some(h);
+            // Tools (`mpl` commands, test probes) share one source id:
             // their sequences interleave, so neither gaps nor restarts can be told for them.
             if h.source != SourceId::Tool as u32 {
                 self.dropped += match self.last_seq.insert(h.source, h.seq) {
@@ -88,6 +95,14 @@ impl<T: Message> Tap for TopicTap<T> {
             "publisher_restarts": self.restarts,
         })
     }
+
+    fn newest(&self) -> Option<Header> {
+        self.newest
+    }
+
+    fn lost(&self) -> u64 {
+        self.dropped
+    }
 }
 
 fn tap<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<Box<dyn Tap>> {
@@ -98,6 +113,7 @@ fn tap<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<Box<dyn Tap>> {
         dropped: 0,
         restarts: 0,
         depth,
+        newest: None,
     }))
 }
 
@@ -115,6 +131,7 @@ fn open_taps(rt: &Runtime) -> anyhow::Result<Vec<(Topic, Box<dyn Tap>)>> {
                 Topic::Truth => tap::<Truth>(rt, t),
                 Topic::Episode => tap::<Episode>(rt, t),
                 Topic::Health => tap::<Health>(rt, t),
+                Topic::Observed => tap::<Observed>(rt, t),
             }?;
             Ok((t, tap))
         })
@@ -130,6 +147,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     raise_priority();
     let mut rt = super::runtime(spec, "recorder")?;
     let mut taps = open_taps(&rt)?;
+    let mut acks = Acknowledger::new(&rt, SourceId::Recorder)?;
     rt.ready()?;
     let mut busy = Duration::ZERO;
     let mut gap = Duration::ZERO;
@@ -142,14 +160,20 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             // Read the flag first: what was queued before the stop is still written.
             let stopping = rt.stop_requested();
             let mut written = 0;
+            let mut state = None;
             for (topic, tap) in taps.iter_mut() {
                 let n = tap.drain(&mut out)?;
-                if *topic == Topic::State {
+                if *topic == Topic::State && n > 0 {
+                    state = tap.newest();
                     for _ in 0..n {
                         rt.tick_done()?;
                     }
                 }
                 written += n;
+            }
+            // Every topic was drained after the newest state: what was queued before it is in.
+            if let Some(h) = state {
+                acks.taken(&h, taps.iter().map(|(_, t)| t.lost()).sum())?;
             }
             busy += t0.elapsed();
 

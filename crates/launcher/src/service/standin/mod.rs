@@ -10,7 +10,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use mpl_runtime::{Publisher, RunSpec, Runtime, Subscriber, WaitError};
+use mpl_runtime::{ObserverGate, Publisher, RunSpec, Runtime, Subscriber, WaitError};
 use mpl_schema::{
     layout::fnv1a64, Command, Episode, EpisodeKind, Header, Instruction, Message, Plan, Preference,
     Scene, State, Topic, Truth,
@@ -108,7 +108,9 @@ fn publisher(rt: &Runtime, loaded: &Loaded, t: Topic) -> anyhow::Result<Box<dyn 
         Topic::Instruction => Box::new(rt.publisher::<Instruction>(t)?),
         Topic::Preference => Box::new(rt.publisher::<Preference>(t)?),
         Topic::Truth => Box::new(rt.publisher::<Truth>(t)?),
-        Topic::Episode | Topic::Health => anyhow::bail!("{} is never replayed", t.name()),
+        Topic::Episode | Topic::Health | Topic::Observed => {
+            anyhow::bail!("{} is never replayed", t.name())
+        }
     })
 }
 
@@ -218,9 +220,16 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         scene = Some(p);
     }
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
-    rt.ready()?;
     let f = &loaded.file;
     let lockstep = f.run.mode == Mode::Lockstep;
+    // The replay's own observers lose nothing either: a state goes out once they kept up.
+    let observers = loaded.acknowledging_observers();
+    let mut gate = if lockstep && !observers.is_empty() {
+        Some(ObserverGate::new(&rt, &observers)?)
+    } else {
+        None
+    };
+    rt.ready()?;
     let period =
         (r.speed > 0.0).then(|| Duration::from_secs_f64(*f.run.tick_s.get_ref() / r.speed));
     let mut cmp = Comparison::default();
@@ -293,6 +302,14 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 if rt.stop_requested() {
                     return Ok(false);
                 }
+                if let Some(g) = gate.as_mut() {
+                    // The state publisher's sequence numbers count the states sent.
+                    match g.admit(&mut rt, states) {
+                        Ok(()) => {}
+                        Err(WaitError::Shutdown) => return Ok(false),
+                        Err(e) => return Err(e.into()),
+                    }
+                }
                 states += 1;
                 pending_wait = Some(m.tick);
             }
@@ -360,6 +377,10 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 },
                 "live": cmp.report(&live_topics),
             },
+            "observer_gate": gate.as_ref().map(|g| {
+                let s = g.stats();
+                json!({"waits": s.waits, "waited_s": s.waited_s, "dropped": s.dropped})
+            }),
         }),
     )?;
     result.map(|_| ())

@@ -23,6 +23,7 @@ pub fn rank(topic: Topic) -> u8 {
         Topic::Truth => 6,
         Topic::Episode => 7,
         Topic::Health => 8,
+        Topic::Observed => 9,
     }
 }
 

@@ -1,0 +1,55 @@
+//! `observed`: an observer's acknowledgement of what it has taken, the back-pressure of a
+//! lockstep run (physics publishes no state more than a window ahead of every observer).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use super::message;
+use crate::validate::{Validate, ValidationError};
+use crate::{describe, Header, SourceId};
+
+/// `observed`: the observer `observer` has taken every message queued for it up to the state
+/// of sequence number `state_seq` (tick `header.tick`); or, from the launcher with `dropped`
+/// set, that observer is gone and no one waits for it any more.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("mpl::Observed")]
+#[repr(C)]
+pub struct Observed {
+    /// Common header (`tick`: the tick of the newest state taken).
+    pub header: Header,
+    /// The observer this is about, a [`SourceId`] value.
+    pub observer: u32,
+    /// 1: the launcher dropped that observer for good (it died); else 0.
+    pub dropped: u32,
+    /// Header sequence number of the newest `state` the observer has taken.
+    pub state_seq: u64,
+    /// Messages the observer has lost so far (sequence gaps over every topic).
+    pub lost: u64,
+}
+
+describe!(Observed as "mpl::Observed" { header, observer, dropped, state_seq, lost });
+message!(Observed);
+
+impl Validate for Observed {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        if SourceId::from_u32(self.observer).is_none() {
+            return Err(ValidationError::new(
+                "Observed",
+                "observer",
+                format!(
+                    "unknown source id {} (allowed 1..={})",
+                    self.observer,
+                    SourceId::ALL.len()
+                ),
+            ));
+        }
+        if self.dropped > 1 {
+            return Err(ValidationError::new(
+                "Observed",
+                "dropped",
+                "must be 0 or 1",
+            ));
+        }
+        Ok(())
+    }
+}
