@@ -71,21 +71,6 @@ fn seed() -> u64 {
         })
 }
 
-/// A small MAML model for the learner (the default one takes minutes to train).
-fn model(dir: &Path) -> PathBuf {
-    let out = dir.join("maml.safetensors");
-    let o = mpl()
-        .args([
-            "train", "--algo", "maml", "--users", "300", "--steps", "300",
-        ])
-        .args(["--seed", "0", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out
-}
-
 /// The arguments of every run of a matrix.
 fn run_args(model: &Path, mode: &str, ticks: u64) -> Vec<String> {
     let mut a: Vec<String> = ["--mode", mode, "--ticks", &ticks.to_string()]
@@ -250,7 +235,7 @@ fn inject(
 /// every case that did not recover.
 fn matrix(mode: &'static str, ticks: u64) {
     let dir = temp_dir(&format!("faults-{mode}"));
-    let model = model(&dir);
+    let model = small_model(&dir);
     let args = run_args(&model, mode, ticks);
     let reference = (mode == "lockstep").then(|| {
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -337,8 +322,9 @@ fn every_service_killed_stopped_or_frozen_in_real_time_comes_back_and_the_run_co
 #[test]
 fn a_restart_is_marked_in_the_recording() {
     let dir = temp_dir("faults-recording");
-    let model = model(&dir);
-    let text = std::fs::read_to_string(repo_launch()).unwrap() + "\n[services.recorder]\n";
+    let model = small_model(&dir);
+    // The repository's launch file lists the recorder (and the logger, not needed here).
+    let text = without_service(&std::fs::read_to_string(repo_launch()).unwrap(), "logger");
     let file = write_launch(&dir, "launch.toml", &text);
     let run_dir = dir.join("run");
     let args = run_args(&model, "lockstep", 1200);

@@ -39,23 +39,48 @@ pub fn repo_launch() -> PathBuf {
         .join("launch.toml")
 }
 
-/// The repository's default launch file without its learner service (so that tests do not
-/// need a trained model), written to a temporary folder.
-pub fn default_launch() -> PathBuf {
-    let text = std::fs::read_to_string(repo_launch()).unwrap();
+/// `text` without the section `[services.NAME]` (up to the next service section or the end).
+pub fn without_service(text: &str, name: &str) -> String {
+    let head = format!("[services.{name}]");
     let start = text
-        .find("[services.learner]")
-        .expect("the default launch file runs a learner");
+        .find(&head)
+        .unwrap_or_else(|| panic!("the launch file lists no {head}"));
     let end = text[start..]
         .find("\n[services.")
         .map(|i| start + i + 1)
         .unwrap_or(text.len());
-    let text = format!("{}{}", &text[..start], &text[end..]).replace(
-        "depends_on = [\"physics\", \"learner\"]",
-        "depends_on = [\"physics\"]",
-    );
+    format!("{}{}", &text[..start], &text[end..])
+}
+
+/// The repository's default launch file without its learner service (so that tests do not
+/// need a trained model) and without its observers (recorder, logger: the tests of recording
+/// add them), written to a temporary folder.
+pub fn default_launch() -> PathBuf {
+    let text = std::fs::read_to_string(repo_launch()).unwrap();
+    let text = ["learner", "recorder", "logger"]
+        .iter()
+        .fold(text, |t, s| without_service(&t, s))
+        .replace(
+            "depends_on = [\"physics\", \"learner\"]",
+            "depends_on = [\"physics\"]",
+        );
     let dir = temp_dir("launch");
     write_launch(&dir, "launch.toml", &text)
+}
+
+/// A small MAML model for the learner in `dir` (the default one takes minutes to train).
+pub fn small_model(dir: &Path) -> PathBuf {
+    let out = dir.join("maml.safetensors");
+    let o = mpl()
+        .args([
+            "train", "--algo", "maml", "--users", "300", "--steps", "300",
+        ])
+        .args(["--seed", "0", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
 }
 
 /// Runs `mpl launch` on `file` with extra arguments, waiting for it to finish.
