@@ -201,3 +201,65 @@ fn a_default_lockstep_launch_records_every_message_and_its_replay_reproduces_it(
         assert_eq!(s["gaps"], 0, "replay's {key}: {s}");
     }
 }
+
+#[test]
+fn eval_record_keeps_one_complete_recording_per_mission() {
+    let dir = temp_dir("eval-record");
+    let out = mpl()
+        .args([
+            "eval",
+            "--test-users",
+            "2",
+            "--ticks",
+            "150",
+            "--methods",
+            "pooled",
+            "--train-steps",
+            "300",
+            "--train-users",
+            "300",
+            "--no-figures",
+            "--record",
+        ])
+        .arg("--launch")
+        .arg(repo_launch())
+        .arg("--models")
+        .arg(dir.join("models"))
+        .arg("--out")
+        .arg(dir.join("eval"))
+        .output()
+        .unwrap();
+    assert_exit(&out, 0);
+    let run_dir = dir.join("eval").join("runs").join("pooled-site0");
+    let recorder = json(&run_dir.join("services").join("recorder.json"));
+    assert_eq!(recorder["messages_lost"], 0, "{recorder}");
+    let oracle = json(&run_dir.join("services").join("oracle.json"));
+    let users: Vec<String> = oracle["episodes"]
+        .as_array()
+        .expect("the oracle's episodes")
+        .iter()
+        .map(|e| e["user"]["id"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(users.len(), 2, "{oracle}");
+    let mut seq_next = 0;
+    for (i, user) in users.iter().enumerate() {
+        let file = run_dir.join(format!("mission-{i:03}-{user}.mcap"));
+        let seen = sequences(&file);
+        // Each mission's file: its own states from tick 0, the state publisher's sequence
+        // going on from the mission before without a gap.
+        let ticks = seen["ticks"]["state"].as_array().unwrap();
+        assert_eq!(ticks.first().unwrap(), 0, "{}", file.display());
+        let state = seen["sources"]
+            .as_object()
+            .unwrap()
+            .iter()
+            .find(|(k, _)| k.starts_with("state/"))
+            .map(|(_, v)| v.clone())
+            .unwrap();
+        assert_eq!(state["gaps"], 0, "{}: {state}", file.display());
+        assert_eq!(state["first"], seq_next, "{}: {state}", file.display());
+        assert_eq!(state["n"].as_u64().unwrap(), ticks.len() as u64);
+        seq_next += ticks.len() as u64;
+        assert!(seen["ticks"]["scene"].is_array(), "each file has the scene");
+    }
+}

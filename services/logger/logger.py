@@ -22,10 +22,14 @@ from content import Content
 
 FILE_NAME = "recording.rrd"
 # Topics in the order they are drained on each wakeup (causes before effects).
+# The episode notices come first: in a series a mission's first state waits until the logger
+# acknowledged the mission's notice, so what the other queues hold then is of the mission before.
 ORDER = [
-    "scene", "state", "plan", "preference", "command", "instruction", "truth", "episode", "health",
+    "episode", "scene", "state", "plan", "preference", "command", "instruction", "truth", "health",
     "observed",
 ]
+NONE_TAKEN = 2**64 - 1  # state_seq / episode_seq of an acknowledgement: none taken yet
+HELLO_EVERY_S = 0.1  # how often an observer that has taken no state yet says so
 
 stopping = False
 
@@ -83,10 +87,11 @@ def main() -> int:
     print(f"logger: recording {path}", file=sys.stderr, flush=True)
 
     stats = {"wakeups": 0, "column_batches": 0, "largest_backlog": 0}
+    newest, episode, hello_at = None, None, 0.0
     while True:
         last = stopping
         got = 0
-        newest = None
+        fresh = False
         for t in ORDER:
             msgs = taps[t].drain()
             if not msgs:
@@ -96,19 +101,27 @@ def main() -> int:
                 stats["largest_backlog"] = max(stats["largest_backlog"], len(msgs))
                 stats["column_batches"] += len(msgs) >= 8
                 content.states(msgs)
-                newest = msgs[-1].header
-            elif t in ("episode", "health", "observed"):
+                newest, fresh = msgs[-1].header, True
+            elif t == "episode":
+                episode, fresh = msgs[-1].header.seq, True
+            elif t in ("health", "observed"):
                 continue
             else:
                 handler = getattr(content, t)
                 for m in msgs:
                     handler(m)
-        if newest is not None:
-            # Every topic was drained after the newest state: what was queued before it is in.
+        # Every topic was drained after the newest state and episode notice: what was queued
+        # before them is in. Before any state, say so every HELLO_EVERY_S (it takes the states
+        # from the next one on).
+        hello = newest is None and time.monotonic() - hello_at >= HELLO_EVERY_S
+        if fresh or hello:
             ack = schema.Observed()
-            ack.observer, ack.state_seq = transport.SOURCE_LOGGER, newest.seq
+            ack.observer = transport.SOURCE_LOGGER
+            ack.state_seq = NONE_TAKEN if newest is None else newest.seq
+            ack.episode_seq = NONE_TAKEN if episode is None else episode
             ack.lost = sum(tap.lost for tap in taps.values())
-            acks.send(ack, newest.tick, newest.origin_ns)
+            acks.send(ack, 0 if newest is None else newest.tick, 0 if newest is None else newest.origin_ns)
+            hello_at = time.monotonic()
         stats["wakeups"] += 1
         health.beat_if_due(content.rows)
         if last:

@@ -71,6 +71,11 @@ pub struct EvalArgs {
     /// Skip the figures (report and results only).
     #[arg(long)]
     pub no_figures: bool,
+    /// Record every mission of the pipeline: the recorder and the logger run beside the
+    /// services and keep one `mission-<index>-<user>.mcap` and `.rrd` per mission in the
+    /// launch's run directory (not with --inproc).
+    #[arg(long, conflicts_with = "inproc")]
+    pub record: bool,
 }
 
 /// The methods `mpl eval` knows.

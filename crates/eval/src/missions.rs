@@ -118,7 +118,8 @@ pub fn site_seed(a: &EvalArgs, k: usize) -> u64 {
 /// The eval's launch file for `method` over site `k`: the base file's scenario, physics and
 /// oracle settings; lockstep, a series of missions of at most `ticks` ticks, each ending when
 /// every target has been visited; the user file of the eval;
-/// services physics, planner, flocking, learner and oracle (no observers), never restarted.
+/// services physics, planner, flocking, learner and oracle, never restarted, and with
+/// `--record` the recorder and the logger (a file of each per mission).
 pub fn launch_text(
     a: &EvalArgs,
     plan: &Plan,
@@ -175,6 +176,13 @@ pub fn launch_text(
         }
         t.insert("restart", value("never"));
         services.insert(name, Item::Table(t));
+    }
+    if a.record {
+        for name in ["recorder", "logger"] {
+            let mut t = Table::new();
+            t.insert("restart", value("never"));
+            services.insert(name, Item::Table(t));
+        }
     }
     doc["services"] = Item::Table(services);
     Ok(doc.to_string())

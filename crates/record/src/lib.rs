@@ -13,7 +13,9 @@
 //!   used, so that a recording replays on its own;
 //! - metadata records [`GAP_METADATA`]: where a publisher of a topic was restarted (its
 //!   sequence numbers start again), with the topic, source, last sequence seen before and
-//!   first after, and the receive time of the first message after.
+//!   first after, and the receive time of the first message after;
+//! - in a series (`run.series`, one file per mission) a metadata record [`MISSION_METADATA`]:
+//!   the mission's number in the run, the user's id and index, the seed and the method.
 
 mod reader;
 mod writer;
@@ -24,7 +26,7 @@ use mpl_schema::{all_types, Topic, TypeLayout};
 use thiserror::Error;
 
 pub use reader::{Damage, DamageKind, End, Recorded, Recording, MAX_RECORDING_BYTES};
-pub use writer::Writer;
+pub use writer::{TopicCounts, Writer};
 
 /// Schema encoding of every channel: the layout text of the type.
 pub const SCHEMA_ENCODING: &str = "mpl-layout";
@@ -35,6 +37,8 @@ pub const MESSAGE_ENCODING: &str = "mpl-repr-c-trimmed";
 pub const LAUNCH_METADATA: &str = "mpl.run";
 /// Name of the metadata records that mark a restarted publisher (a gap in its stream).
 pub const GAP_METADATA: &str = "mpl.gap";
+/// Name of the metadata record of a mission's file in a series: which mission, which user.
+pub const MISSION_METADATA: &str = "mpl.mission";
 
 /// Errors of writing or reading a recording.
 #[derive(Debug, Error)]

@@ -152,6 +152,17 @@ impl Writer {
             .map_err(|e| self.err(e))
     }
 
+    /// Marks the file as the one of a mission of a series ([`super::MISSION_METADATA`]):
+    /// `fields` are its number, the user's id and index, the seed and the method.
+    pub fn mark_mission(&mut self, fields: BTreeMap<String, String>) -> Result<(), RecordError> {
+        self.inner
+            .write_metadata(&mcap::records::Metadata {
+                name: super::MISSION_METADATA.to_string(),
+                metadata: fields,
+            })
+            .map_err(|e| self.err(e))
+    }
+
     /// Counts so far, per topic (bytes: untrimmed).
     pub fn counts(&self) -> &BTreeMap<Topic, TopicCounts> {
         &self.counts

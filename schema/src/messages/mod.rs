@@ -13,7 +13,7 @@ pub use command::Command;
 pub use episode::{Episode, EpisodeKind};
 pub use feedback::{Instruction, Preference, Truth};
 pub use health::{trim_nul, write_id, Health, HealthState};
-pub use observed::Observed;
+pub use observed::{Observed, NONE_TAKEN};
 pub use plan::Plan;
 pub use scene::{Obstacle, ObstacleShape, Scene, Target, TargetKind};
 pub use state::{robot_flags, RobotState, State};

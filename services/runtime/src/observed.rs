@@ -1,12 +1,17 @@
 //! Lockstep back-pressure between the state's publisher and the observers (recorder, logger):
 //! each observer acknowledges on `observed` the newest state it has taken, and the publisher
 //! of `state` admits the state of sequence number `s` only once every observer acknowledged
-//! `s - OBSERVER_WINDOW` or later ([`crate::settings::OBSERVER_WINDOW`]). In real time nobody
+//! `s - OBSERVER_WINDOW` or later ([`crate::settings::OBSERVER_WINDOW`]). In a series the
+//! first state of a mission also waits until every observer has taken the mission's episode
+//! notice, so an observer that keeps a file per mission finds everything of the mission before
+//! in the queues it drains with that notice, and nothing of the new one. An observer that has
+//! taken no state yet (a fresh or restarted one) says so every [`HELLO_EVERY`]: it takes the
+//! states from the next one on, and nothing waits for what it never saw. In real time nobody
 //! waits: the acknowledgements are only counted.
 
 use std::time::{Duration, Instant};
 
-use mpl_schema::{Header, Observed, SourceId, Topic};
+use mpl_schema::{Header, Observed, SourceId, Topic, NONE_TAKEN};
 
 use crate::pubsub::{Publisher, Subscriber};
 use crate::service::{Runtime, WaitError};
@@ -20,6 +25,9 @@ struct Watched {
     /// Sequence number of the newest state it acknowledged (the latest notice, not the
     /// largest: a restarted state publisher counts from 0 again).
     acked: Option<u64>,
+    /// Sequence number of the newest episode notice it acknowledged (`None`: none taken, so
+    /// it holds nothing of an earlier mission).
+    episode: Option<u64>,
     /// The launcher dropped it: nobody waits for it any more.
     dropped: bool,
 }
@@ -40,6 +48,8 @@ pub struct ObserverGate {
     sub: Subscriber<Observed>,
     watched: Vec<Watched>,
     stats: GateStats,
+    /// Sequence number of the next state to go out (the states before it are published).
+    next: u64,
 }
 
 impl ObserverGate {
@@ -52,10 +62,12 @@ impl ObserverGate {
                 .map(|&source| Watched {
                     source,
                     acked: None,
+                    episode: None,
                     dropped: false,
                 })
                 .collect(),
             stats: GateStats::default(),
+            next: 0,
         })
     }
 
@@ -63,8 +75,25 @@ impl ObserverGate {
     /// dropped has acknowledged `seq - OBSERVER_WINDOW` or a later state. Heartbeats flow
     /// while it waits; a stop request ends the wait with [`WaitError::Shutdown`].
     pub fn admit(&mut self, rt: &mut Runtime, seq: u64) -> Result<(), WaitError> {
+        self.next = seq;
+        self.wait(rt, |g| g.open(seq))
+    }
+
+    /// In a series, before the first state of the mission that the episode notice of
+    /// sequence number `episode_seq` began: waits until every observer not dropped has taken
+    /// that notice (or has taken no episode notice at all, so holds nothing of an earlier
+    /// mission).
+    pub fn admit_mission(&mut self, rt: &mut Runtime, episode_seq: u64) -> Result<(), WaitError> {
+        self.wait(rt, |g| {
+            g.watched
+                .iter()
+                .all(|w| w.dropped || w.episode.is_none_or(|e| e >= episode_seq))
+        })
+    }
+
+    fn wait(&mut self, rt: &mut Runtime, open: impl Fn(&Self) -> bool) -> Result<(), WaitError> {
         self.take_notices()?;
-        if self.open(seq) {
+        if open(self) {
             return Ok(());
         }
         let start = Instant::now();
@@ -76,7 +105,7 @@ impl ObserverGate {
                 Err(e) => break Err(e),
             }
             self.take_notices()?;
-            if self.open(seq) {
+            if open(self) {
                 break Ok(());
             }
         };
@@ -116,16 +145,30 @@ impl ObserverGate {
         if m.dropped == 1 {
             self.stats.dropped += u64::from(!w.dropped);
             w.dropped = true;
-        } else {
-            w.acked = Some(m.state_seq);
+            return;
         }
+        w.acked = if m.state_seq == NONE_TAKEN {
+            // It has taken no state yet: it takes them from the next one on.
+            self.next.checked_sub(1)
+        } else {
+            Some(m.state_seq)
+        };
+        w.episode = (m.episode_seq != NONE_TAKEN).then_some(m.episode_seq);
     }
 }
 
-/// An observer's side: acknowledges the newest state it has taken.
+/// How often an observer that has taken no state yet says so.
+pub const HELLO_EVERY: Duration = Duration::from_millis(100);
+
+/// An observer's side: acknowledges the newest state and episode notice it has taken.
 pub struct Acknowledger {
     publisher: Publisher<Observed>,
     observer: SourceId,
+    state: Option<Header>,
+    episode: Option<u64>,
+    /// Something was taken since the last acknowledgement.
+    fresh: bool,
+    sent: Option<Instant>,
 }
 
 impl Acknowledger {
@@ -134,19 +177,47 @@ impl Acknowledger {
         Ok(Self {
             publisher: rt.publisher::<Observed>(Topic::Observed)?,
             observer,
+            state: None,
+            episode: None,
+            fresh: false,
+            sent: None,
         })
     }
 
-    /// Says that every message queued before the state `state` (its header) has been taken,
-    /// and how many this observer has lost so far.
-    pub fn taken(&mut self, state: &Header, lost: u64) -> Result<(), RuntimeError> {
+    /// Notes the state `state` (its header) as taken.
+    pub fn took_state(&mut self, state: &Header) {
+        self.state = Some(*state);
+        self.fresh = true;
+    }
+
+    /// Notes the episode notice of sequence number `seq` as taken.
+    pub fn took_episode(&mut self, seq: u64) {
+        self.episode = Some(seq);
+        self.fresh = true;
+    }
+
+    /// After a pass over every queue: says what was taken (everything queued before the
+    /// newest state and episode notice is in), if anything new was, or that nothing was yet
+    /// (every [`HELLO_EVERY`]); `lost`: the messages this observer has lost so far.
+    pub fn send(&mut self, lost: u64) -> Result<(), RuntimeError> {
+        let hello = self.state.is_none() && self.sent.is_none_or(|t| t.elapsed() >= HELLO_EVERY);
+        if !(self.fresh || hello) {
+            return Ok(());
+        }
         let observer = self.observer as u32;
-        self.publisher.publish(state.tick, state.origin_ns, |m| {
+        let (tick, origin, state_seq) = self
+            .state
+            .map_or((0, 0, NONE_TAKEN), |h| (h.tick, h.origin_ns, h.seq));
+        let episode_seq = self.episode.unwrap_or(NONE_TAKEN);
+        self.publisher.publish(tick, origin, |m| {
             m.observer = observer;
             m.dropped = 0;
-            m.state_seq = state.seq;
+            m.state_seq = state_seq;
+            m.episode_seq = episode_seq;
             m.lost = lost;
         })?;
+        self.fresh = false;
+        self.sent = Some(Instant::now());
         Ok(())
     }
 }
@@ -159,7 +230,8 @@ pub fn publish_dropped(
     publisher.publish(0, 0, |m| {
         m.observer = observer as u32;
         m.dropped = 1;
-        m.state_seq = 0;
+        m.state_seq = NONE_TAKEN;
+        m.episode_seq = NONE_TAKEN;
         m.lost = 0;
     })?;
     Ok(())

@@ -384,7 +384,17 @@ fn series(
         }
         let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
         let (user_index, seed, method) = (e.user_index, e.seed, e.method);
+        let notice = e.header.seq;
         drop(e);
+        // The observers keep a file per mission: they first take the notice (and with it
+        // everything of the mission before).
+        if let Some(gate) = &mut states.gate {
+            match gate.admit_mission(rt, notice) {
+                Ok(()) => {}
+                Err(WaitError::Shutdown) => return Ok(()),
+                Err(e) => return Err(e.into()),
+            }
+        }
         lockstep(rt, world, states, peers, horizon, hold, c)?;
         if !c.finished {
             return Ok(());

@@ -1,6 +1,7 @@
 //! The recorder process: subscribes to every topic with the deepest buffer the topic admits
 //! (a slow recorder loses its own oldest samples, never slows a publisher), writes every
-//! message's raw bytes to `<run dir>/recording.mcap` and finalises the file when it stops.
+//! message's raw bytes to `<run dir>/recording.mcap` and finalises the file when it stops. In a
+//! series (`run.series`) each mission goes to a file of its own (see [`mission_file_name`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -34,6 +35,8 @@ trait Tap {
     fn newest(&self) -> Option<Header>;
     /// Messages lost so far.
     fn lost(&self) -> u64;
+    /// Writes the newest message taken again (into a new mission's file), if any.
+    fn write_newest(&self, out: &mut Writer) -> anyhow::Result<()>;
 }
 
 struct TopicTap<T: Message> {
@@ -48,6 +51,11 @@ struct TopicTap<T: Message> {
     depth: usize,
     /// Header of the newest message taken.
     newest: Option<Header>,
+    /// Keep a copy of the newest message (the scene and the episode notices: each mission's
+    /// file starts with them).
+    keep: bool,
+    /// The newest message, its bytes and receive stamp (when `keep`).
+    kept: Option<(Box<T>, Vec<u8>, u64)>,
 }
 
 impl<T: Message> Tap for TopicTap<T> {
@@ -82,6 +90,9 @@ impl<T: Message> Tap for TopicTap<T> {
                 h.publish_ns,
                 m.receive_ns,
             )?;
+            if self.keep {
+                self.kept = Some((Box::new(*m), m.bytes().to_vec(), m.receive_ns));
+            }
             n += 1;
         }
         Ok(n)
@@ -103,23 +114,38 @@ impl<T: Message> Tap for TopicTap<T> {
     fn lost(&self) -> u64 {
         self.dropped
     }
+
+    fn write_newest(&self, out: &mut Writer) -> anyhow::Result<()> {
+        if let (Some(h), Some((_, bytes, receive_ns))) = (self.newest, &self.kept) {
+            out.write(self.sub.topic(), bytes, h.seq, h.publish_ns, *receive_ns)?;
+        }
+        Ok(())
+    }
 }
 
-fn tap<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<Box<dyn Tap>> {
+fn typed_tap<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<TopicTap<T>> {
     let depth = mpl_runtime::settings(topic).max_buffer;
-    Ok(Box::new(TopicTap::<T> {
+    Ok(TopicTap::<T> {
         sub: rt.subscriber_with_buffer::<T>(topic, depth)?,
         last_seq: BTreeMap::new(),
         dropped: 0,
         restarts: 0,
         depth,
         newest: None,
-    }))
+        keep: matches!(topic, Topic::Scene | Topic::Episode),
+        kept: None,
+    })
 }
 
+fn tap<T: Message>(rt: &Runtime, topic: Topic) -> anyhow::Result<Box<dyn Tap>> {
+    Ok(Box::new(typed_tap::<T>(rt, topic)?))
+}
+
+/// The taps of every topic but `episode` (drained first, on its own: see [`run`]).
 fn open_taps(rt: &Runtime) -> anyhow::Result<Vec<(Topic, Box<dyn Tap>)>> {
     Topic::ALL
         .into_iter()
+        .filter(|&t| t != Topic::Episode)
         .map(|t| {
             let tap = match t {
                 Topic::Scene => tap::<Scene>(rt, t),
@@ -129,7 +155,7 @@ fn open_taps(rt: &Runtime) -> anyhow::Result<Vec<(Topic, Box<dyn Tap>)>> {
                 Topic::Instruction => tap::<Instruction>(rt, t),
                 Topic::Preference => tap::<Preference>(rt, t),
                 Topic::Truth => tap::<Truth>(rt, t),
-                Topic::Episode => tap::<Episode>(rt, t),
+                Topic::Episode => anyhow::bail!("episode is tapped on its own"),
                 Topic::Health => tap::<Health>(rt, t),
                 Topic::Observed => tap::<Observed>(rt, t),
             }?;
@@ -138,15 +164,151 @@ fn open_taps(rt: &Runtime) -> anyhow::Result<Vec<(Topic, Box<dyn Tap>)>> {
         .collect()
 }
 
-/// Records until stopped, then finalises the file and writes the recorder's report.
+/// The name of a mission's file in a series: `mission-<user index, 3 digits>-<user id>.mcap`,
+/// the id's characters other than ASCII letters, digits, `-`, `_` and `.` written as `_`.
+pub fn mission_file_name(user_index: u64, user_id: &str, extension: &str) -> String {
+    let id: String = user_id
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    format!("mission-{user_index:03}-{id}.{extension}")
+}
+
+/// The recording's files: the run's, or in a series one per mission after the run's start.
+struct Files<'a> {
+    loaded: &'a Loaded,
+    run_id: &'a str,
+    run_dir: &'a Path,
+    out: Writer,
+    path: std::path::PathBuf,
+    /// Missions begun (their files).
+    missions: u64,
+    /// Which episode runs: a re-announced start is not a new mission.
+    tracker: super::EpisodeTracker,
+    /// Every file finished so far: path and whether it was finalised.
+    finished: Vec<(std::path::PathBuf, bool)>,
+    /// Counts over every file.
+    totals: Counts,
+}
+
+impl Files<'_> {
+    /// Finishes the file in hand and goes on in the file of the mission `e` begins, which
+    /// starts with the scene and `e` itself.
+    fn next_mission(&mut self, e: &Episode, taps: &[(Topic, Box<dyn Tap>)]) -> anyhow::Result<()> {
+        let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
+        let path = self
+            .run_dir
+            .join(mission_file_name(e.user_index, &user, "mcap"));
+        let mut out = Writer::create(&path, self.run_id, &self.loaded.text, &self.loaded.base_dir)
+            .with_context(|| format!("cannot start the recording {}", path.display()))?;
+        let mut fields = BTreeMap::new();
+        for (k, v) in [
+            ("mission", self.missions.to_string()),
+            ("user_id", user),
+            ("user_index", e.user_index.to_string()),
+            ("seed", e.seed.to_string()),
+            ("method", e.method.to_string()),
+        ] {
+            fields.insert(k.to_string(), v);
+        }
+        out.mark_mission(fields)?;
+        for (_, t) in taps.iter().filter(|(t, _)| *t == Topic::Scene) {
+            t.write_newest(&mut out)?;
+        }
+        let old = std::mem::replace(&mut self.out, out);
+        let old_path = std::mem::replace(&mut self.path, path);
+        if let Err(e) = close(old, old_path, &mut self.finished, &mut self.totals) {
+            tracing::error!("{e:#}");
+        }
+        self.missions += 1;
+        Ok(())
+    }
+
+    /// Finalises the file in hand; returns every file, finalised or not, and the counts.
+    fn finish(mut self) -> (Vec<(std::path::PathBuf, bool)>, Counts, anyhow::Result<()>) {
+        let done = close(self.out, self.path, &mut self.finished, &mut self.totals);
+        (self.finished, self.totals, done)
+    }
+}
+
+/// Messages and bytes written per topic.
+type Counts = BTreeMap<Topic, mpl_record::TopicCounts>;
+
+/// Finalises `out` (at `path`), adding it to `finished` and its counts to `totals`.
+fn close(
+    out: Writer,
+    path: std::path::PathBuf,
+    finished: &mut Vec<(std::path::PathBuf, bool)>,
+    totals: &mut Counts,
+) -> anyhow::Result<()> {
+    match out.finish() {
+        Ok(counts) => {
+            for (t, c) in counts {
+                let total = totals.entry(t).or_default();
+                total.messages += c.messages;
+                total.bytes += c.bytes;
+            }
+            finished.push((path, true));
+            Ok(())
+        }
+        Err(e) => {
+            let e = anyhow::Error::from(e).context(format!("finalising {}", path.display()));
+            finished.push((path, false));
+            Err(e)
+        }
+    }
+}
+
+/// Drains every topic but `episode` once; returns how many messages were written and the
+/// header of the newest state taken.
+fn drain_taps(
+    rt: &mut Runtime,
+    taps: &mut [(Topic, Box<dyn Tap>)],
+    out: &mut Writer,
+) -> anyhow::Result<(usize, Option<Header>)> {
+    let mut written = 0;
+    let mut state = None;
+    for (topic, tap) in taps.iter_mut() {
+        let n = tap.drain(out)?;
+        if *topic == Topic::State && n > 0 {
+            state = tap.newest();
+            for _ in 0..n {
+                rt.tick_done()?;
+            }
+        }
+        written += n;
+    }
+    Ok((written, state))
+}
+
+/// Records until stopped, then finalises the file(s) and writes the recorder's report.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let path = run_dir.join(FILE_NAME);
     // Before ready: an unwritable run directory stops the run at its start.
-    let mut out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir)
+    let out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir)
         .with_context(|| format!("cannot start the recording {}", path.display()))?;
+    let series = *loaded.file.run.series.get_ref();
+    let mut files = Files {
+        loaded,
+        run_id: &spec.run_id,
+        run_dir,
+        out,
+        path,
+        missions: 0,
+        tracker: super::EpisodeTracker::default(),
+        finished: Vec::new(),
+        totals: BTreeMap::new(),
+    };
     raise_priority();
     let mut rt = super::runtime(spec, "recorder")?;
     let mut taps = open_taps(&rt)?;
+    let mut episodes = typed_tap::<Episode>(&rt, Topic::Episode)?;
     let mut acks = Acknowledger::new(&rt, SourceId::Recorder)?;
     rt.ready()?;
     let mut busy = Duration::ZERO;
@@ -159,22 +321,40 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             gap = gap.max(t0 - last);
             // Read the flag first: what was queued before the stop is still written.
             let stopping = rt.stop_requested();
-            let mut written = 0;
-            let mut state = None;
-            for (topic, tap) in taps.iter_mut() {
-                let n = tap.drain(&mut out)?;
-                if *topic == Topic::State && n > 0 {
-                    state = tap.newest();
-                    for _ in 0..n {
-                        rt.tick_done()?;
+            // The episode notices first. In a series the first state of a new mission waits
+            // until the recorder has acknowledged its notice: what the other queues hold now
+            // is of the mission before, and goes to its file.
+            let before = episodes.newest().map(|h| h.seq);
+            let mut written = episodes.drain(&mut files.out)?;
+            let newest = episodes.newest().filter(|h| Some(h.seq) != before);
+            let begun = match (&episodes.kept, newest) {
+                (Some((e, _, _)), Some(_)) if series && files.tracker.is_new_start(e) => Some(**e),
+                _ => None,
+            };
+            if let Some(e) = begun {
+                loop {
+                    let (n, state) = drain_taps(&mut rt, &mut taps, &mut files.out)?;
+                    if let Some(h) = state {
+                        acks.took_state(&h);
+                    }
+                    written += n;
+                    if n == 0 {
+                        break;
                     }
                 }
-                written += n;
+                files.next_mission(&e, &taps)?;
+                episodes.write_newest(&mut files.out)?;
             }
-            // Every topic was drained after the newest state: what was queued before it is in.
+            let (n, state) = drain_taps(&mut rt, &mut taps, &mut files.out)?;
+            written += n;
             if let Some(h) = state {
-                acks.taken(&h, taps.iter().map(|(_, t)| t.lost()).sum())?;
+                acks.took_state(&h);
             }
+            if let Some(h) = newest {
+                acks.took_episode(h.seq);
+            }
+            let lost = taps.iter().map(|(_, t)| t.lost()).sum::<u64>() + episodes.lost();
+            acks.send(lost)?;
             busy += t0.elapsed();
 
             last = std::time::Instant::now();
@@ -190,34 +370,39 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
         }
     })();
-    let topics: serde_json::Map<String, serde_json::Value> = taps
+    let (finished, totals, done) = files.finish();
+    let mut topics: serde_json::Map<String, serde_json::Value> = taps
         .iter()
-        .map(|(t, tap)| {
-            let mut r = tap.report();
-            let c = out.counts().get(t).copied().unwrap_or_default();
+        .map(|(t, tap)| (*t, tap.report()))
+        .chain([(Topic::Episode, episodes.report())])
+        .map(|(t, mut r)| {
+            let c = totals.get(&t).copied().unwrap_or_default();
             r["written"] = json!(c.messages);
             r["bytes"] = json!(c.bytes);
             (t.name().to_string(), r)
         })
         .collect();
+    topics.sort_keys();
     let lost: u64 = topics.values().filter_map(|v| v["lost"].as_u64()).sum();
-    let finished = out.finish();
-    let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    let size: u64 = finished
+        .iter()
+        .map(|(p, _)| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0))
+        .sum();
     mpl_config::run_dir::write_json(
         &mpl_config::run_dir::service_report(run_dir, "recorder"),
         &json!({
             "service": "recorder",
-            "file": path,
-            "finalised": finished.is_ok(),
+            "file": finished.first().map(|(p, _)| p),
+            "files": finished.iter().map(|(p, _)| p).collect::<Vec<_>>(),
+            "finalised": finished.iter().all(|(_, ok)| *ok),
             "file_bytes": size,
             "messages_lost": lost,
             "busy_s": busy.as_secs_f64(),
             "longest_pause_s": gap.as_secs_f64(),
-
             "topics": topics,
         }),
     )?;
-    finished.with_context(|| format!("finalising {}", path.display()))?;
+    done?;
     result
 }
 
