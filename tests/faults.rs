@@ -365,3 +365,39 @@ fn a_restart_is_marked_in_the_recording() {
     );
     assert_eq!(last_tick, 1200, "the recording goes on to the end");
 }
+
+/// An observer killed mid-run in lockstep (the default launch file restarts it): the run does
+/// not wait for what the dead one never acknowledged, completes, and both incarnations'
+/// recordings stay, the second in `recording.1.mcap`.
+#[test]
+fn a_killed_recorder_comes_back_without_holding_the_lockstep_run() {
+    let dir = temp_dir("faults-observer");
+    let model = small_model(&dir);
+    let text = without_service(&std::fs::read_to_string(repo_launch()).unwrap(), "logger");
+    let file = write_launch(&dir, "launch.toml", &text);
+    let run_dir = dir.join("run");
+    let args = run_args(&model, "lockstep", 3000);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut bg = Background::start(&file, &run_dir, &args);
+    assert!(bg.wait_for_line("episode started", Duration::from_secs(60)));
+    wait_for_tick(&bg.run_id(), 300, Duration::from_secs(60)).expect("tick 300");
+    let pid = wait_for_pid(&run_dir, "recorder");
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    let (code, _) = bg.wait_exit(Duration::from_secs(120));
+    assert_eq!(code, Some(0), "{:?}", bg.seen);
+    let summary = json(&run_dir.join("summary.json"));
+    assert_eq!(summary["ticks"], 3000);
+    assert_eq!(
+        summary["services"]["recorder"]["restarts"], 1,
+        "{}",
+        summary["services"]["recorder"]
+    );
+    for name in ["recording.mcap", "recording.1.mcap"] {
+        let bytes = std::fs::read(run_dir.join(name)).unwrap();
+        let states = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .filter(|m| m.as_ref().is_ok_and(|m| m.channel.topic == "state"))
+            .count();
+        assert!(states > 0, "{name}: no state");
+    }
+}

@@ -179,6 +179,7 @@ pub fn run_loaded(
     // none of an earlier run in a reused directory (a learner would resume that run's user,
     // flocking its position on the route).
     remove_journals(&run_dir, &services);
+    remove_recordings(&run_dir, say);
     for s in mpl_config::registry::BUILT_IN {
         for file in s.restart_files {
             let _ = std::fs::remove_file(mpl_config::run_dir::restart_file(&run_dir, file));
@@ -263,6 +264,33 @@ pub fn run_loaded(
         }
     }
     Ok(outcome.exit_code())
+}
+
+/// Removes the recordings an earlier run left in a reused run directory (`recording.mcap`,
+/// `recording.rrd`, those of restarted observers `recording.N.*`, a series' `mission-*`): the
+/// observers of this run write theirs, and a restarted one goes on in the next free name.
+fn remove_recordings(run_dir: &Path, say: impl Fn(&str)) {
+    let Ok(entries) = std::fs::read_dir(run_dir) else {
+        return;
+    };
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let ours = (name.starts_with("recording.") || name.starts_with("mission-"))
+            && (name.ends_with(".mcap") || name.ends_with(".rrd"));
+        if ours
+            && e.file_type().is_ok_and(|t| t.is_file())
+            && std::fs::remove_file(e.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    if removed > 0 {
+        say(&format!(
+            "removed {removed} recording(s) of an earlier run in {}",
+            run_dir.display()
+        ));
+    }
 }
 
 /// Removes the services' restart journals (they only serve restarts within one run).

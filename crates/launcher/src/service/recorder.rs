@@ -24,6 +24,20 @@ const POLL: Duration = Duration::from_micros(250);
 /// The recording's file name in the run directory.
 pub const FILE_NAME: &str = "recording.mcap";
 
+/// `dir/name`, or where a recorder before this one (restarted within the run) left that file,
+/// `dir/<stem>.1.<ext>`, `.2.`, ...: what it wrote stays.
+fn free_path(dir: &Path, name: &str) -> std::path::PathBuf {
+    let first = dir.join(name);
+    if !first.exists() {
+        return first;
+    }
+    let (stem, ext) = name.rsplit_once('.').unwrap_or((name, ""));
+    (1u32..)
+        .map(|n| dir.join(format!("{stem}.{n}.{ext}")))
+        .find(|p| !p.exists())
+        .unwrap_or(first)
+}
+
 /// One topic's deep subscriber and its counters.
 trait Tap {
     /// Writes the queued messages, at most one buffer's worth (so that one busy topic cannot
@@ -202,9 +216,10 @@ impl Files<'_> {
     /// starts with the scene and `e` itself.
     fn next_mission(&mut self, e: &Episode, taps: &[(Topic, Box<dyn Tap>)]) -> anyhow::Result<()> {
         let user = String::from_utf8_lossy(mpl_schema::trim_nul(&e.user_id)).into_owned();
-        let path = self
-            .run_dir
-            .join(mission_file_name(e.user_index, &user, "mcap"));
+        let path = free_path(
+            self.run_dir,
+            &mission_file_name(e.user_index, &user, "mcap"),
+        );
         let mut out = Writer::create(&path, self.run_id, &self.loaded.text, &self.loaded.base_dir)
             .with_context(|| format!("cannot start the recording {}", path.display()))?;
         let mut fields = BTreeMap::new();
@@ -289,7 +304,7 @@ fn drain_taps(
 
 /// Records until stopped, then finalises the file(s) and writes the recorder's report.
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
-    let path = run_dir.join(FILE_NAME);
+    let path = free_path(run_dir, FILE_NAME);
     // Before ready: an unwritable run directory stops the run at its start.
     let out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir)
         .with_context(|| format!("cannot start the recording {}", path.display()))?;
