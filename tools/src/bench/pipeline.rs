@@ -226,9 +226,9 @@ const NO_OBSERVERS: [&str; 4] = [
 
 /// `mpl bench lockstep`: ticks per second of lockstep runs without the observers (event
 /// wakeup, busy polling, event wakeup with the chain pinned, see [`pinned_chain`]) and with
-/// them as `file` lists them (event wakeup: the recorder and the logger, lossless by
-/// back-pressure), each beside `mpl simulate` of the same file measured in the same
-/// invocation (the ratio column), and the observers' row beside the first one.
+/// them as `file` lists them (event wakeup: the recorder and the logger, then the recorder
+/// alone; lossless by back-pressure), each beside `mpl simulate` of the same file measured in
+/// the same invocation (the ratio column), and the observers' rows beside the first one.
 pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow::Result<i32> {
     println!(
         "| robots | wakeup | ticks | ticks/s per run | median ticks/s | × simulate | e2e p50 µs (median run) |"
@@ -248,6 +248,11 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
             "event",
             "event, with the file's observers (recorder + logger, lossless)",
             vec![],
+        ),
+        (
+            "event",
+            "event, with the recorder only (lossless)",
+            vec!["--set".into(), "logger.enabled=false".into()],
         ),
         ("busy-poll", "busy-poll", off()),
     ];
@@ -302,11 +307,14 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
                 median / sim
             );
         }
-        observed.push((n, medians[1] / medians[0]));
+        observed.push((n, medians[1] / medians[0], medians[2] / medians[0]));
     }
     println!();
-    for (n, ratio) in observed {
-        println!("{n} robots: with the observers {ratio:.2}x the rate without them (event wakeup)");
+    for (n, both, recorder) in observed {
+        println!(
+            "{n} robots, event wakeup: with both observers {both:.2}x the rate without them, \
+             with the recorder only {recorder:.2}x"
+        );
     }
     println!("{}", machine.unwrap_or_default());
     Ok(0)
