@@ -84,6 +84,10 @@ pub struct Field {
     pub size: usize,
     /// Wire type.
     pub ty: Ty,
+    /// For an array of which only the first entries are in use: the `u32` field of the same
+    /// struct that counts them (`robots` of `State`: `n_robots`). Not part of the schema hash:
+    /// it says how to read the bytes, which it does not change.
+    pub count: Option<&'static str>,
 }
 
 /// The full layout of one struct.
@@ -127,13 +131,18 @@ pub trait Layout {
     fn layout() -> TypeLayout;
 }
 
-/// Implements [`Layout`] and [`FieldType`] for a `#[repr(C)]` struct from its field list.
+/// Implements [`Layout`] and [`FieldType`] for a `#[repr(C)]` struct from its field list; an
+/// array whose used length is a count field of the struct is written `robots[n_robots]` (the
+/// count must be a `u32` field: checked at compile time).
 #[macro_export]
 macro_rules! describe {
-    ($name:ident as $tname:literal { $($field:ident),* $(,)? }) => {
+    ($name:ident as $tname:literal { $($field:ident $([$count:ident])?),* $(,)? }) => {
         impl $crate::layout::Layout for $name {
             const TYPE_NAME: &'static str = $tname;
             fn layout() -> $crate::layout::TypeLayout {
+                $($(
+                    let _count_is_a_u32_field: fn(&$name) -> u32 = |s| s.$count;
+                )?)*
                 $crate::layout::TypeLayout {
                     name: stringify!($name),
                     type_name: $tname,
@@ -145,6 +154,7 @@ macro_rules! describe {
                             offset: core::mem::offset_of!($name, $field),
                             size: $crate::layout::Ty::size_of_field(|s: &$name| &s.$field),
                             ty: $crate::layout::Ty::of_field(|s: &$name| &s.$field),
+                            count: None $(.or(Some(stringify!($count))))?,
                         }
                     ),*],
                 }

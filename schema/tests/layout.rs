@@ -94,3 +94,43 @@ fn shipped_python_mirror_is_up_to_date() {
     let shipped = std::fs::read_to_string(path).expect("services/logger/mpl_schema.py exists");
     assert!(shipped == python::mirror(), "services/logger/mpl_schema.py is stale: run `mpl schema python --out services/logger/mpl_schema.py`");
 }
+
+/// The count fields of the layout: each on an array, naming a `u32` field of its own struct
+/// that comes before it, and every array that is used only in part has one.
+#[test]
+fn every_partly_used_array_names_the_field_that_counts_it() {
+    let mut counted = Vec::new();
+    for t in all_types() {
+        for (i, f) in t.fields.iter().enumerate() {
+            let Some(c) = f.count else { continue };
+            assert!(
+                matches!(f.ty, mpl_schema::Ty::Array(..)),
+                "{}.{}: a count on a field that is not an array",
+                t.name,
+                f.name
+            );
+            let counter = t.fields[..i].iter().find(|g| g.name == c);
+            assert_eq!(
+                counter.map(|g| &g.ty),
+                Some(&mpl_schema::Ty::U32),
+                "{}.{}: its count {c} is not a u32 field before it",
+                t.name,
+                f.name
+            );
+            counted.push(format!("{}.{}[{c}]", t.name, f.name));
+        }
+    }
+    assert_eq!(
+        counted,
+        [
+            "Scene.obstacles[n_obstacles]",
+            "Scene.targets[n_targets]",
+            "State.robots[n_robots]",
+            "Plan.waypoints[n_waypoints]",
+            "Plan.speed_limit[n_waypoints]",
+            "Plan.region_a[n_faces]",
+            "Plan.region_b[n_faces]",
+            "Command.v_desired[n_robots]",
+        ]
+    );
+}

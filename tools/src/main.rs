@@ -3,6 +3,7 @@
 
 mod bench;
 mod doctor;
+mod export;
 mod introspect;
 mod iris;
 mod latency;
@@ -62,6 +63,16 @@ enum Cmd {
         /// Run directory (default runs/<time>-<name>-replay).
         #[arg(long)]
         run_dir: Option<PathBuf>,
+    },
+    /// Write a recording as JSON messages with JSON Schemas (one per message type, from the
+    /// schema's layout) for Foxglove and other MCAP tools: times, sequence numbers and the
+    /// run's metadata as recorded.
+    Export {
+        /// The recording (`recording.mcap` of a run directory).
+        file: PathBuf,
+        /// The MCAP file to write (replaced if it exists; written whole or not at all).
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Run one pipeline service (started by `mpl launch`).
     Service {
@@ -249,6 +260,7 @@ fn main() -> ExitCode {
             only,
             run_dir,
         }),
+        Cmd::Export { file, out } => export::run(&file, &out),
         Cmd::Topics { run } => introspect::topics(run.as_deref()),
         Cmd::Echo { topic, count, run } => introspect::echo(&topic, count, run.as_deref()),
         Cmd::Hz {

@@ -105,21 +105,80 @@ pub fn temporary_for(path: &Path) -> PathBuf {
 /// the umask leaves, never through a link) and a rename; on failure the temporary file is
 /// removed and the OS error returned.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    let tmp = temporary_for(path);
-    // One left by an earlier process of the same id.
-    let _ = std::fs::remove_file(&tmp);
-    let written = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .mode(0o666)
-        .custom_flags(O_NOFOLLOW)
-        .open(&tmp)
-        .and_then(|mut file| file.write_all(bytes))
-        .and_then(|()| std::fs::rename(&tmp, path));
-    if written.is_err() {
+    let mut file = AtomicFile::create(path)?;
+    file.write_all(bytes)?;
+    file.commit()
+}
+
+/// A file written as [`write_atomic`] writes one, for output too large to hold in memory:
+/// the bytes go to the temporary file beside `path` ([`temporary_for`]), [`AtomicFile::commit`]
+/// renames it onto `path`, and dropping it uncommitted (an error on the way) removes it, so
+/// `path` is whole or untouched.
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<File>,
+}
+
+impl AtomicFile {
+    /// Creates the temporary file for `path` (anew, with the mode the umask leaves, never
+    /// through a link).
+    pub fn create(path: &Path) -> io::Result<Self> {
+        let tmp = temporary_for(path);
+        // One left by an earlier process of the same id.
         let _ = std::fs::remove_file(&tmp);
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o666)
+            .custom_flags(O_NOFOLLOW)
+            .open(&tmp)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            file: Some(file),
+        })
     }
-    written
+
+    /// The file that will appear.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Renames the temporary file onto the path (on failure it is removed).
+    pub fn commit(mut self) -> io::Result<()> {
+        drop(self.file.take());
+        std::fs::rename(&self.tmp, &self.path)
+        // Drop removes the temporary file when the rename failed (and finds none otherwise).
+    }
+
+    fn file(&mut self) -> io::Result<&mut File> {
+        self.file
+            .as_mut()
+            .ok_or_else(|| io::Error::other("the atomic file was already committed"))
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.file()?.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.file()?.flush()
+    }
+}
+
+impl io::Seek for AtomicFile {
+    fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
+        self.file()?.seek(pos)
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        drop(self.file.take());
+        let _ = std::fs::remove_file(&self.tmp);
+    }
 }
 
 /// `O_NOFOLLOW` of Linux (the same on every architecture it runs on).
@@ -147,6 +206,28 @@ mod tests {
             .collect();
         left.sort();
         assert_eq!(left, ["busy.json", "summary.json"]);
+    }
+
+    #[test]
+    fn an_atomic_file_dropped_uncommitted_leaves_the_old_file_untouched() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("export.mcap");
+        std::fs::write(&f, b"old").unwrap();
+        let mut a = AtomicFile::create(&f).unwrap();
+        a.write_all(b"half").unwrap();
+        assert_eq!(
+            std::fs::read(&f).unwrap(),
+            b"old",
+            "nothing seen before the commit"
+        );
+        drop(a);
+        assert_eq!(std::fs::read(&f).unwrap(), b"old");
+        let mut a = AtomicFile::create(&f).unwrap();
+        a.write_all(b"new").unwrap();
+        a.commit().unwrap();
+        assert_eq!(std::fs::read(&f).unwrap(), b"new");
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().collect();
+        assert_eq!(left.len(), 1, "no temporary file left");
     }
 
     #[test]

@@ -7,14 +7,25 @@
 //!   metadata `mpl.schema` (the schema hash) and `size` (bytes per message);
 //! - message: the payload bytes as they were in shared memory less their trailing zero bytes
 //!   (pad with zeros to the channel's `size` for the exact bytes); `log_time` = the
-//!   recorder's receive time and `publish_time` = the header's publish stamp (both
-//!   CLOCK_MONOTONIC ns); `sequence` = the header's sequence number;
-//! - metadata record [`LAUNCH_METADATA`]: the run id, the schema hash and the launch file as
-//!   used, so that a recording replays on its own;
+//!   recorder's receive time and `publish_time` = the header's publish stamp, both turned
+//!   from CLOCK_MONOTONIC into wall-clock ns since the Unix epoch with one offset measured
+//!   when the recorder starts ([`clock`]; the bytes keep the header's monotonic stamps);
+//!   `sequence` = the header's sequence number;
+//! - metadata record [`LAUNCH_METADATA`]: the run id, the schema hash, the launch file as
+//!   used, so that a recording replays on its own, and the clock offset
+//!   ([`CLOCK_OFFSET_KEY`]);
 //! - metadata records [`GAP_METADATA`]: where a publisher of a topic was restarted (its
 //!   sequence numbers start again), with the topic, source, last sequence seen before and
-//!   first after, and the receive time of the first message after.
+//!   first after, and the receive time of the first message after (`receive_ns`, monotonic,
+//!   and `log_time`, wall clock).
+//!
+//! [`export()`] rewrites a recording for tools that know nothing of MPL: JSON messages
+//! ([`json`]) with JSON Schemas ([`json_schema`]), both derived from the schema's layout.
 
+pub mod clock;
+mod export;
+pub mod json;
+mod jsonschema;
 mod reader;
 mod writer;
 
@@ -23,6 +34,9 @@ use std::fmt::Write as _;
 use mpl_schema::{all_types, Topic, TypeLayout};
 use thiserror::Error;
 
+pub use clock::WallClock;
+pub use export::{export, Exported, EXPORT_METADATA, JSON_ENCODING, JSON_SCHEMA_ENCODING};
+pub use jsonschema::{json_schema, schema_name};
 pub use reader::{Damage, DamageKind, End, Recorded, Recording, MAX_RECORDING_BYTES};
 pub use writer::Writer;
 
@@ -35,6 +49,9 @@ pub const MESSAGE_ENCODING: &str = "mpl-repr-c-trimmed";
 pub const LAUNCH_METADATA: &str = "mpl.run";
 /// Name of the metadata records that mark a restarted publisher (a gap in its stream).
 pub const GAP_METADATA: &str = "mpl.gap";
+/// Key of [`LAUNCH_METADATA`]: the offset realtime − monotonic (signed ns) that turned the
+/// monotonic stamps into the file's log and publish times.
+pub const CLOCK_OFFSET_KEY: &str = "clock_offset_ns";
 
 /// Errors of writing or reading a recording.
 #[derive(Debug, Error)]

@@ -10,7 +10,8 @@ use std::path::{Path, PathBuf};
 use mpl_schema::Topic;
 
 use super::{
-    schema_text, topic_layout, RecordError, GAP_METADATA, LAUNCH_METADATA, MESSAGE_ENCODING,
+    schema_text, topic_layout, RecordError, WallClock, CLOCK_OFFSET_KEY, EXPORT_METADATA,
+    GAP_METADATA, LAUNCH_METADATA, MESSAGE_ENCODING,
 };
 
 /// The largest recording [`Recording::open`] reads (it is read into memory whole): 4 GiB,
@@ -31,6 +32,14 @@ pub struct Recorded {
     pub tick: u64,
     /// The raw payload.
     pub data: Vec<u8>,
+    /// The MCAP sequence number (the header's, modulo 2^32).
+    pub sequence: u32,
+    /// The MCAP log time: when the recorder received it (wall clock, ns since the Unix epoch,
+    /// in a recording made since the recorder wrote [`CLOCK_OFFSET_KEY`]; CLOCK_MONOTONIC
+    /// before).
+    pub log_time: u64,
+    /// The MCAP publish time: the header's publish stamp, on the clock of `log_time`.
+    pub publish_time: u64,
 }
 
 /// How a damaged recording stops being readable.
@@ -147,6 +156,7 @@ impl Recording {
         })?;
         let mut meta = None;
         let mut gaps = Vec::new();
+        let mut exported = false;
         // A recording cut short (the recorder was killed) ends in a partial record: the scan
         // of the messages below says where.
         for record in reader.map_while(Result::ok) {
@@ -155,6 +165,8 @@ impl Recording {
                     meta = Some(m.metadata);
                 } else if m.name == GAP_METADATA {
                     gaps.push(m.metadata);
+                } else if m.name == EXPORT_METADATA {
+                    exported = true;
                 }
             }
         }
@@ -165,6 +177,15 @@ impl Recording {
                  damaged before it)"
             ),
         })?;
+        if exported {
+            return Err(RecordError::Foreign {
+                path: shown,
+                detail: format!(
+                    "an export of `mpl export` (JSON messages, '{EXPORT_METADATA}' metadata), \
+                     not a recording; use the recording.mcap of the run"
+                ),
+            });
+        }
         let theirs = meta.get("schema_hash").cloned().unwrap_or_default();
         if theirs != mpl_schema::schema_hash() {
             return Err(RecordError::Foreign {
@@ -223,6 +244,19 @@ impl Recording {
     /// The recorded run's id.
     pub fn run_id(&self) -> &str {
         self.meta.get("run_id").map(String::as_str).unwrap_or("")
+    }
+
+    /// The run's metadata ([`super::LAUNCH_METADATA`]) as recorded, every key.
+    pub fn metadata(&self) -> &BTreeMap<String, String> {
+        &self.meta
+    }
+
+    /// The clock of the log and publish times: their offset from CLOCK_MONOTONIC
+    /// ([`CLOCK_OFFSET_KEY`]); None for a recording of an older recorder, whose times are
+    /// CLOCK_MONOTONIC.
+    pub fn clock(&self) -> Option<WallClock> {
+        let offset = self.meta.get(CLOCK_OFFSET_KEY)?.parse().ok()?;
+        Some(WallClock::with_offset(offset))
     }
 
     /// The file.
@@ -306,7 +340,14 @@ impl Recording {
                 .get(..8)
                 .and_then(|b| b.try_into().ok())
                 .map_or(0, u64::from_le_bytes);
-            return Some(Ok(Recorded { topic, tick, data }));
+            return Some(Ok(Recorded {
+                topic,
+                tick,
+                data,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            }));
         })
     }
 }

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use mpl_schema::Topic;
 
 use super::{
-    schema_text, topic_layout, RecordError, LAUNCH_METADATA, MESSAGE_ENCODING, SCHEMA_ENCODING,
+    schema_text, topic_layout, RecordError, WallClock, CLOCK_OFFSET_KEY, LAUNCH_METADATA,
+    MESSAGE_ENCODING, SCHEMA_ENCODING,
 };
 
 /// Messages and bytes written for one topic.
@@ -26,16 +27,20 @@ pub struct Writer {
     inner: mcap::Writer<BufWriter<File>>,
     channels: BTreeMap<Topic, u16>,
     counts: BTreeMap<Topic, TopicCounts>,
+    clock: WallClock,
 }
 
 impl Writer {
     /// Creates `path` (replacing an old file) and writes the header, the run's metadata and a
     /// channel with its schema for every topic. Fails at once when the file cannot be created.
+    /// `clock` turns the CLOCK_MONOTONIC stamps given to [`Writer::write`] into the wall-clock
+    /// log and publish times of the file; its offset is in the run's metadata.
     pub fn create(
         path: &Path,
         run_id: &str,
         launch_text: &str,
         base_dir: &Path,
+        clock: WallClock,
     ) -> Result<Self, RecordError> {
         let file = File::create(path).map_err(|cause| RecordError::Io {
             path: path.display().to_string(),
@@ -60,6 +65,7 @@ impl Writer {
         );
         meta.insert("launch.toml".to_string(), launch_text.to_string());
         meta.insert("base_dir".to_string(), base_dir.display().to_string());
+        meta.insert(CLOCK_OFFSET_KEY.to_string(), clock.offset_ns().to_string());
         inner
             .write_metadata(&mcap::records::Metadata {
                 name: LAUNCH_METADATA.to_string(),
@@ -92,6 +98,7 @@ impl Writer {
             inner,
             channels,
             counts: BTreeMap::new(),
+            clock,
         })
     }
 
@@ -103,8 +110,9 @@ impl Writer {
     }
 
     /// Writes one message of `topic`: its raw bytes less their trailing zero bytes (a team
-    /// of 5 fills 1 % of a `State`; the reader restores them), its sequence number, its
-    /// publish stamp and the time it was received.
+    /// of 5 fills 1 % of a `State`; the reader restores them), its sequence number, and its
+    /// publish stamp and the time it was received (CLOCK_MONOTONIC, written as wall-clock
+    /// publish and log times; the bytes keep the header's stamps).
     pub fn write(
         &mut self,
         topic: Topic,
@@ -116,8 +124,8 @@ impl Writer {
         let header = mcap::records::MessageHeader {
             channel_id: self.channels[&topic],
             sequence: seq as u32,
-            log_time: receive_ns,
-            publish_time: publish_ns,
+            log_time: self.clock.wall_ns(receive_ns),
+            publish_time: self.clock.wall_ns(publish_ns),
         };
         self.inner
             .write_to_known_channel(&header, trimmed(bytes))
@@ -129,7 +137,8 @@ impl Writer {
     }
 
     /// Marks a gap: the publisher `source` of `topic` was restarted; before it the last
-    /// sequence seen was `last_seq`, after it `first_seq` arrived at `receive_ns`.
+    /// sequence seen was `last_seq`, after it `first_seq` arrived at `receive_ns`
+    /// (CLOCK_MONOTONIC; the mark holds it and its wall-clock `log_time`).
     pub fn mark_gap(
         &mut self,
         topic: Topic,
@@ -144,6 +153,10 @@ impl Writer {
         meta.insert("last_seq_before".to_string(), last_seq.to_string());
         meta.insert("first_seq_after".to_string(), first_seq.to_string());
         meta.insert("receive_ns".to_string(), receive_ns.to_string());
+        meta.insert(
+            "log_time".to_string(),
+            self.clock.wall_ns(receive_ns).to_string(),
+        );
         self.inner
             .write_metadata(&mcap::records::Metadata {
                 name: super::GAP_METADATA.to_string(),

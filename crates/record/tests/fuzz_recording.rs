@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use mpl_record::{DamageKind, RecordError, Recording, Writer};
+use mpl_record::{DamageKind, RecordError, Recording, WallClock, Writer};
 use mpl_schema::Topic;
 use proptest::prelude::*;
 
@@ -23,7 +23,9 @@ fn base() -> &'static [u8] {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("recording.mcap");
         let launch = include_str!("../../../launch.toml");
-        let mut w = Writer::create(&path, "fuzz-run", launch, Path::new("/nowhere")).unwrap();
+        let clock = WallClock::with_offset(0);
+        let mut w =
+            Writer::create(&path, "fuzz-run", launch, Path::new("/nowhere"), clock).unwrap();
         for tick in 0..=TICKS {
             for topic in [Topic::State, Topic::Command] {
                 let mut msg = vec![0u8; mpl_record::topic_layout(topic).size];

@@ -22,7 +22,7 @@ pub struct Command {
     pub v_desired: [[f64; 3]; MAX_ROBOTS],
 }
 
-describe!(Command as "mpl::Command" { header, n_robots, reserved, v_desired });
+describe!(Command as "mpl::Command" { header, n_robots, reserved, v_desired[n_robots] });
 message!(Command);
 
 impl Command {

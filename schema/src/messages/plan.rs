@@ -45,7 +45,8 @@ pub struct Plan {
 }
 
 describe!(Plan as "mpl::Plan" {
-    header, valid_from, n_waypoints, n_faces, waypoints, speed_limit, region_a, region_b,
+    header, valid_from, n_waypoints, n_faces, waypoints[n_waypoints], speed_limit[n_waypoints],
+    region_a[n_faces], region_b[n_faces],
     ellipsoid_center, ellipsoid_c, max_inner, max_safety, target, reserved
 });
 message!(Plan);

@@ -82,7 +82,8 @@ pub struct Scene {
     pub targets: [Target; MAX_TARGETS],
 }
 
-describe!(Scene as "mpl::Scene" { header, bounds, start, n_obstacles, n_targets, obstacles, targets });
+describe!(Scene as "mpl::Scene" { header, bounds, start, n_obstacles, n_targets, obstacles[n_obstacles],
+    targets[n_targets] });
 message!(Scene);
 
 impl Validate for Scene {

@@ -71,7 +71,7 @@ pub struct State {
     pub features: [f64; N_FEATURES],
 }
 
-describe!(State as "mpl::State" { header, sim_time, n_robots, collision_events, targets_visited, robots, behaviour, features });
+describe!(State as "mpl::State" { header, sim_time, n_robots, collision_events, targets_visited, robots[n_robots], behaviour, features });
 message!(State);
 
 impl State {

@@ -38,12 +38,14 @@ macro_rules! blob {
                             offset: 0,
                             size: h,
                             ty: Ty::Struct("Header"),
+                            count: None,
                         },
                         Field {
                             name: "data",
                             offset: h,
                             size: $bytes - h,
                             ty: Ty::Array(Box::new(Ty::U8), $bytes - h),
+                            count: None,
                         },
                     ],
                 }

@@ -1,11 +1,10 @@
 //! Introspection of a live run: `mpl topics`, `mpl echo`, `mpl hz`.
 
-mod render;
-
 use std::io::Write;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail};
+use mpl_record::json::{Renderer, Shape};
 use mpl_runtime::{run, RunSpec, Runtime, Wakeup};
 use mpl_schema::{
     Command, Episode, Health, Instruction, Message, Observed, Plan, Preference, Scene, State,
@@ -127,10 +126,11 @@ fn echo_typed<T: Message>(
     let mut sub = rt.subscriber_with_buffer::<T>(topic, mpl_runtime::settings(topic).max_buffer)?;
     let mut printed = 0;
     let mut out = std::io::stdout().lock();
+    let renderer = Renderer::new(Shape::Arrays);
     while count.is_none_or(|c| printed < c) {
         match rt.wait_for(&mut sub, None, |_| true) {
             Ok(m) => {
-                let line = render::render(topic.message_name(), m.bytes());
+                let line = renderer.render(topic.message_name(), m.bytes()).value;
                 match writeln!(out, "{line}").and_then(|()| out.flush()) {
                     Ok(()) => printed += 1,
                     // The reader went away (`mpl echo state | head`): stop as asked to.

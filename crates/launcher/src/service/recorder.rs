@@ -15,7 +15,7 @@ use mpl_schema::{
 use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
-use mpl_record::Writer;
+use mpl_record::{WallClock, Writer};
 
 /// Pause between two passes over the queues when all were empty.
 const POLL: Duration = Duration::from_micros(250);
@@ -142,7 +142,9 @@ fn open_taps(rt: &Runtime) -> anyhow::Result<Vec<(Topic, Box<dyn Tap>)>> {
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let path = run_dir.join(FILE_NAME);
     // Before ready: an unwritable run directory stops the run at its start.
-    let mut out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir)
+    // The file's log and publish times are wall clock: realtime − monotonic taken once here.
+    let clock = WallClock::measure(mpl_runtime::monotonic_ns);
+    let mut out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir, clock)
         .with_context(|| format!("cannot start the recording {}", path.display()))?;
     raise_priority();
     let mut rt = super::runtime(spec, "recorder")?;

@@ -99,6 +99,9 @@ mod tests {
             topic,
             tick,
             data: Vec::new(),
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
         }
     }
 
