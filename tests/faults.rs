@@ -338,7 +338,8 @@ fn every_service_killed_stopped_or_frozen_in_real_time_comes_back_and_the_run_co
 fn a_restart_is_marked_in_the_recording() {
     let dir = temp_dir("faults-recording");
     let model = model(&dir);
-    let text = std::fs::read_to_string(repo_launch()).unwrap() + "\n[services.recorder]\n";
+    // The default launch file lists the recorder (and the logger, not needed here).
+    let text = std::fs::read_to_string(repo_launch()).unwrap() + "\n[logger]\nenabled = false\n";
     let file = write_launch(&dir, "launch.toml", &text);
     let run_dir = dir.join("run");
     let args = run_args(&model, "lockstep", 1200);

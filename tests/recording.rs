@@ -38,12 +38,12 @@ fn py(code: &str, args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// The default launch file (no learner) with the recorder and, when asked, the logger.
+/// The default launch file (no learner), which lists the recorder and the logger, with the
+/// logger switched off unless asked for.
 fn launch_with(logger: bool) -> PathBuf {
     let mut text = std::fs::read_to_string(default_launch()).unwrap();
-    text.push_str("\n[services.recorder]\n");
-    if logger {
-        text.push_str("\n[services.logger]\n");
+    if !logger {
+        text.push_str("\n[logger]\nenabled = false\n");
     }
     write_launch(&temp_dir("rec-launch"), "launch.toml", &text)
 }

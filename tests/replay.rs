@@ -18,10 +18,11 @@ use common::*;
 /// Ticks of the recorded runs.
 const TICKS: u64 = 40;
 
-/// The default launch file (no learner) with the recorder, in `dir`, with `extra` appended.
+/// The default launch file (no learner; its recorder on, its logger off), in `dir`, with
+/// `extra` appended.
 fn recording_launch(dir: &Path, extra: &str) -> PathBuf {
     let mut text = std::fs::read_to_string(default_launch()).unwrap();
-    text.push_str("\n[services.recorder]\n");
+    text.push_str("\n[logger]\nenabled = false\n");
     text.push_str(extra);
     write_launch(dir, "launch.toml", &text)
 }
