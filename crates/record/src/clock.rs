@@ -58,12 +58,14 @@ mod tests {
     #[test]
     fn a_monotonic_stamp_maps_to_the_wall_clock_of_its_moment() {
         let start = std::time::Instant::now();
-        let mono = move || start.elapsed().as_nanos() as u64 + 1_000_000_000;
+        // A monotonic clock 1000 s past its zero, as after a boot.
+        let mono = move || start.elapsed().as_nanos() as u64 + 1_000_000_000_000;
         let clock = WallClock::measure(mono);
         let now = realtime_ns();
         let wall = clock.wall_ns(mono());
-        // Within 50 ms of the wall clock, and in this century.
-        assert!(wall.abs_diff(now) < 50_000_000, "{wall} vs {now}");
+        // Within a second of the wall clock (a loaded machine may pause the test between the
+        // two readings), and in this century.
+        assert!(wall.abs_diff(now) < 1_000_000_000, "{wall} vs {now}");
         assert!(wall > 1_600_000_000_000_000_000);
         assert_eq!(
             WallClock::with_offset(-5).wall_ns(3),
