@@ -16,7 +16,7 @@ use mpl_schema::{
 use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
-use mpl_record::Writer;
+use mpl_record::{WallClock, Writer};
 
 /// Pause between two passes over the queues when all were empty.
 const POLL: Duration = Duration::from_micros(250);
@@ -25,16 +25,17 @@ const POLL: Duration = Duration::from_micros(250);
 pub const FILE_NAME: &str = "recording.mcap";
 
 /// `dir/name`, or where a recorder before this one (restarted within the run) left that file,
-/// `dir/<stem>.1.<ext>`, `.2.`, ...: what it wrote stays.
+/// `dir/<stem>.1.<ext>`, `.2.`, ...: what it wrote stays. (The launcher removed an earlier
+/// run's files; something there that is not a file is no recording, and creating it fails.)
 fn free_path(dir: &Path, name: &str) -> std::path::PathBuf {
     let first = dir.join(name);
-    if !first.exists() {
+    if !first.is_file() {
         return first;
     }
     let (stem, ext) = name.rsplit_once('.').unwrap_or((name, ""));
     (1u32..)
         .map(|n| dir.join(format!("{stem}.{n}.{ext}")))
-        .find(|p| !p.exists())
+        .find(|p| !p.is_file())
         .unwrap_or(first)
 }
 
@@ -201,6 +202,8 @@ struct Files<'a> {
     run_dir: &'a Path,
     out: Writer,
     path: std::path::PathBuf,
+    /// The one offset of every file's wall-clock times.
+    clock: WallClock,
     /// Missions begun (their files).
     missions: u64,
     /// Which episode runs: a re-announced start is not a new mission.
@@ -220,8 +223,14 @@ impl Files<'_> {
             self.run_dir,
             &mission_file_name(e.user_index, &user, "mcap"),
         );
-        let mut out = Writer::create(&path, self.run_id, &self.loaded.text, &self.loaded.base_dir)
-            .with_context(|| format!("cannot start the recording {}", path.display()))?;
+        let mut out = Writer::create(
+            &path,
+            self.run_id,
+            &self.loaded.text,
+            &self.loaded.base_dir,
+            self.clock,
+        )
+        .with_context(|| format!("cannot start the recording {}", path.display()))?;
         let mut fields = BTreeMap::new();
         for (k, v) in [
             ("mission", self.missions.to_string()),
@@ -306,7 +315,9 @@ fn drain_taps(
 pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
     let path = free_path(run_dir, FILE_NAME);
     // Before ready: an unwritable run directory stops the run at its start.
-    let out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir)
+    // The file's log and publish times are wall clock: realtime − monotonic taken once here.
+    let clock = WallClock::measure(mpl_runtime::monotonic_ns);
+    let out = Writer::create(&path, &spec.run_id, &loaded.text, &loaded.base_dir, clock)
         .with_context(|| format!("cannot start the recording {}", path.display()))?;
     let series = *loaded.file.run.series.get_ref();
     let mut files = Files {
@@ -315,6 +326,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         run_dir,
         out,
         path,
+        clock,
         missions: 0,
         tracker: super::EpisodeTracker::default(),
         finished: Vec::new(),
