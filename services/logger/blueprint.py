@@ -20,7 +20,7 @@ def blueprint() -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.TextLogView(origin="supervisor", name="instructions and interventions"),
                 rrb.TimeSeriesView(origin="supervisor/intervening", name="intervening"),
-                rrb.TimeSeriesView(origin="events", name="collisions"),
+                rrb.TimeSeriesView(origin="events/collisions", name="collision events"),
                 rrb.TimeSeriesView(origin="latency", name="latency per hop (ms)"),
             ),
             column_shares=[3, 2, 2],

@@ -1,47 +1,98 @@
-"""What the logger writes to the recording, per message type: entities on the timelines
-`tick` and `sim_time`. One message at a time with `rr.log`, or a backlog of states at once
-with `rr.send_columns` (about 20 times faster)."""
+"""What the logger writes to a recording, per message type: entities on the timelines `tick`
+and `sim_time`. Everything but the site (static, logged as it comes) is buffered in columns
+(columns.py) and sent with `rr.send_columns` (`take`, `flush`)."""
 
-import ctypes
-import itertools
 import math
-from collections import deque
 
 import numpy as np
 import rerun as rr
 
-import mpl_schema as schema
 from blueprint import BEHAVIOURS
+from columns import Buffers, Ellipsoids, Scalars, Strips, Team, Texts
+from geometry import quaternion, region_edges
 
 TRAIL = 100  # positions kept per robot for its trail
+TRAIL_EVERY = 10  # a trail row every this many ticks (0.5 s at 20 Hz)
 TARGET_COLOURS = {1: (255, 200, 0), 2: (255, 60, 20)}  # victim, fire
+HOPS = ["state_to_command", "state_to_preference", "state_to_truth"]
 
 
-def _time(tick: int, sim_time: float | None = None):
-    rr.set_time("tick", sequence=int(tick))
-    if sim_time is not None:
-        rr.set_time("sim_time", duration=float(sim_time))
+def _per_behaviour(kind: str) -> list:
+    return [f"behaviour/{b}/{kind}" for b in BEHAVIOURS]
 
 
 class Content:
-    """Turns messages into rerun entities; remembers what trails and spans need."""
+    """Turns messages into rerun entities of the current recording (`begin`); remembers
+    what trails, collisions and intervention spans need."""
 
     def __init__(self, tick_s: float):
         self.tick_s = tick_s
-        self.trails: deque = deque(maxlen=TRAIL)
+        self.rows = 0  # states logged
+        self.repeated = 0  # states of a tick already logged (resent to a restarted peer)
+        self.scene_msg = None
+        self.rec = None
+        b = self.buffers = Buffers()
+        self.team = b.add("team", Team("world/robots", "world/robots/velocity"))
+        self.measured = b.add("measured", Scalars(_per_behaviour("measured")))
+        self.collision_count = b.add("collisions", Scalars(["events/collisions"]))
+        self.trail_rows = b.add("trails", Strips("world/robots/trails"))
+        self.pref = b.add("preference", Scalars(_per_behaviour("preference")))
+        self.h_star = b.add("truth", Scalars(_per_behaviour("truth")))
+        self.latency = {h: b.add(h, Scalars([f"latency/{h}"])) for h in HOPS}
+        self.ins = [b.add(f"ins-{x}", Scalars([e])) for x, e in zip(BEHAVIOURS, _per_behaviour("instruction"))]
+        self.intervening = b.add("intervening", Scalars(["supervisor/intervening"]))
+        self.ins_log = b.add("instructions", Texts("supervisor/instructions"))
+        self.spans = b.add("interventions", Texts("supervisor/interventions"))
+        self.events = b.add("events", Texts("supervisor/events"))
+        self.route = b.add("route", Strips("world/plan/route"))
+        self.region = b.add("region", Strips("world/plan/region"))
+        self.ellipsoid = b.add("ellipsoid", Ellipsoids("world/plan/ellipsoid"))
+        self._reset()
+
+    def _reset(self):
+        self.trail = None  # (TRAIL, n, 3) ring of positions
+        self.trail_len = 0
         self.collisions = 0
         self.intervening_since = None
-        self.rows = 0
+        self.last_tick = -1
 
     def sim_time(self, tick: int) -> float:
         return tick * self.tick_s
 
+    def begin(self, recording):
+        """Logs to `recording` from now on (what is buffered goes to the previous one: call
+        `flush` first); a new mission starts with fresh trails and spans, and the site."""
+        self.rec = recording
+        self._reset()
+        rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, recording=recording)
+        # What every row of an entity shares is logged once.
+        rr.log("world/robots", rr.Points3D.from_fields(radii=0.6, colors=(40, 120, 255)), static=True, recording=recording)
+        rr.log("world/plan/route", rr.LineStrips3D.from_fields(colors=(255, 140, 0)), static=True, recording=recording)
+        rr.log("world/plan/region", rr.LineStrips3D.from_fields(colors=(60, 160, 255)), static=True, recording=recording)
+        if self.scene_msg is not None:
+            self.scene(self.scene_msg)
+
+    def take(self) -> list:
+        """Every buffered row, as `send_columns` callables for the current recording."""
+        return self.buffers.take(self.rec)
+
+    def flush(self):
+        """Sends every buffered row to the current recording."""
+        for send in self.take():
+            send()
+
+    def buffered(self) -> int:
+        """States buffered, not yet sent."""
+        return len(self.team)
+
     # -- site ---------------------------------------------------------------------------
     def scene(self, m):
+        self.scene_msg = m
+        rec = self.rec
         b = list(m.bounds)
         corners = [[b[0], b[1], 0], [b[2], b[1], 0], [b[2], b[3], 0], [b[0], b[3], 0], [b[0], b[1], 0]]
-        rr.log("world/site/bounds", rr.LineStrips3D([corners]), static=True)
-        rr.log("world/site/start", rr.Points3D([list(m.start)], radii=2.0, colors=(80, 200, 80)), static=True)
+        rr.log("world/site/bounds", rr.LineStrips3D([corners]), static=True, recording=rec)
+        rr.log("world/site/start", rr.Points3D([list(m.start)], radii=2.0, colors=(80, 200, 80)), static=True, recording=rec)
         obs = m.obstacles[: m.n_obstacles]
         if obs:
             rr.log(
@@ -54,6 +105,7 @@ class Content:
                     fill_mode="solid",
                 ),
                 static=True,
+                recording=rec,
             )
         tg = m.targets[: m.n_targets]
         if tg:
@@ -66,190 +118,90 @@ class Content:
                     labels=["victim" if t.kind == 1 else "fire" for t in tg],
                 ),
                 static=True,
+                recording=rec,
             )
 
     # -- states -------------------------------------------------------------------------
-    def states(self, batch):
-        """Logs a list of states: per message when few, as columns when a backlog built."""
-        if len(batch) >= 8:
-            self._state_columns(batch)
-        else:
-            for m in batch:
-                self._state(m)
-        self.rows += len(batch)
-
-    def _robots(self, m):
-        """Positions and velocities of the robots in use (views of the message's bytes)."""
-        n = m.n_robots
-        width = ctypes.sizeof(schema.RobotState) // 8  # f64 slots per robot
-        r = np.frombuffer(m.robots, dtype=np.float64, count=n * width).reshape(n, width)
-        return r[:, 0:3].copy(), r[:, 3:6].copy()
-
-    def _state(self, m):
-        _time(m.header.tick, m.sim_time)
-        pos, vel = self._robots(m)
-        self.trails.append(pos)
-        rr.log("world/robots", rr.Points3D(pos, radii=0.6, colors=(40, 120, 255)))
-        rr.log("world/robots/velocity", rr.Arrows3D(origins=pos, vectors=vel))
-        rr.log("world/robots/trails", rr.LineStrips3D(np.stack(list(self.trails), axis=1)))
-        for i, b in enumerate(BEHAVIOURS):
-            rr.log(f"behaviour/{b}/measured", rr.Scalars(float(m.behaviour[i])))
-        self._collisions(m)
-
-    def _state_columns(self, batch):
-        ticks = np.array([m.header.tick for m in batch], dtype=np.int64)
-        times = np.array([m.sim_time for m in batch], dtype=np.float64)
-        index = [rr.TimeColumn("tick", sequence=ticks), rr.TimeColumn("sim_time", duration=times)]
-        robots = [self._robots(m) for m in batch]
-        lengths = [len(p) for p, _ in robots]
-        pos = np.concatenate([p for p, _ in robots])
-        vel = np.concatenate([v for _, v in robots])
-        rr.send_columns(
-            "world/robots",
-            indexes=index,
-            columns=rr.Points3D.columns(positions=pos, radii=np.full(len(pos), 0.6, dtype=np.float32)).partition(lengths),
-        )
-        rr.send_columns(
-            "world/robots/velocity",
-            indexes=index,
-            columns=rr.Arrows3D.columns(origins=pos, vectors=vel).partition(lengths),
-        )
-        beh = np.array([list(m.behaviour) for m in batch])
-        for i, b in enumerate(BEHAVIOURS):
-            rr.send_columns(f"behaviour/{b}/measured", indexes=index, columns=rr.Scalars.columns(scalars=beh[:, i]))
-        for p, _ in robots:
-            self.trails.append(p)
-        # The trail of the newest state, one row for the batch.
-        _time(batch[-1].header.tick, batch[-1].sim_time)
-        rr.log("world/robots/trails", rr.LineStrips3D(np.stack(list(self.trails), axis=1)))
-        for m in batch:
-            if m.collision_events != self.collisions:
-                self._collisions(m)
-
-    def _collisions(self, m):
+    def state(self, m):
+        """One state (transport.StateRow): a row of every per-tick entity; a state of a tick
+        already logged (a resend) is counted and skipped."""
+        k = m.header.tick
+        if k <= self.last_tick:
+            self.repeated += 1
+            return
+        self.last_tick = k
+        t = m.sim_time
+        self.team.add(k, t, m.pos, m.vel)
+        self.measured.add(k, t, m.behaviour)
+        self.collision_count.add(k, t, (m.collision_events,))
         if m.collision_events != self.collisions:
-            _time(m.header.tick, m.sim_time)
-            rr.log("events/collisions", rr.Scalars(float(m.collision_events)))
-            rr.log(
-                "supervisor/events",
-                rr.TextLog(f"tick {m.header.tick}: collision events {self.collisions} -> {m.collision_events}", level="WARN"),
-            )
+            self.events.add(k, t, f"tick {k}: collision events {self.collisions} -> {m.collision_events}", "WARN")
             self.collisions = m.collision_events
+        self._trail(k, t, m.pos)
+        self.rows += 1
+
+    def _trail(self, k: int, t: float, pos):
+        n = len(pos)
+        if self.trail is None or self.trail.shape[1] != n:
+            self.trail = np.zeros((TRAIL, n, 3))
+            self.trail_len = 0
+        self.trail[self.trail_len % TRAIL] = pos
+        self.trail_len += 1
+        if k % TRAIL_EVERY == 0:
+            i = self.trail_len % TRAIL
+            ring = np.concatenate([self.trail[i:], self.trail[:i]]) if self.trail_len >= TRAIL else self.trail[: self.trail_len]
+            self.trail_rows.add(k, t, np.ascontiguousarray(ring.transpose(1, 0, 2)))
 
     # -- the supervisor loop ------------------------------------------------------------
     def preference(self, m):
-        _time(m.header.tick, self.sim_time(m.header.tick))
-        for i, b in enumerate(BEHAVIOURS):
-            rr.log(f"behaviour/{b}/preference", rr.Scalars(float(m.h[i])))
+        k = m.header.tick
+        self.pref.add(k, self.sim_time(k), m.h)
         self._latency("state_to_preference", m)
 
     def truth(self, m):
-        _time(m.header.tick, self.sim_time(m.header.tick))
-        for i, b in enumerate(BEHAVIOURS):
-            rr.log(f"behaviour/{b}/truth", rr.Scalars(float(m.h_star[i])))
+        k = m.header.tick
+        self.h_star.add(k, self.sim_time(k), m.h_star)
         self._latency("state_to_truth", m)
 
     def command(self, m):
-        _time(m.header.tick, self.sim_time(m.header.tick))
         self._latency("state_to_command", m)
 
     def instruction(self, m):
         k = m.header.tick
-        _time(k, self.sim_time(k))
+        t = self.sim_time(k)
         ins = list(m.ins)
-        for i, b in enumerate(BEHAVIOURS):
+        for i, rows in enumerate(self.ins):
             if m.judged >> i & 1:
-                rr.log(f"behaviour/{b}/instruction", rr.Scalars(float(ins[i])))
+                rows.add(k, t, (ins[i],))
         words = ", ".join(f"{b} {'+' if v > 0 else ''}{v}" for b, v in zip(BEHAVIOURS, ins) if v)
-        rr.log(
-            "supervisor/instructions",
-            rr.TextLog(f"tick {k}: {words or 'fine'}", level="INFO" if m.intervening else "DEBUG"),
-        )
-        rr.log("supervisor/intervening", rr.Scalars(float(m.intervening)))
+        self.ins_log.add(k, t, f"tick {k}: {words or 'fine'}", "INFO" if m.intervening else "DEBUG")
+        self.intervening.add(k, t, (float(m.intervening),))
         if m.intervening and self.intervening_since is None:
             self.intervening_since = k
-            rr.log("supervisor/interventions", rr.TextLog(f"intervention starts at tick {k}", level="WARN"))
+            self.spans.add(k, t, f"intervention starts at tick {k}", "WARN")
         elif not m.intervening and self.intervening_since is not None:
             start, self.intervening_since = self.intervening_since, None
-            rr.log(
-                "supervisor/interventions",
-                rr.TextLog(
-                    f"intervention from tick {start} to {k}: {(k - start) * self.tick_s:.2f} s",
-                    level="WARN",
-                ),
-            )
-
-    def plan(self, m):
-        _time(m.header.tick, self.sim_time(m.header.tick))
-        w = [list(p) for p in m.waypoints[: m.n_waypoints]]
-        if w:
-            rr.log("world/plan/route", rr.LineStrips3D([w], colors=(255, 140, 0)))
-        edges = region_edges(
-            np.array([list(r) for r in m.region_a[: m.n_faces]]),
-            np.array(list(m.region_b[: m.n_faces])),
-        )
-        if edges:
-            rr.log("world/plan/region", rr.LineStrips3D(edges, colors=(60, 160, 255)))
-        c = np.array([list(r) for r in m.ellipsoid_c])
-        if np.all(np.isfinite(c)) and np.any(c):
-            # {C u + d : |u| <= 1}: the axes are C's left singular vectors, scaled.
-            u, s, _ = np.linalg.svd(c)
-            if np.linalg.det(u) < 0:
-                u[:, 2] = -u[:, 2]
-            rr.log(
-                "world/plan/ellipsoid",
-                rr.Ellipsoids3D(
-                    centers=[list(m.ellipsoid_center)],
-                    half_sizes=[list(s)],
-                    quaternions=[rr.Quaternion(xyzw=_quaternion(u))],
-                ),
-            )
+            self.spans.add(k, t, f"intervention from tick {start} to {k}: {(k - start) * self.tick_s:.2f} s", "WARN")
 
     def _latency(self, hop: str, m):
         ms = (m.header.publish_ns - m.header.origin_ns) / 1e6
         if math.isfinite(ms) and ms >= 0:
-            rr.log(f"latency/{hop}", rr.Scalars(ms))
+            self.latency[hop].add(m.header.tick, self.sim_time(m.header.tick), (ms,))
 
-
-# The most faces whose region is drawn (64 faces: about 0.1 s of numpy per plan).
-MAX_REGION_FACES = 64
-
-
-def region_edges(a, b, tol=1e-7):
-    """Edges of the bounded polytope {x : a x <= b} (IRIS region) as segments [[p, q], ...].
-
-    Vertices are the feasible intersections of three faces; two vertices are joined when
-    they share two faces. Empty when the polytope is empty, unbounded or degenerate, and
-    above MAX_REGION_FACES faces (the triples grow as n^3; the ellipsoid is still drawn).
-    """
-    n = len(b)
-    if n < 4 or n > MAX_REGION_FACES or a.shape != (n, 3) or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-        return []
-    tri = np.array(list(itertools.combinations(range(n), 3)))
-    scale = 1.0 + np.abs(b).max()
-    corners = []
-    for block in np.array_split(tri, max(1, len(tri) // 20000)):
-        m = a[block]
-        ok = np.abs(np.linalg.det(m)) > 1e-12
-        if not ok.any():
-            continue
-        v = np.linalg.solve(m[ok], b[block[ok]][..., None])[..., 0]
-        corners.append(v[np.all(v @ a.T <= b + tol * scale, axis=1)])
-    if not corners or sum(len(c) for c in corners) == 0:
-        return []
-    v = np.concatenate(corners)
-    # The same corner reached by several triples of faces counts once.
-    _, first = np.unique(np.round(v / (1e-6 * scale)), axis=0, return_index=True)
-    v = v[first]
-    active = (np.abs(v @ a.T - b) <= tol * scale).astype(np.int32)
-    shared = np.triu(active @ active.T >= 2, k=1)
-    return [[v[i].tolist(), v[j].tolist()] for i, j in np.argwhere(shared)]
-
-
-def _quaternion(r):
-    """xyzw of the rotation matrix r."""
-    w = math.sqrt(max(0.0, 1 + r[0, 0] + r[1, 1] + r[2, 2])) / 2
-    x = math.copysign(math.sqrt(max(0.0, 1 + r[0, 0] - r[1, 1] - r[2, 2])) / 2, r[2, 1] - r[1, 2])
-    y = math.copysign(math.sqrt(max(0.0, 1 - r[0, 0] + r[1, 1] - r[2, 2])) / 2, r[0, 2] - r[2, 0])
-    z = math.copysign(math.sqrt(max(0.0, 1 - r[0, 0] - r[1, 1] + r[2, 2])) / 2, r[1, 0] - r[0, 1])
-    return [x, y, z, w]
+    # -- plans (one a second) -----------------------------------------------------------
+    def plan(self, m):
+        k = m.header.tick
+        t = self.sim_time(k)
+        w = np.ctypeslib.as_array(m.waypoints)[: m.n_waypoints]
+        if len(w):
+            self.route.add(k, t, [w.copy()])
+        edges = region_edges(np.ctypeslib.as_array(m.region_a)[: m.n_faces], np.ctypeslib.as_array(m.region_b)[: m.n_faces])
+        if edges:
+            self.region.add(k, t, np.asarray(edges))
+        c = np.ctypeslib.as_array(m.ellipsoid_c)
+        if np.all(np.isfinite(c)) and np.any(c):
+            # {C u + d : |u| <= 1}: the axes are C's left singular vectors, scaled.
+            u, sv, _ = np.linalg.svd(c)
+            if np.linalg.det(u) < 0:
+                u[:, 2] = -u[:, 2]
+            self.ellipsoid.add(k, t, list(m.ellipsoid_center), sv, quaternion(u))

@@ -1,31 +1,41 @@
 """The MPL logger sidecar: subscribes to every topic of a run through iceoryx2 and writes
-`<run dir>/recording.rrd` with rerun, laid out by the shipped blueprint.
+`<run dir>/recording.rrd` with rerun, laid out by the shipped blueprint (in a series, one
+`mission-NNN-<user>.rrd` per mission); with `--serve` also serves it live.
 
 Started by `mpl service logger` (which `mpl launch` runs): it reports ready on `health` once
-every port is open and the recording file is created, drains everything pending on each
-wakeup, counts what its deep subscribers lost, and on SIGTERM/SIGINT flushes the recording
-and writes its report to `<run dir>/services/logger.json` (folded into summary.json)."""
+every port is open, the recording file is created (and the live view listens); it wakes on
+each state's publish notice, drains everything pending, acknowledges the newest state taken
+(lockstep: physics waits for that), buffers the rows and sends them to rerun in large column
+batches; on SIGTERM/SIGINT it flushes the recording and writes its report (counts, losses,
+time per stage) to `<run dir>/services/logger.json` (folded into summary.json)."""
 
 import argparse
 import json
 import os
 import signal
+import socket
 import sys
 import time
-
-import rerun as rr
+from collections import deque
 
 import mpl_schema as schema
 import transport
-from blueprint import blueprint
 from content import Content
+from recording import ADDRESS, Live, Recordings
 
-FILE_NAME = "recording.rrd"
-# Topics in the order they are drained on each wakeup (causes before effects).
-ORDER = [
-    "scene", "state", "plan", "preference", "command", "instruction", "truth", "episode", "health",
-    "observed",
-]
+# Topics in the order they are drained on each wakeup: `episode` first (everything published
+# before a mission's start is queued by then), then causes before effects. `health` and
+# `observed` (the observers' acknowledgements, which the logger publishes) are not logged.
+ORDER = ["episode", "scene", "state", "plan", "preference", "command", "instruction", "truth"]
+# What is kept of the large or merely timed messages (the rest is copied whole).
+EXTRACT = {
+    "state": transport.state_row,
+    "command": transport.header_only,
+}
+FLUSH_ROWS = 512  # states buffered before the rows go to rerun ...
+FLUSH_S = 0.5  # ... or this long after the first one was buffered
+WAIT_S = 0.002  # the longest wait for a state's publish notice
+EPISODE_START = 1
 
 stopping = False
 
@@ -33,6 +43,191 @@ stopping = False
 def _stop(_sig, _frame):
     global stopping
     stopping = True
+
+
+class Stages:
+    """CPU time of the logger's thread per stage of the loop (`time.thread_time`: what a
+    stage costs, not the time the scheduler gave others meanwhile), for the report; rerun's
+    own threads (encoding, compression, file writes) count only in the process total."""
+
+    def __init__(self):
+        self.s: dict = {}
+        self.calls: dict = {}
+
+    def add(self, name: str, since: float) -> float:
+        now = time.thread_time()
+        self.s[name] = self.s.get(name, 0.0) + now - since
+        self.calls[name] = self.calls.get(name, 0) + 1
+        return now
+
+    def report(self, states: int) -> dict:
+        per = max(states, 1)
+        return {
+            k: {"s": round(v, 4), "calls": self.calls[k], "us_per_state": round(v / per * 1e6, 2)}
+            for k, v in sorted(self.s.items(), key=lambda kv: -kv[1])
+        }
+
+
+class Logger:
+    """The loop's state: ports, the recordings, the content, the counters."""
+
+    def __init__(self, a, live):
+        self.a, self.live = a, live
+        settings = json.loads(a.settings)
+        node = transport.open_node(a.prefix, a.root)
+        ports = {t: transport.Port(node, t, settings[t]) for t in ORDER + ["health", "observed"]}
+        self.taps = {t: transport.Tap(ports[t]) for t in ORDER}
+        self.health = transport.Health(ports["health"], "logger")
+        # Lockstep back-pressure: physics waits for the acknowledgement of what was taken.
+        self.acks = transport.Publisher(ports["observed"], transport.SOURCE_LOGGER)
+        self.waker = transport.Waker(ports["state"], WAIT_S)
+        self.recordings = Recordings(a.run_dir, a.run_id, live)
+        self.content = Content(a.tick_s)
+        self.content.begin(self.recordings.open_run())
+        self.stages = Stages()
+        self.mission = None  # (user_id, user_index, seed, method) of the running mission
+        self.mission_since = 0  # publish stamp of its start
+        self.missions = 0
+        self.late = 0  # messages of a finished mission that came after the next one began
+        self.wakeups = self.largest_backlog = 0
+        self.first_buffered = None
+        self.outbox: deque = deque()  # send_columns calls of rows taken, made one a pass
+
+    def run(self):
+        """Until a stop is requested: drain, log, acknowledge, flush when due, wait."""
+        st = self.stages
+        while True:
+            last = stopping
+            t = time.thread_time()
+            pending = {}
+            for topic in ORDER:
+                pending[topic] = self.taps[topic].drain(EXTRACT.get(topic))
+                t = st.add("drain." + topic, t)
+            states = pending["state"]
+            if states:
+                self.largest_backlog = max(self.largest_backlog, len(states))
+            episodes = pending.pop("episode")
+            starts = [e for e in episodes if self._new_start(e)] if self.a.series else []
+            for e in starts:
+                cut = e.header.publish_ns
+                before = {k: [m for m in v if m.header.origin_ns < cut] for k, v in pending.items()}
+                pending = {k: [m for m in v if m.header.origin_ns >= cut] for k, v in pending.items()}
+                self._log(before)
+                self._begin_mission(e)
+            self._log(pending)
+            t = time.thread_time()
+            if states:
+                # Every topic was drained after the newest state: what was queued before it is in.
+                newest = states[-1].header
+                ack = schema.Observed()
+                ack.observer, ack.state_seq = transport.SOURCE_LOGGER, newest.seq
+                ack.lost = sum(tap.lost for tap in self.taps.values())
+                self.acks.send(ack, newest.tick, newest.origin_ns)
+                t = st.add("ack", t)
+            if self.content.buffered() and self.first_buffered is None:
+                self.first_buffered = time.monotonic()
+            if last:
+                self._flush()
+            elif not self.outbox and self._flush_due():
+                self.outbox.extend(self.content.take())
+                self.first_buffered = None
+                t = st.add("take", t)
+            self.wakeups += 1
+            self.health.beat_if_due(self.content.rows)
+            if self.live is not None:
+                self.live.check()
+            t = st.add("health", t)
+            if last:
+                return
+            if self.outbox:
+                # One send_columns call per pass: the queues are drained in between.
+                self.outbox.popleft()()
+                st.add("send", t)
+            else:
+                self.waker.wait()
+                st.add("wait", t)
+
+    def _new_start(self, e) -> bool:
+        if e.kind != EPISODE_START:
+            return False
+        key = (bytes(e.user_id), e.user_index, e.seed, e.method)
+        new = key != self.mission
+        self.mission = key
+        return new
+
+    def _log(self, pending: dict):
+        c, st = self.content, self.stages
+        for topic, msgs in pending.items():
+            if not msgs:
+                continue
+            t = time.thread_time()
+            if self.a.series and self.mission is not None and topic != "scene":
+                n = len(msgs)
+                msgs = [m for m in msgs if m.header.origin_ns >= self.mission_since]
+                self.late += n - len(msgs)
+            handler = getattr(c, topic)
+            for m in msgs:
+                handler(m)
+            st.add("content." + topic, t)
+
+    def _begin_mission(self, e):
+        """Finishes the current file and starts the mission's (`recording.py`)."""
+        self._flush()
+        user = bytes(e.user_id).rstrip(b"\0").decode("utf-8", "replace")
+        self.content.begin(self.recordings.open_mission(e.user_index, user))
+        self.mission_since = e.header.publish_ns
+        self.missions += 1
+
+    def _flush_due(self) -> bool:
+        n = self.content.buffered()
+        return n >= FLUSH_ROWS or (n > 0 and time.monotonic() - self.first_buffered >= FLUSH_S)
+
+    def _flush(self):
+        """Sends everything queued and buffered to the current recording now."""
+        t = time.thread_time()
+        while self.outbox:
+            self.outbox.popleft()()
+        self.content.flush()
+        self.first_buffered = None
+        self.stages.add("send", t)
+
+    def report(self, wall_s: float, cpu_s: float) -> dict:
+        c, taps = self.content, self.taps
+        b = c.buffers
+        return {
+            "service": "logger",
+            "file": self.recordings.files[0]["file"],
+            "recordings": self.recordings.files,
+            "missions": self.missions,
+            "states_logged": c.rows,
+            "states_repeated": c.repeated,
+            "messages_lost": sum(tap.lost for tap in taps.values()),
+            "messages_invalid": sum(tap.invalid for tap in taps.values()),
+            "late_for_mission": self.late,
+            "topics": {t: {"received": taps[t].received, "lost": taps[t].lost} for t in ORDER},
+            "wakeups": self.wakeups,
+            "largest_backlog": self.largest_backlog,
+            "flushes": b.flushes,
+            "send_columns_calls": b.calls,
+            "wall_s": round(wall_s, 3),
+            "cpu_s": round(cpu_s, 3),
+            "cpu_us_per_state": round(cpu_s / max(c.rows, 1) * 1e6, 1),
+            "stages": self.stages.report(c.rows),
+            "serve": None if self.live is None else {"grpc": self.live.grpc_url, "web": self.live.web_url},
+        }
+
+
+def _wait_listening(port: int, timeout_s: float = 20.0):
+    """Returns once ADDRESS:port accepts connections (the web viewer child is up)."""
+    end = time.monotonic() + timeout_s
+    while True:
+        try:
+            socket.create_connection((ADDRESS, port), timeout=0.2).close()
+            return
+        except OSError:
+            if time.monotonic() > end:
+                raise SystemExit(f"error: rerun's web viewer did not listen on {ADDRESS}:{port} within {timeout_s:.0f} s") from None
+            time.sleep(0.05)
 
 
 def main() -> int:
@@ -44,6 +239,10 @@ def main() -> int:
     ap.add_argument("--settings", required=True, help="JSON: topic settings of the runtime")
     ap.add_argument("--schema-hash", required=True)
     ap.add_argument("--tick-s", type=float, default=0.05)
+    ap.add_argument("--series", action="store_true", help="one file per mission (run.series)")
+    ap.add_argument("--serve", action="store_true", help="also serve the live view (logger.serve)")
+    ap.add_argument("--grpc-port", type=int, default=9876)
+    ap.add_argument("--web-port", type=int, default=9090)
     a = ap.parse_args()
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
@@ -54,83 +253,34 @@ def main() -> int:
             file=sys.stderr,
         )
         return 2
-    settings = json.loads(a.settings)
-    # A restarted logger keeps what its predecessor wrote and goes on in a new file.
-    path = os.path.join(a.run_dir, FILE_NAME)
-    n = 1
-    while os.path.exists(path) and os.path.getsize(path) > 0:
-        path = os.path.join(a.run_dir, f"recording.{n}.rrd")
-        n += 1
-    # Fail before ready when the run directory is not writable.
+    wall, cpu = time.monotonic(), time.process_time()
+    live = Live(a.grpc_port, a.web_port) if a.serve else None
     try:
-        with open(path, "wb"):
-            pass
-    except OSError as e:
-        print(f"error: cannot create the recording {path}: {e}", file=sys.stderr)
-        return 1
-    rr.init("mpl", recording_id=a.run_id, spawn=False)
-    rr.save(path, default_blueprint=blueprint())
-    rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-
-    node = transport.open_node(a.prefix, a.root)
-    ports = {t: transport.Port(node, t, settings[t]) for t in ORDER}
-    taps = {t: transport.Tap(ports[t]) for t in ORDER}
-    health = transport.Health(ports["health"], "logger")
-    # Lockstep back-pressure: physics waits for the acknowledgement of what was taken.
-    acks = transport.Publisher(ports["observed"], transport.SOURCE_LOGGER)
-    content = Content(a.tick_s)
-    health.send(transport.HEALTH_READY, 0)
-    print(f"logger: recording {path}", file=sys.stderr, flush=True)
-
-    stats = {"wakeups": 0, "column_batches": 0, "largest_backlog": 0}
-    while True:
-        last = stopping
-        got = 0
-        newest = None
-        for t in ORDER:
-            msgs = taps[t].drain()
-            if not msgs:
-                continue
-            got += len(msgs)
-            if t == "state":
-                stats["largest_backlog"] = max(stats["largest_backlog"], len(msgs))
-                stats["column_batches"] += len(msgs) >= 8
-                content.states(msgs)
-                newest = msgs[-1].header
-            elif t in ("episode", "health", "observed"):
-                continue
-            else:
-                handler = getattr(content, t)
-                for m in msgs:
-                    handler(m)
-        if newest is not None:
-            # Every topic was drained after the newest state: what was queued before it is in.
-            ack = schema.Observed()
-            ack.observer, ack.state_seq = transport.SOURCE_LOGGER, newest.seq
-            ack.lost = sum(tap.lost for tap in taps.values())
-            acks.send(ack, newest.tick, newest.origin_ns)
-        stats["wakeups"] += 1
-        health.beat_if_due(content.rows)
-        if last:
-            break
-        if not got:
-            time.sleep(0.002)
-    rr.disconnect()
-    report = {
-        "service": "logger",
-        "file": path,
-        "states_logged": content.rows,
-        "messages_lost": sum(tap.lost for tap in taps.values()),
-        "topics": {t: {"received": taps[t].received, "lost": taps[t].lost} for t in ORDER},
-        **stats,
-    }
+        lg = Logger(a, live)
+        if live is not None:
+            _wait_listening(a.web_port)
+            live.announce()
+        lg.health.send(transport.HEALTH_READY, 0)
+        lg.run()
+        lg.recordings.close()
+    finally:
+        if live is not None:
+            live.close()
+    report = lg.report(time.monotonic() - wall, time.process_time() - cpu)
     out = os.path.join(a.run_dir, "services", "logger.json")
     with open(out + ".tmp", "w") as f:
         json.dump(report, f, indent=2)
     os.replace(out + ".tmp", out)
-    health.send(transport.HEALTH_STOPPING, content.rows)
+    lg.health.send(transport.HEALTH_STOPPING, lg.content.rows)
     return 0
 
 
 if __name__ == "__main__":
+    profile = os.environ.get("MPL_LOGGER_PROFILE")
+    if profile:  # a developer's cProfile of the whole sidecar (docs/recording.md)
+        import cProfile
+
+        code = []
+        cProfile.runctx("code.append(main())", globals(), {"main": main, "code": code}, profile)
+        sys.exit(code[0] if code else 1)
     sys.exit(main())

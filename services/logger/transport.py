@@ -7,10 +7,12 @@ attribute included."""
 import ctypes
 import json
 import os
+import struct
 import sys
 import time
 
 import iceoryx2 as iox2
+import numpy as np
 
 import mpl_schema as schema
 
@@ -81,18 +83,26 @@ class Tap:
         self.last_seq = {}
         self.received = 0
         self.lost = 0
+        self.invalid = 0
 
-    def drain(self):
-        """Every queued message, copied out of shared memory, oldest first."""
+    def drain(self, extract=None):
+        """Every queued message, oldest first: copied out of shared memory whole, or what
+        `extract(address)` reads of it (an object with the message's `header`) before the
+        sample is released."""
         out = []
+        size = ctypes.sizeof(self.port.type)
         while True:
             sample = self.sub.receive()
             if sample is None:
                 return out
-            msg = self.port.type.from_buffer_copy(
-                ctypes.string_at(sample.payload_ptr, ctypes.sizeof(self.port.type))
-            )
+            if extract is None:
+                msg = self.port.type.from_buffer_copy(ctypes.string_at(sample.payload_ptr, size))
+            else:
+                msg = extract(sample.payload_ptr)
             sample.delete()
+            if msg is None:  # refused by `extract` (out of bounds): counted, never used
+                self.invalid += 1
+                continue
             h = msg.header
             last = self.last_seq.get(h.source)
             # From the first message seen of each source, as the recorder counts (what a
@@ -104,6 +114,71 @@ class Tap:
             self.last_seq[h.source] = h.seq
             self.received += 1
             out.append(msg)
+
+
+_HEADER_SIZE = ctypes.sizeof(schema.Header)
+
+
+class Headed:
+    """What the logger keeps of a message it only times: its header."""
+
+    __slots__ = ("header",)
+
+    def __init__(self, header):
+        self.header = header
+
+
+def header_only(address: int) -> Headed:
+    """The header of the message at `address`."""
+    return Headed(schema.Header.from_buffer_copy(ctypes.string_at(address, _HEADER_SIZE)))
+
+
+class StateRow:
+    """What the logger keeps of a `State`: header, sim time, counts, the robots' positions
+    and velocities (numpy (n, 3) each) and the measured behaviour (4 floats)."""
+
+    __slots__ = ("header", "sim_time", "n_robots", "collision_events", "pos", "vel", "behaviour")
+
+
+_ROBOTS = schema.State.robots.offset
+_BEHAVIOUR = schema.State.behaviour.offset
+_ROBOT_SLOTS = ctypes.sizeof(schema.RobotState) // 8  # f64 slots per robot
+_PREFIX = struct.Struct("=dII")  # sim_time, n_robots, collision_events after the header
+_MAX_ROBOTS = schema.MAX_ROBOTS
+
+
+def state_row(address: int) -> StateRow | None:
+    """The parts of the `State` at `address` the logger draws (only the robots in use are
+    read: a few hundred bytes of a 155,904-byte message); None when n_robots is out of
+    bounds."""
+    head = ctypes.string_at(address, _HEADER_SIZE + _PREFIX.size)
+    r = StateRow()
+    r.header = schema.Header.from_buffer_copy(head)
+    r.sim_time, n, r.collision_events = _PREFIX.unpack_from(head, _HEADER_SIZE)
+    if n > _MAX_ROBOTS:
+        return None
+    r.n_robots = n
+    robots = np.frombuffer(ctypes.string_at(address + _ROBOTS, n * _ROBOT_SLOTS * 8), dtype=np.float64)
+    robots = robots.reshape(n, _ROBOT_SLOTS)
+    r.pos, r.vel = robots[:, 0:3], robots[:, 3:6]
+    r.behaviour = np.frombuffer(ctypes.string_at(address + _BEHAVIOUR, 32), dtype=np.float64)
+    return r
+
+
+class Waker:
+    """Waits for a topic's publish notices (iceoryx2 event listener), at most `timeout_s`:
+    a publisher that does not notify (busy-poll wakeup) is still read every `timeout_s`."""
+
+    def __init__(self, port: Port, timeout_s: float):
+        self.listener = port.event.listener_builder().create()
+        self.timeout = iox2.Duration.from_secs_f64(timeout_s)
+
+    def wait(self) -> bool:
+        """True when woken by a notice (every pending one is consumed)."""
+        try:
+            return bool(self.listener.timed_wait(self.timeout))
+        except iox2.ListenerWaitError:  # a signal (SIGTERM: the stop) interrupted the wait
+            return False
 
 
 class Health:

@@ -7,7 +7,7 @@ use std::process::Command;
 use anyhow::{bail, Context};
 
 /// The sidecar's files, built into `mpl` so that the executable runs it from anywhere.
-pub const FILES: [(&str, &str); 6] = [
+pub const FILES: [(&str, &str); 9] = [
     (
         "logger.py",
         include_str!("../../../services/logger/logger.py"),
@@ -19,6 +19,18 @@ pub const FILES: [(&str, &str); 6] = [
     (
         "content.py",
         include_str!("../../../services/logger/content.py"),
+    ),
+    (
+        "columns.py",
+        include_str!("../../../services/logger/columns.py"),
+    ),
+    (
+        "geometry.py",
+        include_str!("../../../services/logger/geometry.py"),
+    ),
+    (
+        "recording.py",
+        include_str!("../../../services/logger/recording.py"),
     ),
     (
         "blueprint.py",
@@ -36,7 +48,7 @@ pub const FILES: [(&str, &str); 6] = [
 
 /// The pinned requirements.
 fn requirements() -> &'static str {
-    FILES[5].1
+    FILES[FILES.len() - 1].1
 }
 
 /// Writes the sidecar's Python files (the logger, the runtime's Python side `transport.py`,

@@ -86,6 +86,15 @@ pub(crate) fn start_all(
             }
             std::thread::sleep(Duration::from_millis(5));
         }
+        if services[i].name == "logger" && loaded.file.logger.serve {
+            // The sidecar reports ready once its gRPC server and web viewer listen.
+            say(&format!(
+                "live view: {} (rerun web viewer; gRPC rerun+http://{}:{}/proxy)",
+                loaded.file.logger.live_url(),
+                mpl_config::launch_file::LIVE_ADDRESS,
+                loaded.file.logger.grpc_port
+            ));
+        }
         let ready = services.iter().filter(|s| s.phase == Phase::Ready).count();
         if !chatty {
             continue;

@@ -31,7 +31,7 @@ pub use oracle::OracleSection;
 pub use order::start_order;
 pub use planner::PlannerSection;
 pub use preference::PreferenceSection;
-pub use recording::{LoggerSection, RecorderSection, ReplaySection};
+pub use recording::{LoggerSection, RecorderSection, ReplaySection, LIVE_ADDRESS};
 pub use scenario::ScenarioSection;
 
 /// The whole launch file.
@@ -526,6 +526,7 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
         ));
     }
     f.preference.validate(path, text)?;
+    f.logger.validate(path)?;
     if !f.services.keys().any(|k| k.get_ref() == "physics") {
         return Err(err(
             0..0,

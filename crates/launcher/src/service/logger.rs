@@ -18,7 +18,22 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         "the logger's Python environment {} is missing (mpl launch creates it)",
         sidecar::venv_dir().display()
     );
-    let app = sidecar::install_app()?;
+    // A developer's source folder (`MPL_LOGGER_APP`), else the files built into `mpl`.
+    let app = match std::env::var_os("MPL_LOGGER_APP") {
+        Some(dir) => std::path::PathBuf::from(dir),
+        None => sidecar::install_app()?,
+    };
+    let series = *loaded.file.run.series.get_ref();
+    let l = &loaded.file.logger;
+    let serve = l.serve.then(|| {
+        [
+            "--serve".to_string(),
+            "--grpc-port".into(),
+            l.grpc_port.to_string(),
+            "--web-port".into(),
+            l.web_port.to_string(),
+        ]
+    });
     let err = std::process::Command::new(&python)
         .arg(app.join("logger.py"))
         .arg("--run-dir")
@@ -35,6 +50,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         .arg(mpl_schema::schema_hash())
         .arg("--tick-s")
         .arg(loaded.file.run.tick_s.get_ref().to_string())
+        .args(series.then_some("--series"))
+        .args(serve.into_iter().flatten())
         .env("PYTHONUNBUFFERED", "1")
         .exec();
     Err(err).with_context(|| format!("starting {}", python.display()))
