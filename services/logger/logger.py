@@ -134,7 +134,7 @@ class Logger:
                 t = st.add("take", t)
             self.wakeups += 1
             self.health.beat_if_due(self.content.rows)
-            if self.live is not None:
+            if self.live is not None and not stopping:
                 self.live.check()
             t = st.add("health", t)
             if last:

@@ -80,6 +80,8 @@ class Live:
         self.viewer = subprocess.Popen(
             [viewer, "--serve-web", "--bind", ADDRESS, "--web-viewer-port", str(web_port), self.grpc_url],
             stdin=subprocess.DEVNULL,
+            # Its own process group: the launcher's stop signal is the logger's to handle.
+            start_new_session=True,
             preexec_fn=_die_with_parent,
         )
 

@@ -122,6 +122,12 @@ pub fn run_loaded(
         (false, true) => Some("the {python} nodes"),
         (false, false) => None,
     };
+    if loaded.has("logger") {
+        if let Err(e) = sidecar::live_ports_free(&loaded.file.logger) {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
+    }
     if let Some(who) = python_users {
         if let Err(e) = sidecar::ensure_venv() {
             eprintln!("error: {who}: {e:#}");

@@ -185,3 +185,24 @@ pub fn ensure_venv() -> anyhow::Result<()> {
     eprintln!("[mpl] the logger's Python environment is ready");
     Ok(())
 }
+
+/// With `logger.serve`, both ports of the live view can be bound on 127.0.0.1 (checked again
+/// by the sidecar before it reports ready); the error names the key.
+pub fn live_ports_free(l: &mpl_config::launch_file::LoggerSection) -> Result<(), String> {
+    if !l.serve {
+        return Ok(());
+    }
+    let address = mpl_config::launch_file::LIVE_ADDRESS;
+    for (key, port) in [
+        ("logger.grpc_port", l.grpc_port),
+        ("logger.web_port", l.web_port),
+    ] {
+        if let Err(e) = std::net::TcpListener::bind((address, port)) {
+            return Err(format!(
+                "{key} = {port}: {address}:{port} cannot be bound ({e}); another viewer or run \
+                 serves there: choose another port (--set {key}=N)"
+            ));
+        }
+    }
+    Ok(())
+}
