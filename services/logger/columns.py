@@ -6,7 +6,10 @@ the logger makes one at a time between its passes (so that no pass holds the pip
 long), `flush` sends them at once."""
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
+
+_STRIP_TYPE = rr.components.LineStrip3DBatch._ARROW_DATATYPE
 
 
 class Rows:
@@ -133,7 +136,8 @@ class Team(Rows):
 
 
 class Strips(Rows):
-    """`LineStrips3D` rows of one entity: each row an `(n, length, 3)` array (n strips)."""
+    """`LineStrips3D` rows of one entity: each row an `(n, length, 3)` array (n strips of
+    the same length)."""
 
     def __init__(self, entity: str):
         super().__init__()
@@ -145,17 +149,25 @@ class Strips(Rows):
         self.rows.append(strips)
 
     def _sends(self, index, recording) -> list:
-        strips = [s for row in self.rows for s in row]
-        lengths = [len(r) for r in self.rows]
+        rows = self.rows
         entity = self.entity
-        return [
-            lambda: rr.send_columns(
+
+        def send():
+            # The strips as one Arrow array (rerun converts a list of arrays strip by strip,
+            # about 15 times slower).
+            points = np.concatenate([r.reshape(-1, 3) for r in rows]).astype(np.float32)
+            ends = np.cumsum([r.shape[1] for r in rows for _ in range(r.shape[0])], dtype=np.int32)
+            offsets = pa.array(np.concatenate([[0], ends]).astype(np.int32))
+            flat = pa.FixedSizeListArray.from_arrays(pa.array(points.ravel()), 3)
+            strips = pa.ListArray.from_arrays(offsets, flat).cast(_STRIP_TYPE)
+            rr.send_columns(
                 entity,
                 indexes=index,
-                columns=rr.LineStrips3D.columns(strips=strips).partition(lengths),
+                columns=rr.LineStrips3D.columns(strips=strips).partition([len(r) for r in rows]),
                 recording=recording,
             )
-        ]
+
+        return [send]
 
     def _clear(self):
         super()._clear()

@@ -194,10 +194,10 @@ class Content:
         t = self.sim_time(k)
         w = np.ctypeslib.as_array(m.waypoints)[: m.n_waypoints]
         if len(w):
-            self.route.add(k, t, [w.copy()])
+            self.route.add(k, t, w[None].copy())
         edges = region_edges(np.ctypeslib.as_array(m.region_a)[: m.n_faces], np.ctypeslib.as_array(m.region_b)[: m.n_faces])
-        if edges:
-            self.region.add(k, t, np.asarray(edges))
+        if len(edges):
+            self.region.add(k, t, edges)
         c = np.ctypeslib.as_array(m.ellipsoid_c)
         if np.all(np.isfinite(c)) and np.any(c):
             # {C u + d : |u| <= 1}: the axes are C's left singular vectors, scaled.

@@ -34,7 +34,8 @@ EXTRACT = {
 }
 FLUSH_ROWS = 512  # states buffered before the rows go to rerun ...
 FLUSH_S = 0.5  # ... or this long after the first one was buffered
-WAIT_S = 0.002  # the longest wait for a state's publish notice
+WAIT_S = 0.002  # the longest wait for a state's publish notice when idle
+SETTLE_S = 0.001  # the sleep after a pass that took states
 EPISODE_START = 1
 
 stopping = False
@@ -69,7 +70,12 @@ class Stages:
 
 
 class Logger:
-    """The loop's state: ports, the recordings, the content, the counters."""
+    """The loop's state: ports, the recordings, the content, the counters.
+
+    Stages of a pass (CPU time in the report): `drain` (take every pending message out of
+    shared memory), `log` (turn them into buffered rows), `ack` (acknowledge the newest
+    state), `take` (hand the buffered rows over as send_columns calls), `send` (one such
+    call), `wait` (sleep or wait for a notice)."""
 
     def __init__(self, a, live):
         self.a, self.live = a, live
@@ -99,10 +105,8 @@ class Logger:
         while True:
             last = stopping
             t = time.thread_time()
-            pending = {}
-            for topic in ORDER:
-                pending[topic] = self.taps[topic].drain(EXTRACT.get(topic))
-                t = st.add("drain." + topic, t)
+            pending = {topic: self.taps[topic].drain(EXTRACT.get(topic)) for topic in ORDER}
+            t = st.add("drain", t)
             states = pending["state"]
             if states:
                 self.largest_backlog = max(self.largest_backlog, len(states))
@@ -115,7 +119,7 @@ class Logger:
                 self._log(before)
                 self._begin_mission(e)
             self._log(pending)
-            t = time.thread_time()
+            t = st.add("log", t)
             if states:
                 # Every topic was drained after the newest state: what was queued before it is in.
                 newest = states[-1].header
@@ -136,13 +140,17 @@ class Logger:
             self.health.beat_if_due(self.content.rows)
             if self.live is not None and not stopping:
                 self.live.check()
-            t = st.add("health", t)
             if last:
                 return
             if self.outbox:
                 # One send_columns call per pass: the queues are drained in between.
                 self.outbox.popleft()()
                 st.add("send", t)
+            elif states:
+                # Busy (lockstep at full speed): a short sleep gathers a few states per pass
+                # (measured: fewer, fuller passes leave the pipeline more of the CPUs).
+                time.sleep(SETTLE_S)
+                st.add("wait", t)
             else:
                 self.waker.wait()
                 st.add("wait", t)
@@ -156,11 +164,10 @@ class Logger:
         return new
 
     def _log(self, pending: dict):
-        c, st = self.content, self.stages
+        c = self.content
         for topic, msgs in pending.items():
             if not msgs:
                 continue
-            t = time.thread_time()
             if self.a.series and self.mission is not None and topic != "scene":
                 n = len(msgs)
                 msgs = [m for m in msgs if m.header.origin_ns >= self.mission_since]
@@ -168,7 +175,6 @@ class Logger:
             handler = getattr(c, topic)
             for m in msgs:
                 handler(m)
-            st.add("content." + topic, t)
 
     def _begin_mission(self, e):
         """Finishes the current file and starts the mission's (`recording.py`)."""
