@@ -38,12 +38,21 @@ fn py(code: &str, args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// The default launch file (no learner) with the recorder and, when asked, the logger.
+#[path = "recording/logger.rs"]
+mod logger;
+
+/// The default launch file (no learner; it lists the recorder and the logger) without the
+/// logger unless asked.
 fn launch_with(logger: bool) -> PathBuf {
     let mut text = std::fs::read_to_string(default_launch()).unwrap();
-    text.push_str("\n[services.recorder]\n");
-    if logger {
-        text.push_str("\n[services.logger]\n");
+    assert!(text.contains("\n[services.recorder]\n") && text.contains("\n[services.logger]\n"));
+    if !logger {
+        let start = text.find("\n[services.logger]\n").unwrap() + 1;
+        let end = text[start..]
+            .find("\n[services.")
+            .map(|i| start + i + 1)
+            .unwrap_or(text.len());
+        text.replace_range(start..end, "");
     }
     write_launch(&temp_dir("rec-launch"), "launch.toml", &text)
 }
@@ -240,17 +249,20 @@ fn the_rrd_of_a_short_run_verifies_and_has_one_row_per_logged_tick() {
     let logger = &summary["services"]["logger"]["report"];
     let logged = logger["states_logged"].as_u64().unwrap();
     assert!(logged > 0);
-    assert_eq!(got["rows"]["/world/robots"], logged, "{got}");
+    // Rows on the tick timeline (the points' radius and colour are one static row).
+    assert_eq!(got["ticks"]["/world/robots"][0], logged, "{got}");
     assert_eq!(
         got["ticks"]["/world/robots"][0], got["ticks"]["/world/robots"][1],
         "one row per tick"
     );
     assert_eq!(
-        logged + logger["topics"]["state"]["lost"].as_u64().unwrap(),
+        logged
+            + logger["states_repeated"].as_u64().unwrap()
+            + logger["topics"]["state"]["lost"].as_u64().unwrap(),
         201 + summary["services"]["physics"]["report"]["states_resent"]
             .as_u64()
             .unwrap(),
-        "every state logged or counted as lost"
+        "every state logged, repeated (a resend) or counted as lost"
     );
     for e in [
         "/world/robots/velocity",
@@ -268,7 +280,15 @@ fn the_rrd_of_a_short_run_verifies_and_has_one_row_per_logged_tick() {
 
 #[test]
 fn a_killed_logger_leaves_a_readable_recording_and_the_run_goes_on() {
-    let file = launch_with(true);
+    // Never restarted (the shipped launch file restarts it on failure): the run goes on
+    // without it.
+    let text = std::fs::read_to_string(launch_with(true)).unwrap();
+    let text = text.replace(
+        "[services.logger]\nrestart = \"on-failure\"",
+        "[services.logger]\nrestart = \"never\"",
+    );
+    assert!(text.contains("[services.logger]\nrestart = \"never\""));
+    let file = write_launch(&temp_dir("kill-logger-launch"), "launch.toml", &text);
     let run_dir = temp_dir("kill-logger").join("run");
     let mut bg = Background::start(
         &file,
