@@ -7,7 +7,7 @@ use std::process::Command;
 use anyhow::{bail, Context};
 
 /// The sidecar's files, built into `mpl` so that the executable runs it from anywhere.
-pub const FILES: [(&str, &str); 6] = [
+pub const FILES: [(&str, &str); 9] = [
     (
         "logger.py",
         include_str!("../../../services/logger/logger.py"),
@@ -19,6 +19,18 @@ pub const FILES: [(&str, &str); 6] = [
     (
         "content.py",
         include_str!("../../../services/logger/content.py"),
+    ),
+    (
+        "columns.py",
+        include_str!("../../../services/logger/columns.py"),
+    ),
+    (
+        "geometry.py",
+        include_str!("../../../services/logger/geometry.py"),
+    ),
+    (
+        "recording.py",
+        include_str!("../../../services/logger/recording.py"),
     ),
     (
         "blueprint.py",
@@ -36,7 +48,7 @@ pub const FILES: [(&str, &str); 6] = [
 
 /// The pinned requirements.
 fn requirements() -> &'static str {
-    FILES[5].1
+    FILES[FILES.len() - 1].1
 }
 
 /// Writes the sidecar's Python files (the logger, the runtime's Python side `transport.py`,
@@ -171,5 +183,26 @@ pub fn ensure_venv() -> anyhow::Result<()> {
         );
     }
     eprintln!("[mpl] the logger's Python environment is ready");
+    Ok(())
+}
+
+/// With `logger.serve`, both ports of the live view can be bound on 127.0.0.1 (checked again
+/// by the sidecar before it reports ready); the error names the key.
+pub fn live_ports_free(l: &mpl_config::launch_file::LoggerSection) -> Result<(), String> {
+    if !l.serve {
+        return Ok(());
+    }
+    let address = mpl_config::launch_file::LIVE_ADDRESS;
+    for (key, port) in [
+        ("logger.grpc_port", l.grpc_port),
+        ("logger.web_port", l.web_port),
+    ] {
+        if let Err(e) = std::net::TcpListener::bind((address, port)) {
+            return Err(format!(
+                "{key} = {port}: {address}:{port} cannot be bound ({e}); another viewer or run \
+                 serves there: choose another port (--set {key}=N)"
+            ));
+        }
+    }
     Ok(())
 }

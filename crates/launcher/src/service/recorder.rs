@@ -180,7 +180,8 @@ fn open_taps(rt: &Runtime) -> anyhow::Result<Vec<(Topic, Box<dyn Tap>)>> {
 }
 
 /// The name of a mission's file in a series: `mission-<user index, 3 digits>-<user id>.mcap`,
-/// the id's characters other than ASCII letters, digits, `-`, `_` and `.` written as `_`.
+/// the id's characters other than ASCII letters, digits, `-`, `_` and `.` written as `_` (an
+/// empty id as `_`), as the logger names its `.rrd`.
 pub fn mission_file_name(user_index: u64, user_id: &str, extension: &str) -> String {
     let id: String = user_id
         .chars()
@@ -192,6 +193,7 @@ pub fn mission_file_name(user_index: u64, user_id: &str, extension: &str) -> Str
             }
         })
         .collect();
+    let id = if id.is_empty() { "_".to_string() } else { id };
     format!("mission-{user_index:03}-{id}.{extension}")
 }
 
