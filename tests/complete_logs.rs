@@ -261,5 +261,11 @@ fn eval_record_keeps_one_complete_recording_per_mission() {
         assert_eq!(state["n"].as_u64().unwrap(), ticks.len() as u64);
         seq_next += ticks.len() as u64;
         assert!(seen["ticks"]["scene"].is_array(), "each file has the scene");
+        // The logger's file of the mission, named alike.
+        let rrd = run_dir.join(format!("mission-{i:03}-{user}.rrd"));
+        assert!(rrd.is_file(), "{}", rrd.display());
     }
+    let logger = json(&run_dir.join("services").join("logger.json"));
+    assert_eq!(logger["messages_lost"], 0, "{logger}");
+    assert_eq!(logger["missions"], 2, "{logger}");
 }

@@ -18,8 +18,10 @@ use serde_json::json;
 use mpl_config::launch_file::Loaded;
 use mpl_record::{WallClock, Writer};
 
-/// Pause between two passes over the queues when all were empty.
+/// Pause between two passes over the queues when all were empty (real time).
 const POLL: Duration = Duration::from_micros(250);
+/// The same in lockstep, where the observer gate keeps what a longer pause would let pile up.
+const LOCKSTEP_POLL: Duration = Duration::from_millis(1);
 
 /// The recording's file name in the run directory.
 pub const FILE_NAME: &str = "recording.mcap";
@@ -334,7 +336,17 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         finished: Vec::new(),
         totals: BTreeMap::new(),
     };
-    raise_priority();
+    // In lockstep the back-pressure keeps every message: the recorder runs at normal
+    // priority and takes fuller passes, leaving the pipeline the CPU (measured: 2,800 ->
+    // 3,300 ticks/s with both observers, docs/recording.md). In real time nothing waits for
+    // it, so it drains promptly at raised priority.
+    let lockstep = loaded.file.run.mode == mpl_config::launch_file::Mode::Lockstep;
+    let poll = if lockstep {
+        LOCKSTEP_POLL
+    } else {
+        raise_priority();
+        POLL
+    };
     let mut rt = super::runtime(spec, "recorder")?;
     let mut taps = open_taps(&rt)?;
     let mut episodes = typed_tap::<Episode>(&rt, Topic::Episode)?;
@@ -395,7 +407,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 // A short sleep, not an event wait: the recorder drains nine topics, and a
                 // nanosleep of a SCHED_FIFO task wakes on time where an event wait on one
                 // topic can oversleep by a timer tick (4 ms here, 30 ticks of a fast run).
-                std::thread::sleep(POLL);
+                std::thread::sleep(poll);
             }
         }
     })();
