@@ -31,7 +31,7 @@ pub const fn settings(topic: Topic) -> TopicSettings {
         max_publishers: 2,
         max_subscribers: 8,
         max_nodes: 16,
-        max_buffer: 16,
+        max_buffer: 32,
         pipeline_buffer: 4,
         history: 1,
         safe_overflow: true,
@@ -81,8 +81,10 @@ pub const fn settings(topic: Topic) -> TopicSettings {
 /// listed observer has acknowledged (`observed`) the state `s - OBSERVER_WINDOW` or a later
 /// one. An observer is then at most this many states behind, and at most about as many
 /// messages of any per-tick topic wait in its buffer, which holds `max_buffer` (checked below):
-/// nothing is overwritten before it has taken it.
-pub const OBSERVER_WINDOW: u64 = 8;
+/// nothing is overwritten before it has taken it. (16 rather than 8, with buffers of 32 rather
+/// than 16: the observers take fuller passes and physics waits less; measured with both
+/// observers 0.45x -> 0.56x the rate without them, docs/perf-log/2026-12-22-issue-20-complete-logs.md.)
+pub const OBSERVER_WINDOW: u64 = 16;
 
 // Every topic a tick may publish on holds two windows (a tick's answers arrive after its state).
 const _: () = {
