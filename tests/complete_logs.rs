@@ -41,24 +41,8 @@ print(json.dumps({
 }))
 "#;
 
-fn python() -> String {
-    std::env::var("MPL_RECORDING_PYTHON").expect(
-        "MPL_RECORDING_PYTHON: a Python with the mcap package (tools/test sets it to .venv)",
-    )
-}
-
 fn sequences(mcap: &Path) -> serde_json::Value {
-    let out = std::process::Command::new(python())
-        .args(["-c", MCAP_SEQUENCES])
-        .arg(mcap)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    py(MCAP_SEQUENCES, &[mcap.to_str().unwrap()])
 }
 
 fn stderr(out: &std::process::Output) -> String {

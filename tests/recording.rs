@@ -14,30 +14,6 @@ use std::time::Duration;
 
 use common::*;
 
-/// The interpreter with `mcap`, `rerun-sdk` and `iceoryx2` (tools/test sets it).
-fn python() -> PathBuf {
-    PathBuf::from(std::env::var("MPL_RECORDING_PYTHON").expect(
-        "MPL_RECORDING_PYTHON is not set: run the tests with tools/test, which creates the \
-         Python environment these checks read recordings with",
-    ))
-}
-
-/// Runs a Python snippet with `args`; returns its standard output parsed as JSON.
-fn py(code: &str, args: &[&str]) -> serde_json::Value {
-    let out = Command::new(python())
-        .arg("-c")
-        .arg(code)
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "python failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
-
 #[path = "recording/logger.rs"]
 mod logger;
 

@@ -68,6 +68,30 @@ pub fn default_launch() -> PathBuf {
     write_launch(&dir, "launch.toml", &text)
 }
 
+/// The interpreter with `mcap`, `jsonschema`, `rerun-sdk` and `iceoryx2` (tools/test sets it).
+pub fn python() -> PathBuf {
+    PathBuf::from(std::env::var("MPL_RECORDING_PYTHON").expect(
+        "MPL_RECORDING_PYTHON is not set: run the tests with tools/test, which creates the \
+         Python environment these checks read recordings with",
+    ))
+}
+
+/// Runs a Python snippet with `args`; returns its standard output parsed as JSON.
+pub fn py(code: &str, args: &[&str]) -> serde_json::Value {
+    let out = std::process::Command::new(python())
+        .arg("-c")
+        .arg(code)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 /// A small MAML model for the learner in `dir` (the default one takes minutes to train).
 pub fn small_model(dir: &Path) -> PathBuf {
     let out = dir.join("maml.safetensors");
