@@ -338,8 +338,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     };
     // In lockstep the back-pressure keeps every message: the recorder runs at normal
     // priority and takes fuller passes, leaving the pipeline the CPU (measured: 2,800 ->
-    // 3,300 ticks/s with both observers, docs/recording.md). In real time nothing waits for
-    // it, so it drains promptly at raised priority.
+    // 3,300 ticks/s with both observers, docs/perf-log/2026-12-22-issue-20-complete-logs.md).
+    // In real time nothing waits for it, so it drains promptly at raised priority.
     let lockstep = loaded.file.run.mode == mpl_config::launch_file::Mode::Lockstep;
     let poll = if lockstep {
         LOCKSTEP_POLL
