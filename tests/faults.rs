@@ -10,7 +10,7 @@
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -317,26 +317,38 @@ fn every_service_killed_stopped_or_frozen_in_real_time_comes_back_and_the_run_co
     matrix("realtime", 1000);
 }
 
-/// A physics killed mid-run with the recorder on: the recording stays readable to its end and
-/// marks where physics' publishers restarted.
-#[test]
-fn a_restart_is_marked_in_the_recording() {
-    let dir = temp_dir("faults-recording");
+/// A lockstep run of `ticks` of the repository's launch file with its recorder (the logger,
+/// not needed, left out) in which `service` is SIGKILLed once physics has reached tick `at`;
+/// checks that the run completes and returns its run directory and summary.
+fn kill_in_recorded_run(
+    tag: &str,
+    service: &str,
+    ticks: u64,
+    at: u64,
+) -> (PathBuf, serde_json::Value) {
+    let dir = temp_dir(tag);
     let model = small_model(&dir);
-    // The repository's launch file lists the recorder (and the logger, not needed here).
     let text = without_service(&std::fs::read_to_string(repo_launch()).unwrap(), "logger");
     let file = write_launch(&dir, "launch.toml", &text);
     let run_dir = dir.join("run");
-    let args = run_args(&model, "lockstep", 1200);
+    let args = run_args(&model, "lockstep", ticks);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let mut bg = Background::start(&file, &run_dir, &args);
     assert!(bg.wait_for_line("episode started", Duration::from_secs(60)));
-    wait_for_tick(&bg.run_id(), 400, Duration::from_secs(60)).expect("tick 400");
-    let pid = wait_for_pid(&run_dir, "physics");
+    wait_for_tick(&bg.run_id(), at, Duration::from_secs(60)).unwrap_or_else(|| panic!("tick {at}"));
+    let pid = wait_for_pid(&run_dir, service);
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     let (code, _) = bg.wait_exit(Duration::from_secs(120));
     assert_eq!(code, Some(0), "{:?}", bg.seen);
     let summary = json(&run_dir.join("summary.json"));
+    (run_dir, summary)
+}
+
+/// A physics killed mid-run with the recorder on: the recording stays readable to its end and
+/// marks where physics' publishers restarted.
+#[test]
+fn a_restart_is_marked_in_the_recording() {
+    let (run_dir, summary) = kill_in_recorded_run("faults-recording", "physics", 1200, 400);
     let recorder = &summary["services"]["recorder"]["report"];
     assert!(
         recorder["topics"]["state"]["publisher_restarts"].as_u64() >= Some(1),
@@ -371,21 +383,7 @@ fn a_restart_is_marked_in_the_recording() {
 /// recordings stay, the second in `recording.1.mcap`.
 #[test]
 fn a_killed_recorder_comes_back_without_holding_the_lockstep_run() {
-    let dir = temp_dir("faults-observer");
-    let model = small_model(&dir);
-    let text = without_service(&std::fs::read_to_string(repo_launch()).unwrap(), "logger");
-    let file = write_launch(&dir, "launch.toml", &text);
-    let run_dir = dir.join("run");
-    let args = run_args(&model, "lockstep", 3000);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let mut bg = Background::start(&file, &run_dir, &args);
-    assert!(bg.wait_for_line("episode started", Duration::from_secs(60)));
-    wait_for_tick(&bg.run_id(), 300, Duration::from_secs(60)).expect("tick 300");
-    let pid = wait_for_pid(&run_dir, "recorder");
-    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
-    let (code, _) = bg.wait_exit(Duration::from_secs(120));
-    assert_eq!(code, Some(0), "{:?}", bg.seen);
-    let summary = json(&run_dir.join("summary.json"));
+    let (run_dir, summary) = kill_in_recorded_run("faults-observer", "recorder", 3000, 300);
     assert_eq!(summary["ticks"], 3000);
     assert_eq!(
         summary["services"]["recorder"]["restarts"], 1,

@@ -254,16 +254,16 @@ pub fn run_loaded(
     // nor replayed.
     for k in &kept {
         match k.lost {
-            0 => say(&format!(
+            Some(0) => say(&format!(
                 "{}: {} complete, nothing lost",
                 k.name,
                 k.file.as_deref().unwrap_or("its file")
             )),
-            u64::MAX => crate::say(&format!(
+            None => crate::say(&format!(
                 "{} left no report: what it lost is unknown (logs/{}.log)",
                 k.name, k.name
             )),
-            n => crate::say(&format!(
+            Some(n) => crate::say(&format!(
                 "{} lost {n} messages (services/{}.json has them per topic)",
                 k.name, k.name
             )),

@@ -31,8 +31,9 @@ pub struct Kept {
     pub name: &'static str,
     /// Its file (the first one of the run), if it reported one.
     pub file: Option<String>,
-    /// Messages it lost (gaps in the sequence numbers it received).
-    pub lost: u64,
+    /// Messages it lost (gaps in the sequence numbers it received); `None`: it left no
+    /// report (it died before writing one), so what it lost is unknown.
+    pub lost: Option<u64>,
 }
 
 /// The observers' losses, for `summary.json` and the end-of-run line.
@@ -45,9 +46,7 @@ fn kept(run_dir: &Path, loaded: &Loaded) -> Vec<Kept> {
             Kept {
                 name,
                 file: r["file"].as_str().map(str::to_string),
-                // No report (the observer died before writing it): its losses are unknown,
-                // which is said as the whole run lost.
-                lost: r["messages_lost"].as_u64().unwrap_or(u64::MAX),
+                lost: r["messages_lost"].as_u64(),
             }
         })
         .collect()
@@ -148,10 +147,9 @@ pub fn write(
     summary["observers"] = kept
         .iter()
         .map(|k| {
-            let lost = (k.lost != u64::MAX).then_some(k.lost);
             (
                 k.name.to_string(),
-                json!({"file": k.file, "messages_lost": lost}),
+                json!({"file": k.file, "messages_lost": k.lost}),
             )
         })
         .collect::<serde_json::Map<_, _>>()

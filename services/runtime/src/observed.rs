@@ -25,8 +25,7 @@ struct Watched {
     /// Sequence number of the newest state it acknowledged (the latest notice, not the
     /// largest: a restarted state publisher counts from 0 again).
     acked: Option<u64>,
-    /// Sequence number of the newest episode notice it acknowledged (`None`: none taken, so
-    /// it holds nothing of an earlier mission).
+    /// Sequence number of the newest episode notice it acknowledged (`None`: none taken).
     episode: Option<u64>,
     /// The launcher dropped it: nobody waits for it any more.
     dropped: bool,
@@ -73,28 +72,37 @@ impl ObserverGate {
 
     /// Waits until the state of sequence number `seq` may be published: every observer not
     /// dropped has acknowledged `seq - OBSERVER_WINDOW` or a later state. Heartbeats flow
-    /// while it waits; a stop request ends the wait with [`WaitError::Shutdown`].
-    pub fn admit(&mut self, rt: &mut Runtime, seq: u64) -> Result<(), WaitError> {
+    /// while it waits; false: a stop was requested meanwhile.
+    pub fn admit(&mut self, rt: &mut Runtime, seq: u64) -> Result<bool, RuntimeError> {
         self.next = seq;
         self.wait(rt, |g| g.open(seq))
     }
 
     /// In a series, before the first state of the mission that the episode notice of
     /// sequence number `episode_seq` began: waits until every observer not dropped has taken
-    /// that notice (or has taken no episode notice at all, so holds nothing of an earlier
-    /// mission).
-    pub fn admit_mission(&mut self, rt: &mut Runtime, episode_seq: u64) -> Result<(), WaitError> {
+    /// that notice or a later one (a restarted observer gets the running episode announced
+    /// again). False: a stop was requested meanwhile.
+    pub fn admit_mission(
+        &mut self,
+        rt: &mut Runtime,
+        episode_seq: u64,
+    ) -> Result<bool, RuntimeError> {
         self.wait(rt, |g| {
             g.watched
                 .iter()
-                .all(|w| w.dropped || w.episode.is_none_or(|e| e >= episode_seq))
+                .all(|w| w.dropped || w.episode.is_some_and(|e| e >= episode_seq))
         })
     }
 
-    fn wait(&mut self, rt: &mut Runtime, open: impl Fn(&Self) -> bool) -> Result<(), WaitError> {
+    /// Waits until `open`; false: a stop was requested first.
+    fn wait(
+        &mut self,
+        rt: &mut Runtime,
+        open: impl Fn(&Self) -> bool,
+    ) -> Result<bool, RuntimeError> {
         self.take_notices()?;
         if open(self) {
-            return Ok(());
+            return Ok(true);
         }
         let start = Instant::now();
         self.stats.waits += 1;
@@ -102,11 +110,14 @@ impl ObserverGate {
             match rt.wait_for(&mut self.sub, Some(Duration::from_millis(100)), |_| true) {
                 Ok(m) => self.note(&m),
                 Err(WaitError::Timeout { .. }) => {}
-                Err(e) => break Err(e),
+                Err(WaitError::Shutdown) => break Ok(false),
+                Err(WaitError::Runtime(e)) => break Err(e),
             }
-            self.take_notices()?;
+            if let Err(e) = self.take_notices() {
+                break Err(e);
+            }
             if open(self) {
-                break Ok(());
+                break Ok(true);
             }
         };
         self.stats.waited_s += start.elapsed().as_secs_f64();

@@ -38,10 +38,8 @@ fn publish_state_admitted(
     world: &World,
 ) -> anyhow::Result<bool> {
     if let Some(gate) = &mut out.gate {
-        match gate.admit(rt, out.state.sent()) {
-            Ok(()) => {}
-            Err(WaitError::Shutdown) => return Ok(false),
-            Err(e) => return Err(e.into()),
+        if !gate.admit(rt, out.state.sent())? {
+            return Ok(false);
         }
     }
     publish_state(out, world)?;
@@ -389,10 +387,8 @@ fn series(
         // The observers keep a file per mission: they first take the notice (and with it
         // everything of the mission before).
         if let Some(gate) = &mut states.gate {
-            match gate.admit_mission(rt, notice) {
-                Ok(()) => {}
-                Err(WaitError::Shutdown) => return Ok(()),
-                Err(e) => return Err(e.into()),
+            if !gate.admit_mission(rt, notice)? {
+                return Ok(());
             }
         }
         lockstep(rt, world, states, peers, horizon, hold, c)?;

@@ -302,12 +302,10 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 if rt.stop_requested() {
                     return Ok(false);
                 }
+                // The state publisher's sequence numbers count the states sent.
                 if let Some(g) = gate.as_mut() {
-                    // The state publisher's sequence numbers count the states sent.
-                    match g.admit(&mut rt, states) {
-                        Ok(()) => {}
-                        Err(WaitError::Shutdown) => return Ok(false),
-                        Err(e) => return Err(e.into()),
+                    if !g.admit(&mut rt, states)? {
+                        return Ok(false);
                     }
                 }
                 states += 1;
