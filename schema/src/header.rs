@@ -67,11 +67,13 @@ pub enum SourceId {
     User = 9,
     /// The recorder (MCAP).
     Recorder = 10,
+    /// The supervisor's console (a person's instructions).
+    Console = 11,
 }
 
 impl SourceId {
     /// Every source, in id order.
-    pub const ALL: [SourceId; 10] = [
+    pub const ALL: [SourceId; 11] = [
         SourceId::Physics,
         SourceId::Planner,
         SourceId::Flocking,
@@ -82,6 +84,7 @@ impl SourceId {
         SourceId::Logger,
         SourceId::User,
         SourceId::Recorder,
+        SourceId::Console,
     ];
 
     /// The source with this wire value, if any.
@@ -105,6 +108,7 @@ impl SourceId {
             SourceId::Logger => "logger",
             SourceId::User => "user",
             SourceId::Recorder => "recorder",
+            SourceId::Console => "console",
         }
     }
 

@@ -27,7 +27,7 @@ pub struct BuiltIn {
 }
 
 /// Every built-in service, in its natural start order.
-pub const BUILT_IN: [BuiltIn; 7] = [
+pub const BUILT_IN: [BuiltIn; 8] = [
     BuiltIn {
         name: "physics",
         source: SourceId::Physics,
@@ -70,6 +70,15 @@ pub const BUILT_IN: [BuiltIn; 7] = [
         about: "the simulated supervisor: h* every tick, an instruction every period",
         inputs: &[Topic::State, Topic::Preference, Topic::Episode],
         outputs: &[Topic::Instruction, Topic::Truth],
+        observer: false,
+        restart_files: &[],
+    },
+    BuiltIn {
+        name: "console",
+        source: SourceId::Console,
+        about: "the supervisor's web console: a person's instruction every period",
+        inputs: &[Topic::State, Topic::Scene, Topic::Plan, Topic::Preference],
+        outputs: &[Topic::Instruction],
         observer: false,
         restart_files: &[],
     },
@@ -143,6 +152,10 @@ mod tests {
                 .collect();
             match FROM_THE_LAUNCHER.contains(&t) || FROM_THE_OBSERVERS.contains(&t) {
                 true => assert!(publishers.is_empty(), "{t:?}: {publishers:?}"),
+                // The supervisor: simulated or a person (a launch file runs one of them).
+                false if t == Topic::Instruction => {
+                    assert_eq!(publishers, ["oracle", "console"])
+                }
                 false => assert_eq!(publishers.len(), 1, "{t:?}: {publishers:?}"),
             }
         }

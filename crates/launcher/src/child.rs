@@ -65,6 +65,8 @@ pub struct Supervised {
     pub invalid: [u64; TOPIC_COUNT],
     /// The topic the running process waited on at its last health notice.
     pub waiting: Option<Topic>,
+    /// At its last health notice the running process waited for a person's answer.
+    pub waits_for_person: bool,
 }
 
 /// One failure of a service during a run and what the launcher did about it.
@@ -102,6 +104,7 @@ impl Supervised {
             received: [0; TOPIC_COUNT],
             invalid: [0; TOPIC_COUNT],
             waiting: None,
+            waits_for_person: false,
         }
     }
 
@@ -174,6 +177,7 @@ impl Supervised {
         self.received = [0; TOPIC_COUNT];
         self.invalid = [0; TOPIC_COUNT];
         self.waiting = None;
+        self.waits_for_person = false;
         Ok(())
     }
 

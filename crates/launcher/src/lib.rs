@@ -128,6 +128,17 @@ pub fn run_loaded(
             return Ok(2);
         }
     }
+    if loaded.has("console") {
+        let c = &loaded.file.console;
+        if let Err(e) = std::net::TcpListener::bind((c.bind, c.port)) {
+            eprintln!(
+                "error: the console cannot listen on {}:{} ({e}); is another run's console \
+                 still open? Choose another port with --set console.port=N",
+                c.bind, c.port
+            );
+            return Ok(2);
+        }
+    }
     if let Some(who) = python_users {
         if let Err(e) = sidecar::ensure_venv() {
             eprintln!("error: {who}: {e:#}");
@@ -186,6 +197,17 @@ pub fn run_loaded(
     // flocking its position on the route).
     remove_journals(&run_dir, &services);
     remove_recordings(&run_dir, say);
+    if loaded.has("console") {
+        // The run's token, read by the console (and by a restarted one: the URL stays).
+        let token = match &loaded.file.console.token {
+            Some(t) => t.get_ref().clone(),
+            None => mpl_console::access::new_token(),
+        };
+        mpl_config::run_dir::write_atomic(
+            &mpl_config::run_dir::restart_file(&run_dir, service::console::TOKEN_FILE),
+            token.as_bytes(),
+        )?;
+    }
     for s in mpl_config::registry::BUILT_IN {
         for file in s.restart_files {
             let _ = std::fs::remove_file(mpl_config::run_dir::restart_file(&run_dir, file));

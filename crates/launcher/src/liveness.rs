@@ -189,10 +189,17 @@ impl Liveness {
         // Between missions physics waits for the next episode; while a service (re)starts,
         // its restart is what the run waits for (bounded by run.ready_timeout_s).
         let between = physics.waiting == Some(Topic::Episode);
+        // A person takes the time they need to answer (the console in lockstep).
+        let person = services.iter().any(|s| s.waits_for_person);
         let restarting = services
             .iter()
             .any(|s| matches!(s.phase, Phase::Starting | Phase::Backoff(_)));
-        if !self.lockstep || between || restarting || self.physics_tick != Some(physics.ticks) {
+        if !self.lockstep
+            || between
+            || person
+            || restarting
+            || self.physics_tick != Some(physics.ticks)
+        {
             self.physics_tick = Some(physics.ticks);
             self.progress = now;
             if self.lockstep {

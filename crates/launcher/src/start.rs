@@ -29,6 +29,7 @@ pub(crate) fn drain_health(
         s.received = h.received;
         s.invalid = h.invalid;
         s.waiting = h.waiting_topic();
+        s.waits_for_person = h.waits_for_person();
         if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting
         {
             s.phase = Phase::Ready;
@@ -95,6 +96,9 @@ pub(crate) fn start_all(
                 loaded.file.logger.grpc_port
             ));
         }
+        if services[i].name == "console" {
+            console_ready(loaded, run_dir);
+        }
         let ready = services.iter().filter(|s| s.phase == Phase::Ready).count();
         if !chatty {
             continue;
@@ -105,4 +109,20 @@ pub(crate) fn start_all(
         }
     }
     Ok(())
+}
+
+/// Prints where the person supervises: the console's URL with the run's token, and its keys.
+fn console_ready(loaded: &Loaded, run_dir: &Path) {
+    let path = mpl_config::run_dir::restart_file(run_dir, crate::service::console::TOKEN_FILE);
+    let token = std::fs::read_to_string(path).unwrap_or_default();
+    let c = &loaded.file.console;
+    let remote = match c.bind.is_loopback() {
+        true => String::new(),
+        false => format!(
+            " (listening on {}: from another machine use this host's address)",
+            c.bind
+        ),
+    };
+    say(&format!("console: {}{remote}", c.url(token.trim())));
+    say("console keys: A/Q inner distance less/more, S/W height, D/E speed, F/R safety distance; Enter sends (lockstep)");
 }

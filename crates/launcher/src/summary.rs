@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use mpl_runtime::RunSpec;
+use mpl_schema::Topic;
 use serde_json::{json, Value};
 
 use super::child::Supervised;
@@ -124,18 +125,34 @@ pub fn write(
     if !physics["mission"].is_null() {
         summary["mission"] = physics["mission"].clone();
     }
+    // The interventions of the supervisor who instructed: a person at the console, or the
+    // oracle; a shadow oracle's (what it would have instructed) beside a person's.
+    let interventions = |r: &Value| {
+        json!({
+            "user": r["user"]["id"],
+            "count": r["interventions"],
+            "duration_mean": r["intervention_duration_mean"],
+            "duration_sd": r["intervention_duration_sd"],
+            "instruction_steps": r["instruction_steps"],
+            "periods": r["periods"],
+            "qualified_periods": r["qualified_periods"],
+            "log": r["intervention_log"],
+        })
+    };
     let oracle = read_report(run_dir, "oracle");
-    if !oracle.is_null() {
-        summary["interventions"] = json!({
-            "user": oracle["user"]["id"],
-            "count": oracle["interventions"],
-            "duration_mean": oracle["intervention_duration_mean"],
-            "duration_sd": oracle["intervention_duration_sd"],
-            "instruction_steps": oracle["instruction_steps"],
-            "periods": oracle["periods"],
-            "qualified_periods": oracle["qualified_periods"],
-            "log": oracle["intervention_log"],
-        });
+    let console = read_report(run_dir, "console");
+    match loaded.publisher_of(Topic::Instruction) {
+        Some("console") if !console.is_null() => {
+            summary["interventions"] = interventions(&console);
+            summary["interventions"]["supervisor"] = json!("person");
+            if !oracle.is_null() {
+                summary["shadow_oracle"] = interventions(&oracle);
+            }
+        }
+        _ if !oracle.is_null() => {
+            summary["interventions"] = interventions(&oracle);
+        }
+        _ => {}
     }
     let flocking = read_report(run_dir, "flocking");
     if !flocking["order"].is_null() {

@@ -10,9 +10,11 @@
 //! | [`flocking`] | [`flocking::FlockingNode`] | `command` k from `state` k, the plan due, Ĥ |
 //! | [`learner`] | [`learner::LearnerNode`] | instructions first, then Ĥ of the state |
 //! | [`oracle`] | `mpl_oracle::Supervisor` | `truth` every tick, `instruction` every period |
+//! | [`console`] | [`console::ConsoleNode`] | a person's `instruction` every period, the page's frame |
 //!
 //! The preference a stage flies (Ĥ, else the fixed one) is [`preference::flown`].
 
+pub mod console;
 pub mod flocking;
 pub mod learner;
 pub mod oracle;

@@ -30,6 +30,10 @@ impl HealthState {
     }
 }
 
+/// [`Health::waiting`] of a service that waits for a person (the console in lockstep, for
+/// the supervisor's answer): the run is not stuck, however long that takes.
+pub const WAITING_FOR_PERSON: u32 = u32::MAX;
+
 /// `health`: one notice of one service.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[type_name("mpl::Health")]
@@ -46,7 +50,7 @@ pub struct Health {
     /// Service instance name from launch.toml, UTF-8, NUL padded.
     pub name: [u8; ID_LEN],
     /// The topic the service waits on right now: its index in `Topic::ALL` plus one, 0 when
-    /// it is not waiting.
+    /// it is not waiting, [`WAITING_FOR_PERSON`] while it waits for a person's answer.
     pub waiting: u32,
     /// Zero.
     pub reserved: u32,
@@ -65,6 +69,11 @@ impl Health {
         (self.waiting as usize)
             .checked_sub(1)
             .and_then(crate::Topic::from_index)
+    }
+
+    /// True while the service waits for a person's answer.
+    pub fn waits_for_person(&self) -> bool {
+        self.waiting == WAITING_FOR_PERSON
     }
 
     /// The instance name as text.
@@ -112,11 +121,11 @@ impl Validate for Health {
         if core::str::from_utf8(trim_nul(&self.name)).is_err() {
             return Err(ValidationError::new("Health", "name", "not UTF-8"));
         }
-        if self.waiting as usize > TOPIC_COUNT {
+        if self.waiting as usize > TOPIC_COUNT && self.waiting != WAITING_FOR_PERSON {
             return Err(ValidationError::new(
                 "Health",
                 "waiting",
-                "not a topic (0: none, 1..=9: Topic::ALL)",
+                "not a topic (0: none, 1..=10: Topic::ALL, u32::MAX: a person)",
             ));
         }
         Ok(())

@@ -12,7 +12,7 @@ mod state;
 pub use command::Command;
 pub use episode::{Episode, EpisodeKind};
 pub use feedback::{Instruction, Preference, Truth};
-pub use health::{trim_nul, write_id, Health, HealthState};
+pub use health::{trim_nul, write_id, Health, HealthState, WAITING_FOR_PERSON};
 pub use observed::{Observed, NONE_TAKEN};
 pub use plan::Plan;
 pub use scene::{Obstacle, ObstacleShape, Scene, Target, TargetKind};

@@ -8,6 +8,7 @@
 
 pub mod instruction;
 pub mod interventions;
+pub mod period;
 pub mod sampler;
 pub mod states;
 pub mod supervisor;
@@ -17,6 +18,7 @@ pub mod user_file;
 
 pub use instruction::{instruct, Judgement, PATIENCE_BAND, THRESHOLD};
 pub use interventions::{Intervention, InterventionLog};
+pub use period::{PeriodClock, PeriodEnd};
 pub use sampler::{sample_user, sample_users, Split, MAX_SAMPLE_INDEX};
 pub use supervisor::{PeriodReport, Supervisor, SupervisorConfig};
 pub use synth::{h_star, situation_of, Family, Situation};

@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::instruction::{instruct, Judgement};
 use crate::interventions::InterventionLog;
+use crate::period::PeriodClock;
 use crate::synth::{h_star, situation_bits, Family};
 use crate::user::User;
 
@@ -57,9 +58,7 @@ pub struct Truth {
 pub struct Supervisor {
     cfg: SupervisorConfig,
     user: User,
-    sum: [f64; 4],
-    ticks_in_period: u32,
-    period: u64,
+    clock: PeriodClock,
     log: InterventionLog,
 }
 
@@ -69,9 +68,7 @@ impl Supervisor {
         Self {
             cfg,
             user,
-            sum: [0.0; 4],
-            ticks_in_period: 0,
-            period: 0,
+            clock: PeriodClock::new(cfg.period_ticks),
             log: InterventionLog::default(),
         }
     }
@@ -100,33 +97,24 @@ impl Supervisor {
             h_star: h_star(self.cfg.family, &self.user, features),
             situation: situation_bits(features),
         };
-        for (s, r) in self.sum.iter_mut().zip(behaviour) {
-            *s += r;
-        }
-        self.ticks_in_period += 1;
-        if self.ticks_in_period < self.cfg.period_ticks.max(1) {
+        let Some(end) = self.clock.observe(tick, behaviour) else {
             return (truth, None);
-        }
-        let n = f64::from(self.ticks_in_period);
-        let avg = self.sum.map(|s| s / n);
+        };
         let judgement = instruct(
             &truth.h_star,
-            &avg,
+            &end.behaviour,
             h_hat,
             truth.situation & 1 != 0,
             self.cfg.patience,
         );
-        self.log.record(self.period, tick, &judgement);
+        self.log.record(end.period, tick, &judgement);
         let report = PeriodReport {
-            period: self.period,
+            period: end.period,
             tick,
             judgement,
-            behaviour: avg,
+            behaviour: end.behaviour,
             h_star: truth.h_star,
         };
-        self.period += 1;
-        self.sum = [0.0; 4];
-        self.ticks_in_period = 0;
         (truth, Some(report))
     }
 }

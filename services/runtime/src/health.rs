@@ -40,6 +40,16 @@ impl TopicCounts {
         self.waiting.store(code, Ordering::Relaxed);
     }
 
+    /// Notes that the service waits for a person's answer (or no longer does).
+    pub fn set_waiting_for_person(&self, on: bool) {
+        let code = if on {
+            mpl_schema::WAITING_FOR_PERSON
+        } else {
+            0
+        };
+        self.waiting.store(code, Ordering::Relaxed);
+    }
+
     /// Copies the counters into a health notice.
     fn fill(&self, h: &mut Health) {
         for i in 0..TOPIC_COUNT {

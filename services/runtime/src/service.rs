@@ -288,6 +288,12 @@ impl Runtime {
         }
     }
 
+    /// Notes in the health notices that this service waits for a person's answer (`on`), or
+    /// no longer does: the launcher does not count that wait as a stuck run.
+    pub fn waiting_for_person(&mut self, on: bool) {
+        self.counts.set_waiting_for_person(on);
+    }
+
     /// Ticks processed so far.
     pub fn ticks(&self) -> u64 {
         self.ticks

@@ -2,6 +2,7 @@
 //! unknown keys denied and validated with errors that name file, line, column and the
 //! allowed values.
 
+mod console;
 pub mod cpu;
 mod diagnostic;
 #[cfg(test)]
@@ -25,6 +26,7 @@ use mpl_runtime::Wakeup;
 use serde::Deserialize;
 use toml::Spanned;
 
+pub use console::ConsoleSection;
 pub use diagnostic::ConfigError;
 pub use learner::LearnerSection;
 pub use oracle::OracleSection;
@@ -71,6 +73,9 @@ pub struct LaunchFile {
     /// The rerun logger sidecar.
     #[serde(default)]
     pub logger: LoggerSection,
+    /// The supervisor's web console.
+    #[serde(default)]
+    pub console: ConsoleSection,
     /// Replay of a recording in place of physics (written by `mpl replay`).
     #[serde(default)]
     pub replay: Option<ReplaySection>,
@@ -527,6 +532,26 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
     }
     f.preference.validate(path, text)?;
     f.logger.validate(path)?;
+    f.console.validate(path, text)?;
+    let listed = |n: &str| f.services.keys().any(|k| k.get_ref() == n);
+    if listed("console") && *r.series.get_ref() {
+        return Err(err(
+            r.series.span(),
+            "run.series",
+            "a person at the console supervises one mission; a series (mpl eval) runs the \
+             simulated supervisor: remove [services.console] or run.series"
+                .into(),
+        ));
+    }
+    if f.oracle.shadow && !listed("console") {
+        return Err(err(
+            0..0,
+            "oracle.shadow",
+            "a shadow oracle stays silent beside a person at the console, and no \
+             [services.console] is listed: remove oracle.shadow, or add [services.console]"
+                .into(),
+        ));
+    }
     if !f.services.keys().any(|k| k.get_ref() == "physics") {
         return Err(err(
             0..0,

@@ -29,6 +29,10 @@ pub struct OracleSection {
     pub user: Option<Spanned<String>>,
     /// A sampled user instead: `{ seed, index, split }`.
     pub sample: Option<Spanned<SampleSpec>>,
+    /// A silent shadow beside a person at the console: it publishes h* (`truth`) and writes
+    /// what it would have instructed to its report, but no `instruction`.
+    #[serde(default)]
+    pub shadow: bool,
 }
 
 impl Default for OracleSection {
@@ -40,6 +44,7 @@ impl Default for OracleSection {
             users: None,
             user: None,
             sample: None,
+            shadow: false,
         }
     }
 }

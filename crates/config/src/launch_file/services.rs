@@ -148,16 +148,23 @@ pub(super) fn user_nodes(
     let mut publisher: BTreeMap<Topic, &str> = BTreeMap::new();
     for (svc, _) in f.services.iter().filter(|(k, _)| f.enabled(k.get_ref())) {
         let n = svc.get_ref().as_str();
-        for t in outputs(n, &nodes) {
+        for t in outputs(f, n, &nodes) {
             if let Some(other) = publisher.insert(t, n) {
+                let why = match (t, [n, other]) {
+                    (Topic::Instruction, ["console", "oracle"] | ["oracle", "console"]) => {
+                        "a person at the console replaces the simulated supervisor: remove \
+                         [services.oracle], or keep it as a silent shadow that only logs h* for \
+                         comparison with [oracle] shadow = true"
+                            .to_string()
+                    }
+                    _ => format!(
+                        "list only one of them (a node that replaces {other} takes its place)"
+                    ),
+                };
                 return Err(err(
                     svc.span(),
                     &format!("services.{n}"),
-                    format!(
-                        "{n} and {other} both publish '{}'; list only one of them (a node \
-                         that replaces {other} takes its place)",
-                        t.name()
-                    ),
+                    format!("{n} and {other} both publish '{}'; {why}", t.name()),
                 ));
             }
         }
@@ -198,10 +205,11 @@ pub(super) fn user_nodes(
     Ok(nodes)
 }
 
-/// The topics service `name` publishes: a built-in's from the registry, a user node's as
-/// declared.
-fn outputs(name: &str, nodes: &BTreeMap<String, UserNode>) -> Vec<Topic> {
+/// The topics service `name` publishes: a built-in's from the registry (a shadow oracle only
+/// its truth), a user node's as declared.
+fn outputs(f: &LaunchFile, name: &str, nodes: &BTreeMap<String, UserNode>) -> Vec<Topic> {
     match registry::built_in(name) {
+        Some(_) if name == "oracle" && f.oracle.shadow => vec![Topic::Truth],
         Some(b) => b.outputs.to_vec(),
         None => nodes
             .get(name)
@@ -235,7 +243,7 @@ impl Loaded {
 
     /// The topics service `name` publishes (besides health).
     pub fn outputs_of(&self, name: &str) -> Vec<Topic> {
-        outputs(name, &self.user_nodes)
+        outputs(&self.file, name, &self.user_nodes)
     }
 
     /// True when service `name` only observes: its death for good does not stop the run.

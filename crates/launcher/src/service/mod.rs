@@ -1,5 +1,6 @@
 //! `mpl service NAME`: one pipeline service as its own process (started by `mpl launch`).
 
+pub(crate) mod console;
 pub(crate) mod flocking;
 pub(crate) mod journal;
 pub(crate) mod learner;
@@ -71,6 +72,7 @@ fn run_service(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
         "planner" => planner::run(&loaded, &spec, &args.run_dir),
         "flocking" => flocking::run(&loaded, &spec, &args.run_dir),
         "oracle" => oracle::run(&loaded, &spec, &args.run_dir),
+        "console" => console::run(&loaded, &spec, &args.run_dir),
         "learner" => learner::run(&loaded, &spec, &args.run_dir),
         "recorder" => recorder::run(&loaded, &spec, &args.run_dir),
         "logger" => logger::run(&loaded, &spec, &args.run_dir),

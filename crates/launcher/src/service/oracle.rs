@@ -148,6 +148,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut starts_at_mission = 0;
     let mut h_hat = fixed;
     let learner = loaded.reaches(Topic::Preference);
+    let shadow = loaded.file.oracle.shadow;
     let mut last_tick: Option<u64> = None;
     let mut journal = None;
     let mut record = Vec::with_capacity(JOURNAL_RECORD);
@@ -243,7 +244,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 ep.current
                     .observe(tick, &st.behaviour, &st.features, Some(&h_hat));
             drop(st);
-            if let (Some(r), true) = (report, ep.judging) {
+            // A shadow beside a person only judges (its report), and instructs nobody.
+            if let (Some(r), true, false) = (report, ep.judging, shadow) {
                 instructions.publish(tick, origin, |m| {
                     mpl_nodes::oracle::fill_instruction(&r, tick, m)
                 })?;
@@ -263,6 +265,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     rt.write_latency(run_dir)?;
     let mut report = ep.report();
     report["ticks"] = json!(rt.ticks());
+    report["shadow"] = json!(shadow);
     report["resumed_at_tick"] = json!(resumed_at);
     report["state_invalid_dropped"] = json!(states.stats().invalid);
     mpl_config::run_dir::write_json(

@@ -5,9 +5,10 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use mpl_nodes::physics::{fill_scene, final_state_json, hold_command, mission_json, Horizon};
+use mpl_oracle::PeriodClock;
 use mpl_physics::World;
 use mpl_runtime::{ObserverGate, Publisher, RunSpec, Runtime, Subscriber, WaitError};
-use mpl_schema::{Command, Episode, EpisodeKind, Scene, State, Topic, Truth};
+use mpl_schema::{Command, Episode, EpisodeKind, Instruction, Scene, State, Topic, Truth};
 use serde_json::json;
 
 use mpl_config::launch_file::{Loaded, Mode};
@@ -165,6 +166,13 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         } else {
             None
         },
+        person: match loaded.publisher_of(Topic::Instruction) {
+            Some("console") if f.run.mode == Mode::Lockstep => Some((
+                rt.subscriber::<Instruction>(Topic::Instruction)?,
+                PeriodClock::new(*f.oracle.period_ticks.get_ref()),
+            )),
+            _ => None,
+        },
     };
     let mut episodes = rt.subscriber::<Episode>(Topic::Episode)?;
     let mut c = Counters::default();
@@ -255,8 +263,21 @@ fn await_tick<T: mpl_schema::Message>(
     world: &World,
     c: &mut Counters,
 ) -> anyhow::Result<Option<mpl_runtime::Received<T>>> {
+    await_tick_resending(rt, sub, k, states, world, c, RESEND_AFTER)
+}
+
+/// [`await_tick`], sending the state again every `resend` (longer for a person's answer).
+fn await_tick_resending<T: mpl_schema::Message>(
+    rt: &mut Runtime,
+    sub: &mut Subscriber<T>,
+    k: u64,
+    states: &mut Outputs,
+    world: &World,
+    c: &mut Counters,
+    resend: Duration,
+) -> anyhow::Result<Option<mpl_runtime::Received<T>>> {
     loop {
-        match rt.wait_tick(sub, k, Some(RESEND_AFTER)) {
+        match rt.wait_tick(sub, k, Some(resend)) {
             Ok(m) => return Ok(Some(m)),
             Err(WaitError::Timeout { .. }) => {
                 publish_state(states, world)?;
@@ -268,12 +289,18 @@ fn await_tick<T: mpl_schema::Message>(
     }
 }
 
-/// The lockstep peers physics waits for every tick: flocking's command, the oracle's truth.
+/// The lockstep peers physics waits for every tick: flocking's command, the oracle's truth;
+/// and at the end of every instruction period the console's instruction (a person's answer).
 struct LockstepPeers {
     commands: Subscriber<Command>,
     commander: bool,
     truths: Option<Subscriber<Truth>>,
+    /// The console's instructions and the period, when a person supervises.
+    person: Option<(Subscriber<Instruction>, PeriodClock)>,
 }
+
+/// How often a state is sent again while a person answers (a restarted console picks it up).
+const RESEND_TO_PERSON: Duration = Duration::from_secs(2);
 
 /// What the lockstep peers answered to the state of a tick.
 enum Answered {
@@ -297,6 +324,15 @@ fn await_answers(
     if let Some(truths) = &mut peers.truths {
         // The oracle must see every state: physics moves on only once it has.
         if await_tick(rt, truths, k, states, world, c)?.is_none() {
+            return Ok(Answered::Stop);
+        }
+    }
+    if let Some((instructions, clock)) = &mut peers.person {
+        // The person's answer of a period that ends with this state, before the next one.
+        if clock.is_last_tick(k)
+            && await_tick_resending(rt, instructions, k, states, world, c, RESEND_TO_PERSON)?
+                .is_none()
+        {
             return Ok(Answered::Stop);
         }
     }

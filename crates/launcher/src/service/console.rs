@@ -1,0 +1,161 @@
+//! The console process: serves the supervisor's page (`mpl_console`), shows it the newest
+//! state, and publishes the person's `instruction` at the end of every period. In lockstep a
+//! period's end waits for the person's "send" (physics waits for that instruction).
+
+use std::path::Path;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context;
+use mpl_console::{Console, ConsoleConfig};
+use mpl_nodes::console::{near_obstacle, site, ConsoleNode};
+use mpl_runtime::{RunSpec, WaitError};
+use mpl_schema::{Instruction, Plan, Preference, Scene, Topic};
+use serde_json::json;
+
+use mpl_config::launch_file::{Loaded, Mode};
+
+/// The file in the run directory that holds the run's console token (written by the
+/// launcher before the console starts, so a restarted console keeps the URL).
+pub const TOKEN_FILE: &str = "console.token";
+
+/// How long one wait for the person's answer lasts before the process beats and looks for a
+/// stop request.
+const ANSWER_SLICE: Duration = Duration::from_millis(100);
+
+fn now_unix_ms() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64() * 1e3)
+}
+
+/// Runs until stopped.
+pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()> {
+    let f = &loaded.file;
+    let lockstep = f.run.mode == Mode::Lockstep;
+    let token_path = mpl_config::run_dir::restart_file(run_dir, TOKEN_FILE);
+    let token = std::fs::read_to_string(&token_path)
+        .with_context(|| format!("reading the console token {}", token_path.display()))?;
+    let mut console = Console::start(ConsoleConfig {
+        bind: f.console.bind,
+        port: f.console.port,
+        token: token.trim().to_string(),
+        lockstep,
+        max_rate_hz: *f.console.max_rate_hz.get_ref(),
+    })?;
+    let fixed = loaded.fixed_preference()?.normalised();
+    let mut rt = super::runtime(spec, "console")?;
+    let mut states = super::answering_states(&rt, loaded)?;
+    let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
+    let mut plans = match loaded.reaches(Topic::Plan) {
+        true => Some(rt.subscriber::<Plan>(Topic::Plan)?),
+        false => None,
+    };
+    let learner = loaded.reaches(Topic::Preference);
+    let mut prefs = rt.subscriber::<Preference>(Topic::Preference)?;
+    let mut instructions = rt.publisher::<Instruction>(Topic::Instruction)?;
+    instructions.keep_last();
+    rt.ready()?;
+    tracing::info!(address = %console.address(), "console listening");
+    let pace_s = *f.run.tick_s.get_ref() / *f.run.speed.get_ref();
+    let mut node = ConsoleNode::new(*f.oracle.period_ticks.get_ref(), pace_s);
+    let mut seen_scene = super::SceneSeen::default();
+    let mut bounds = [0.0, 0.0, 400.0, 400.0];
+    let mut plan: Option<Box<Plan>> = None;
+    let (mut h_hat, mut updates) = (fixed, None);
+    let mut last_tick = None;
+    let outcome = (|| -> anyhow::Result<()> {
+        loop {
+            let st = match super::next_state(
+                &mut rt,
+                &mut states,
+                last_tick,
+                f.run.mode,
+                learner.then_some(&prefs),
+            )? {
+                super::NextState::New(st) => st,
+                super::NextState::Again(tick) => {
+                    super::answer_again(&mut instructions, tick)?;
+                    continue;
+                }
+                super::NextState::Stop => return Ok(()),
+            };
+            if let Some(scene) = scenes.latest()? {
+                if seen_scene.is_new(&scene) {
+                    bounds = scene.bounds;
+                    console.show_site(&site(&scene));
+                }
+            }
+            if let Some(p) = plans.as_mut().map(|p| p.latest()).transpose()?.flatten() {
+                plan = Some(Box::new(*p));
+            }
+            if learner {
+                // Lockstep: the learner's Ĥ of this very tick; real time: the newest.
+                let p = match f.run.mode {
+                    Mode::Lockstep => match rt.wait_tick(&mut prefs, st.header.tick, None) {
+                        Ok(p) => Some(p),
+                        Err(WaitError::Shutdown) => return Ok(()),
+                        Err(e) => return Err(e.into()),
+                    },
+                    Mode::Realtime => prefs.latest()?,
+                };
+                if let Some(p) = p {
+                    (h_hat, updates) = (p.h, Some(p.updates));
+                }
+            }
+            let tick = st.header.tick;
+            let origin = st.header.publish_ns;
+            let ended = node.observe(tick, &st.behaviour);
+            if ended.is_some() || console.frame_due() {
+                let frame = node.frame(
+                    &st,
+                    h_hat,
+                    updates,
+                    plan.as_deref(),
+                    ended.as_ref().filter(|_| lockstep),
+                    bounds,
+                    now_unix_ms(),
+                );
+                console.show(&frame);
+            }
+            if let Some(end) = ended {
+                let near = near_obstacle(&st.features);
+                drop(st);
+                let ins = match lockstep {
+                    false => console.take(),
+                    true => {
+                        rt.waiting_for_person(true);
+                        let got = loop {
+                            if let Some(ins) = console.await_answer(end.period, ANSWER_SLICE) {
+                                break Some(ins);
+                            }
+                            rt.heartbeat()?;
+                            if rt.stop_requested() {
+                                break None;
+                            }
+                        };
+                        rt.waiting_for_person(false);
+                        match got {
+                            Some(ins) => ins,
+                            None => return Ok(()),
+                        }
+                    }
+                };
+                instructions.publish(tick, origin, |m| node.answer(&end, ins, near, m))?;
+            }
+            last_tick = Some(tick);
+            rt.tick_done()?;
+        }
+    })();
+    rt.write_latency(run_dir)?;
+    let (presses, pages) = console.counts();
+    let mut report = node.report();
+    report["ticks"] = json!(rt.ticks());
+    report["presses"] = json!(presses);
+    report["pages_at_end"] = json!(pages);
+    report["address"] = json!(console.address().to_string());
+    mpl_config::run_dir::write_json(
+        &mpl_config::run_dir::service_report(run_dir, "console"),
+        &report,
+    )?;
+    outcome
+}
