@@ -80,7 +80,7 @@ pub const BUILT_IN: [BuiltIn; 8] = [
         inputs: &[Topic::State, Topic::Scene, Topic::Plan, Topic::Preference],
         outputs: &[Topic::Instruction],
         observer: false,
-        restart_files: &[],
+        restart_files: &[CONSOLE_LOG],
     },
     BuiltIn {
         name: "logger",
@@ -104,6 +104,8 @@ pub const BUILT_IN: [BuiltIn; 8] = [
 
 /// Flocking's position on its route (`services/flocking.route`).
 pub const FLOCKING_ROUTE: &str = "flocking.route";
+/// The console's intervention log (`services/console-log.json`).
+pub const CONSOLE_LOG: &str = "console-log.json";
 /// The learner's adapted user (`services/learner-checkpoint.json`).
 pub const LEARNER_CHECKPOINT: &str = "learner-checkpoint.json";
 

@@ -29,7 +29,15 @@ function buildRows() {
   }
 }
 
-async function post(path, body) {
+// POSTs go out one after another, in the order of the keys (a press before the send).
+let queue = Promise.resolve();
+function post(path, body) {
+  const next = queue.then(() => postNow(path, body));
+  queue = next.catch(() => {});
+  return next;
+}
+
+async function postNow(path, body) {
   const r = await fetch(`${path}?token=${encodeURIComponent(token)}`, {
     method: "POST",
     headers: { "Content-Type": "application/json" },
@@ -115,6 +123,7 @@ function render() {
   $("targets").textContent = site ? `${popcount(f.visited)} / ${site.targets.length} visited` : "–";
   $("period-index").textContent = f.period.index;
   $("period").dataset.index = f.period.index;
+  $("period").dataset.ticksLeft = f.period.ticks_left;
   $("countdown").textContent = status.waiting !== null ? "now (waiting)" :
     `${fmt(f.period.seconds_left, 1)} s (${f.period.ticks_left} ticks)`;
   const rows = document.querySelectorAll("#behaviours tbody tr");

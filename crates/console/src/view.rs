@@ -71,7 +71,7 @@ pub struct PeriodView {
 }
 
 /// One period of the intervention log.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct LogEntry {
     /// The period's ordinal.
     pub period: u64,

@@ -14,6 +14,32 @@ use mpl_schema::{Instruction, ObstacleShape, Plan, Scene, State, TargetKind};
 /// Periods with an instruction kept for the page's log.
 pub const LOG_SHOWN: usize = 30;
 
+/// What a console keeps for its restart (`services/console-log.json`).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Saved {
+    /// The intervention log.
+    pub log: InterventionLog,
+    /// The periods with an instruction the page lists.
+    pub shown: Vec<LogEntry>,
+}
+
+/// What the page shows beside the state.
+#[derive(Debug, Clone, Copy)]
+pub struct Shown<'a> {
+    /// The preference flown, normalised.
+    pub h_hat: [f64; 4],
+    /// The learner's updates (None: no learner runs).
+    pub updates: Option<u32>,
+    /// The plan in force.
+    pub plan: Option<&'a Plan>,
+    /// Lockstep: the period waiting for the person's answer (the page then shows its mean R).
+    pub ended: Option<&'a PeriodEnd>,
+    /// The site's bounds (the region's slice is clipped to them).
+    pub bounds: [f64; 4],
+    /// Wall clock (Unix ms) when the state was taken.
+    pub taken_unix_ms: f64,
+}
+
 /// One person supervising one mission through the console.
 #[derive(Debug, Clone)]
 pub struct ConsoleNode {
@@ -83,19 +109,37 @@ impl ConsoleNode {
         &self.log
     }
 
-    /// The frame of state `st`: `h_hat` the preference flown (normalised) and whether a
-    /// learner's (`updates`), `plan` the plan in force, `ended` the period waiting for the
-    /// person's answer (lockstep), whose mean R the page then shows.
-    pub fn frame(
-        &self,
-        st: &State,
-        h_hat: [f64; 4],
-        updates: Option<u32>,
-        plan: Option<&Plan>,
-        ended: Option<&PeriodEnd>,
-        bounds: [f64; 4],
-        taken_unix_ms: f64,
-    ) -> Frame {
+    /// What a restarted console goes on from: the interventions and the page's log.
+    pub fn saved(&self) -> Saved {
+        Saved {
+            log: self.log.clone(),
+            shown: self.shown.iter().copied().collect(),
+        }
+    }
+
+    /// Goes on from what a previous console process of the run left.
+    pub fn resume(&mut self, saved: Saved) {
+        self.clock.resume_after(saved.log.periods);
+        self.log = saved.log;
+        self.shown = saved
+            .shown
+            .into_iter()
+            .rev()
+            .take(LOG_SHOWN)
+            .rev()
+            .collect();
+    }
+
+    /// The frame the page shows of state `st`.
+    pub fn frame(&self, st: &State, with: &Shown<'_>) -> Frame {
+        let Shown {
+            h_hat,
+            updates,
+            plan,
+            ended,
+            bounds,
+            taken_unix_ms,
+        } = *with;
         let n = (st.n_robots as usize).min(st.robots.len());
         let robots = st.robots[..n]
             .iter()

@@ -8,6 +8,9 @@ use mpl_schema::{Instruction, Preference};
 
 /// States whose features are kept for instructions that refer to them.
 pub const RECENT: usize = 256;
+/// Ticks an instruction's state may be newer than the newest state this learner saw before it
+/// (real time skips states; lockstep sees each, so it always finds the state itself).
+pub const NEAREST: u64 = 5;
 
 /// The preference model adapting to one supervisor.
 pub struct LearnerNode {
@@ -35,7 +38,14 @@ impl LearnerNode {
         if ins.intervening != 1 || self.last_instructed.is_some_and(|t| ins.state_tick <= t) {
             return false;
         }
-        let Some((_, x)) = self.recent.iter().find(|(t, _)| *t == ins.state_tick) else {
+        // The state it refers to; in real time this process may have skipped that one, and
+        // then the newest before it (at most NEAREST ticks older) stands in.
+        let Some((_, x)) = self
+            .recent
+            .iter()
+            .rev()
+            .find(|(t, _)| *t <= ins.state_tick && ins.state_tick - *t <= NEAREST)
+        else {
             return false;
         };
         self.adapter.instruct(x, &ins.ins);

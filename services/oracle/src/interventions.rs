@@ -1,12 +1,12 @@
 //! Interventions: maximal runs of consecutive instruction periods with at least one non-zero
 //! instruction (spec/mpl.md section 4; the paper's "boxes").
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::instruction::Judgement;
 
 /// One intervention.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Intervention {
     /// Tick of the first period of the run.
     pub start_tick: u64,
@@ -19,7 +19,7 @@ pub struct Intervention {
 }
 
 /// The interventions of one episode and its period counters.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct InterventionLog {
     /// Finished interventions, in order.
     pub interventions: Vec<Intervention>,

@@ -36,6 +36,11 @@ impl PeriodClock {
         }
     }
 
+    /// Goes on after `ended` periods that ended before (a restarted supervisor's).
+    pub fn resume_after(&mut self, ended: u64) {
+        self.ended = ended;
+    }
+
     /// Ticks per period.
     pub fn period_ticks(&self) -> u64 {
         self.ticks

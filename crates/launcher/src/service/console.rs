@@ -7,7 +7,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use mpl_console::{Console, ConsoleConfig};
-use mpl_nodes::console::{near_obstacle, site, ConsoleNode};
+use mpl_nodes::console::{near_obstacle, site, ConsoleNode, Shown};
 use mpl_runtime::{RunSpec, WaitError};
 use mpl_schema::{Instruction, Plan, Preference, Scene, Topic};
 use serde_json::json;
@@ -58,6 +58,15 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     tracing::info!(address = %console.address(), "console listening");
     let pace_s = *f.run.tick_s.get_ref() / *f.run.speed.get_ref();
     let mut node = ConsoleNode::new(*f.oracle.period_ticks.get_ref(), pace_s);
+    // A restarted console goes on with the interventions of its predecessor.
+    let log_path = mpl_config::run_dir::restart_file(run_dir, mpl_config::registry::CONSOLE_LOG);
+    if let Some(saved) = std::fs::read(&log_path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+    {
+        node.resume(saved);
+        tracing::info!("resumed the intervention log of a previous console");
+    }
     let mut seen_scene = super::SceneSeen::default();
     let mut bounds = [0.0, 0.0, 400.0, 400.0];
     let mut plan: Option<Box<Plan>> = None;
@@ -106,15 +115,15 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             let origin = st.header.publish_ns;
             let ended = node.observe(tick, &st.behaviour);
             if ended.is_some() || console.frame_due() {
-                let frame = node.frame(
-                    &st,
+                let shown = Shown {
                     h_hat,
                     updates,
-                    plan.as_deref(),
-                    ended.as_ref().filter(|_| lockstep),
+                    plan: plan.as_deref(),
+                    ended: ended.as_ref().filter(|_| lockstep),
                     bounds,
-                    now_unix_ms(),
-                );
+                    taken_unix_ms: now_unix_ms(),
+                };
+                let frame = node.frame(&st, &shown);
                 console.show(&frame);
             }
             if let Some(end) = ended {
@@ -141,6 +150,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                     }
                 };
                 instructions.publish(tick, origin, |m| node.answer(&end, ins, near, m))?;
+                mpl_config::run_dir::write_atomic(&log_path, &serde_json::to_vec(&node.saved())?)?;
             }
             last_tick = Some(tick);
             rt.tick_done()?;
