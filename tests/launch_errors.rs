@@ -329,3 +329,42 @@ transport.Port(transport.open_node({prefix:?}, {root:?}, "b"), "health", s)
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_console_beside_the_instructing_oracle_or_a_series_is_refused() {
+    let console = format!("{GOOD}\n[services.console]\ndepends_on = [\"physics\"]\n");
+    check(
+        "console-and-oracle",
+        Some(&format!("{console}\n[services.oracle]\n")),
+        &[
+            "services.oracle",
+            "oracle and console both publish 'instruction'",
+            "[oracle] shadow = true",
+        ],
+    );
+    check(
+        "shadow-without-console",
+        Some(&format!("{GOOD}\n[oracle]\nshadow = true\n\n[services.oracle]\n")),
+        &["oracle.shadow", "no [services.console] is listed"],
+    );
+    check(
+        "console-in-a-series",
+        Some(&console.replace("ticks = 10", "ticks = 10\nseries = true")),
+        &["run.series", "a person at the console supervises one mission"],
+    );
+    check(
+        "console-bind",
+        Some(&format!("{console}\n[console]\nbind = \"localhost\"\n")),
+        &["console.bind", "not an IP address", "\"0.0.0.0\""],
+    );
+    check(
+        "console-token",
+        Some(&format!("{console}\n[console]\ntoken = \"short\"\n")),
+        &["console.token", "16 to 128 letters"],
+    );
+    check(
+        "console-port",
+        Some(&format!("{console}\n[console]\nport = 0\n")),
+        &["console.port = 0", "1..=65535"],
+    );
+}

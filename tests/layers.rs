@@ -31,8 +31,12 @@ fn dependencies(manifest: &Path) -> BTreeSet<String> {
 
 #[test]
 fn the_algorithm_libraries_know_no_transport_and_each_layer_only_those_below() {
-    for lib in ["physics", "planner", "flocking", "learner", "oracle"] {
-        let deps = dependencies(&repo().join("services").join(lib).join("Cargo.toml"));
+    let libs = ["physics", "planner", "flocking", "learner", "oracle"]
+        .map(|lib| (lib, repo().join("services").join(lib)));
+    // The console's web side knows no transport either (its service wires it to the topics).
+    let console = ("console", repo().join("crates").join("console"));
+    for (lib, dir) in libs.into_iter().chain([console]) {
+        let deps = dependencies(&dir.join("Cargo.toml"));
         for forbidden in [
             "iceoryx2",
             "mpl-schema",
