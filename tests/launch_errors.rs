@@ -344,13 +344,18 @@ fn a_console_beside_the_instructing_oracle_or_a_series_is_refused() {
     );
     check(
         "shadow-without-console",
-        Some(&format!("{GOOD}\n[oracle]\nshadow = true\n\n[services.oracle]\n")),
+        Some(&format!(
+            "{GOOD}\n[oracle]\nshadow = true\n\n[services.oracle]\n"
+        )),
         &["oracle.shadow", "no [services.console] is listed"],
     );
     check(
         "console-in-a-series",
         Some(&console.replace("ticks = 10", "ticks = 10\nseries = true")),
-        &["run.series", "a person at the console supervises one mission"],
+        &[
+            "run.series",
+            "a person at the console supervises one mission",
+        ],
     );
     check(
         "console-bind",

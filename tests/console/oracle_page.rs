@@ -77,6 +77,9 @@ pub fn run() {
     let port = free_port();
     let ticks = PERIODS * 20;
     let file = console_launch(&dir, "lockstep", ticks, port, &model);
+    // The person's run is recorded (to replay it below).
+    let text = std::fs::read_to_string(&file).unwrap() + "[services.recorder]\n";
+    std::fs::write(&file, &text).unwrap();
     let run_dir = dir.join("person");
     let mut bg = Background::start(&file, &run_dir, &[]);
     assert!(
@@ -98,6 +101,7 @@ pub fn run() {
     );
     // The oracle's own run of the same user: no console, the oracle instructs.
     let text = std::fs::read_to_string(&file).unwrap();
+    let text = without_service(&text, "recorder");
     let text = without_service(&text, "console").replace("shadow = true", "shadow = false");
     let oracle_file = write_launch(&dir, "oracle.toml", &text);
     let oracle_dir = dir.join("oracle");
@@ -125,4 +129,18 @@ pub fn run() {
         "final state bit for bit"
     );
     assert_eq!(person["ticks"], oracle["ticks"]);
+    // The person's run replays, its instructions from the recording, to the same Ĥ.
+    let out = mpl()
+        .arg("replay")
+        .arg(run_dir.join("recording.mcap"))
+        .args(["--only", "scene,state,instruction", "--run-dir"])
+        .arg(dir.join("replay"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("replay reproduced the recording"),
+        "{stderr}"
+    );
 }

@@ -543,7 +543,13 @@ fn validate(path: &Path, text: &str, f: &LaunchFile) -> Result<(), ConfigError> 
                 .into(),
         ));
     }
-    if f.oracle.shadow && !listed("console") {
+    // A replay of a person's run publishes their instructions from the recording.
+    let replayed_instructions = f.replay.as_ref().is_some_and(|r| {
+        r.topics
+            .iter()
+            .any(|t| t.get_ref() == mpl_schema::Topic::Instruction.name())
+    });
+    if f.oracle.shadow && !listed("console") && !replayed_instructions {
         return Err(err(
             0..0,
             "oracle.shadow",

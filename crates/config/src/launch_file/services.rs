@@ -254,13 +254,15 @@ impl Loaded {
         }
     }
 
-    /// The source ids of the running built-in observers: they acknowledge on `observed` what
-    /// they have taken, and in lockstep the state's publisher waits for them.
-    pub fn acknowledging_observers(&self) -> Vec<SourceId> {
+    /// The source ids of the running services that acknowledge on `observed` what they have
+    /// taken; in lockstep the state's publisher waits for them (at most `OBSERVER_WINDOW`
+    /// states ahead): the built-in observers, which must miss nothing, and the console, which
+    /// averages every state of a period as the oracle does.
+    pub fn acknowledgers(&self) -> Vec<SourceId> {
         self.order
             .iter()
             .filter_map(|s| registry::built_in(s))
-            .filter(|b| b.observer)
+            .filter(|b| b.observer || b.name == "console")
             .map(|b| b.source)
             .collect()
     }

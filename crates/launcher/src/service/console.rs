@@ -8,8 +8,9 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use anyhow::Context;
 use mpl_console::{Console, ConsoleConfig};
 use mpl_nodes::console::{near_obstacle, site, ConsoleNode, Shown};
-use mpl_runtime::{RunSpec, WaitError};
-use mpl_schema::{Instruction, Plan, Preference, Scene, Topic};
+use mpl_runtime::observed::HELLO_EVERY;
+use mpl_runtime::{Acknowledger, RunSpec, WaitError};
+use mpl_schema::{Instruction, Plan, Preference, Scene, SourceId, Topic};
 use serde_json::json;
 
 use mpl_config::launch_file::{Loaded, Mode};
@@ -54,6 +55,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut prefs = rt.subscriber::<Preference>(Topic::Preference)?;
     let mut instructions = rt.publisher::<Instruction>(Topic::Instruction)?;
     instructions.keep_last();
+    // Lockstep: physics runs at most a window of states ahead of what the console took.
+    let mut acks = Acknowledger::new(&rt, SourceId::Console)?;
     rt.ready()?;
     tracing::info!(address = %console.address(), "console listening");
     let pace_s = *f.run.tick_s.get_ref() / *f.run.speed.get_ref();
@@ -73,14 +76,29 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let (mut h_hat, mut updates) = (fixed, None);
     let mut last_tick = None;
     let outcome = (|| -> anyhow::Result<()> {
+        // Lockstep: until its first state the console says hello, so that a restarted one
+        // does not hold physics (which waits for what the console took, as for an observer).
+        let mut first = None;
+        while lockstep && first.is_none() {
+            match rt.wait_for(&mut states, Some(HELLO_EVERY), |_| true) {
+                Ok(st) => first = Some(st),
+                Err(WaitError::Timeout { .. }) => acks.send(0)?,
+                Err(WaitError::Shutdown) => return Ok(()),
+                Err(e) => return Err(e.into()),
+            }
+        }
         loop {
-            let st = match super::next_state(
-                &mut rt,
-                &mut states,
-                last_tick,
-                f.run.mode,
-                learner.then_some(&prefs),
-            )? {
+            let next = match first.take() {
+                Some(st) => super::NextState::New(st),
+                None => super::next_state(
+                    &mut rt,
+                    &mut states,
+                    last_tick,
+                    f.run.mode,
+                    learner.then_some(&prefs),
+                )?,
+            };
+            let st = match next {
                 super::NextState::New(st) => st,
                 super::NextState::Again(tick) => {
                     super::answer_again(&mut instructions, tick)?;
@@ -113,6 +131,10 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
             let tick = st.header.tick;
             let origin = st.header.publish_ns;
+            if lockstep {
+                acks.took_state(&st.header);
+                acks.send(0)?;
+            }
             let ended = node.observe(tick, &st.behaviour);
             if ended.is_some() || console.frame_due() {
                 let shown = Shown {

@@ -151,7 +151,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         scene,
         scene_connection_errors: 0,
         first_state: None,
-        gate: match (f.run.mode, loaded.acknowledging_observers()) {
+        gate: match (f.run.mode, loaded.acknowledgers()) {
             (Mode::Lockstep, observers) if !observers.is_empty() => {
                 Some(ObserverGate::new(&rt, &observers)?)
             }

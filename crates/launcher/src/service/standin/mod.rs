@@ -223,7 +223,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let f = &loaded.file;
     let lockstep = f.run.mode == Mode::Lockstep;
     // The replay's own observers lose nothing either: a state goes out once they kept up.
-    let observers = loaded.acknowledging_observers();
+    let observers = loaded.acknowledgers();
     let mut gate = if lockstep && !observers.is_empty() {
         Some(ObserverGate::new(&rt, &observers)?)
     } else {
@@ -250,6 +250,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Err(e) => return Err(e.into()),
         }
         let mut pending_wait: Option<u64> = None;
+        let mut deferred: Vec<mpl_record::Recorded> = Vec::new();
         let mut order = TickOrder::new(rec.messages().filter(|m| topics.contains(&m.topic)));
         let t0 = Instant::now();
         let mut first_tick = None;
@@ -280,8 +281,19 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                         commands += u64::from(*t == Topic::Command);
                     }
                 }
+                // The supervisor's instruction of k came after the stages' answers to state k
+                // (the learner took it before state k + 1, not with state k).
+                for d in deferred.drain(..) {
+                    if let Some(out) = outs.get_mut(&Topic::Instruction) {
+                        out.send(d.tick, &d.data)?;
+                    }
+                }
             }
             let Some(m) = next else { break };
+            if lockstep && m.topic == Topic::Instruction {
+                deferred.push(m);
+                continue;
+            }
             if m.topic == Topic::State {
                 if let Some(p) = prev_tick {
                     gaps += m.tick.saturating_sub(p + 1);
