@@ -21,6 +21,7 @@ fn overflowing_model(dir: &Path) -> PathBuf {
         mlp,
         params,
         meta: HashMap::new(),
+        step_sizes: None,
     };
     let path = dir.join("overflowing.safetensors");
     model.save(&path).unwrap();

@@ -8,6 +8,7 @@
 mod figures;
 mod findings;
 pub mod font;
+mod methods;
 mod missions;
 mod models;
 mod offline;
@@ -32,7 +33,13 @@ pub struct EvalArgs {
     /// count allows.
     #[arg(long, default_value_t = 30)]
     pub test_users: usize,
-    /// Methods, comma separated: maml, fomaml, reptile, pooled, pooled-tuned, scratch.
+    /// Pass over the first K sampled users of each type (a user set disjoint from any run of
+    /// at most K users per type, e.g. `--test-users 300 --skip-users 100`).
+    #[arg(long, default_value_t = 0, conflicts_with = "users")]
+    pub skip_users: usize,
+    /// Methods, comma separated: maml, fomaml, reptile, pooled, pooled-tuned, scratch, and
+    /// issue 24's maml-online, metasgd, metasgd-online and the `-sit` variants (per-situation
+    /// buffer) of maml, reptile, maml-online, metasgd, metasgd-online.
     #[arg(long, value_delimiter = ',', default_value = "maml,reptile,pooled")]
     pub methods: Vec<String>,
     /// Generated sites the missions are spread over (user i flies site i mod K).
@@ -78,15 +85,7 @@ pub struct EvalArgs {
     pub record: bool,
 }
 
-/// The methods `mpl eval` knows.
-pub const METHODS: [&str; 6] = [
-    "maml",
-    "fomaml",
-    "reptile",
-    "pooled",
-    "pooled-tuned",
-    "scratch",
-];
+pub use methods::METHODS;
 
 /// Runs `mpl eval`; returns the exit code (2: bad input, refused before anything ran).
 pub fn run(a: &EvalArgs) -> anyhow::Result<i32> {

@@ -37,6 +37,9 @@ pub struct Mission {
     pub interventions: u64,
     /// Duration of each intervention, periods (the paper's steps per box).
     pub durations: Vec<u64>,
+    /// Interventions per cause (cold start, situation change, realisation, within situation;
+    /// `mpl_oracle::Cause::ALL`).
+    pub causes: [u64; 4],
     /// Periods with at least one instruction.
     pub instruction_steps: u64,
     /// Periods in which every judged behaviour was within 0.1.
@@ -78,6 +81,13 @@ impl Mission {
             .iter()
             .map(|i| u(i, "duration"))
             .collect::<anyhow::Result<Vec<u64>>>()?;
+        let mut causes = [0; 4];
+        for i in oracle["intervention_log"].as_array().into_iter().flatten() {
+            let name = i["cause"].as_str().unwrap_or("");
+            if let Some(c) = mpl_oracle::Cause::ALL.iter().find(|c| c.name() == name) {
+                causes[c.index()] += 1;
+            }
+        }
         let by_kind = outcome["collisions"].clone();
         let collisions = by_kind
             .as_object()
@@ -93,6 +103,7 @@ impl Mission {
             periods: u(oracle, "periods")?,
             interventions: u(oracle, "interventions")?,
             durations,
+            causes,
             instruction_steps: u(oracle, "instruction_steps")?,
             qualified_periods: u(oracle, "qualified_periods")?,
             qualified_since_s: oracle["qualified_since_period"]
@@ -161,6 +172,7 @@ pub fn launch_text(
     learner.insert("model", value(m.path.display().to_string()));
     learner.insert("algo", value(m.algo.name()));
     learner.insert("alpha", value(m.alpha));
+    learner.insert("buffer_policy", value(m.buffer.name()));
     let mut services = Table::new();
     services.set_implicit(true);
     for (name, deps) in [

@@ -3,10 +3,12 @@
 
 use std::path::{Path, PathBuf};
 
-use mpl_learner::{Algo, Mlp, Model, TaskSet, TrainConfig};
+use mpl_learner::online::BufferPolicy;
+use mpl_learner::{Algo, Mlp, Model, TaskKind, TaskSet, TrainConfig};
 use mpl_oracle::User;
 use serde_json::{json, Value};
 
+use super::methods::Method;
 use super::users::Plan;
 use super::EvalArgs;
 use mpl_train::data;
@@ -17,6 +19,10 @@ pub struct MethodModel {
     pub name: String,
     /// The training algorithm.
     pub algo: Algo,
+    /// The meta-training tasks.
+    pub tasks: TaskKind,
+    /// The learner's buffer policy online.
+    pub buffer: BufferPolicy,
     /// The weights file the learner loads.
     pub path: PathBuf,
     /// The weights.
@@ -84,24 +90,38 @@ pub fn prepare(a: &EvalArgs, plan: &Plan, users: &[User], out: &Path) -> anyhow:
         &data::States::Synth,
     );
     let source = set.source.clone();
+    let mut online_set: Option<TaskSet> = None;
     let mlp = Mlp::paper();
     let mut methods: Vec<MethodModel> = Vec::new();
     for name in &plan.methods {
-        let base = name.strip_suffix("-tuned").unwrap_or(name);
-        let algo =
-            Algo::from_name(base).ok_or_else(|| anyhow::anyhow!("unknown method {name:?}"))?;
+        let method =
+            Method::parse(name).ok_or_else(|| anyhow::anyhow!("unknown method {name:?}"))?;
+        let (algo, base) = (method.algo, method.file_stem());
         let cfg = TrainConfig {
             algo,
             steps: a.train_steps,
             alpha: ALPHA,
             seed: a.train_seed,
+            tasks: method.tasks,
             ..TrainConfig::default()
         };
-        let expected = expected_meta(&cfg, &source);
-        // pooled-tuned shares pooled's weights when both are evaluated.
-        if let Some(same) = methods.iter().find(|m| m.algo == algo) {
+        // Online-protocol tasks: the same users with their sequential support sets added.
+        let train_set = match method.tasks {
+            TaskKind::Iid => &set,
+            TaskKind::Online => online_set.get_or_insert_with(|| {
+                let mut s = set.clone();
+                data::add_online_support(&mut s, a.train_seed, plan.family, &data::States::Synth);
+                s
+            }),
+        };
+        let expected = expected_meta(&cfg, &train_set.source);
+        // Variants (-tuned, -sit) share their base method's weights when both are evaluated.
+        if let Some(same) = methods
+            .iter()
+            .find(|m| m.algo == algo && m.tasks == method.tasks)
+        {
             let (path, model, reused) = (same.path.clone(), same.model.clone(), true);
-            methods.push(finish(name, algo, path, model, reused, None));
+            methods.push(finish(name, method, path, model, reused, None));
             continue;
         }
         // Absolute: the eval's launch files lie elsewhere and resolve relative paths there.
@@ -137,15 +157,18 @@ pub fn prepare(a: &EvalArgs, plan: &Plan, users: &[User], out: &Path) -> anyhow:
                     a.train_steps,
                     path.display()
                 );
-                let (m, s) = mpl_train::train_model(&set, &cfg, &path)?;
+                let (m, s) = mpl_train::train_model(train_set, &cfg, &path)?;
                 (m, false, Some(s))
             }
         };
-        methods.push(finish(name, algo, path, model, reused, secs));
+        methods.push(finish(name, method, path, model, reused, secs));
     }
     let set = data::with_test_users(set, users, a.seed, plan.family, &data::States::Synth);
     // Tuning needs only the validation users, which the test users do not change.
-    for m in methods.iter_mut().filter(|m| m.name.ends_with("-tuned")) {
+    for m in methods
+        .iter_mut()
+        .filter(|m| Method::parse(&m.name).is_some_and(|x| x.tuned))
+    {
         m.alpha = mpl_train::tune_alpha(&m.model, &set);
     }
     // Only what decides the weights: results.json must not depend on where they lie or
@@ -164,7 +187,7 @@ pub fn prepare(a: &EvalArgs, plan: &Plan, users: &[User], out: &Path) -> anyhow:
 
 fn finish(
     name: &str,
-    algo: Algo,
+    method: Method,
     path: PathBuf,
     model: Model,
     reused: bool,
@@ -172,7 +195,9 @@ fn finish(
 ) -> MethodModel {
     MethodModel {
         name: name.to_string(),
-        algo,
+        algo: method.algo,
+        tasks: method.tasks,
+        buffer: method.buffer,
         path,
         model,
         alpha: ALPHA,

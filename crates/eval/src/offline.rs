@@ -73,6 +73,7 @@ pub fn table(trained: &Trained, users: &[User], family: Family) -> Table {
             d_in: set.d_in,
             d_out: set.d_out,
             alpha: m.alpha,
+            step_sizes: m.model.step_sizes.as_deref(),
         };
         for (support, sname) in [(Support::Iid, "iid"), (Support::Single, "single")] {
             if support == Support::Single && !set.test.has_single() {

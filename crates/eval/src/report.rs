@@ -9,7 +9,7 @@ use serde_json::{json, Map, Value};
 use super::missions::Mission;
 use super::models::Trained;
 use super::offline::{Table, AFTER};
-use super::stats::{mean, ratio, sd, summary};
+use super::stats::{mean, paired, ratio, sd, summary};
 use super::users::{by_type, Plan};
 use super::EvalArgs;
 
@@ -43,6 +43,18 @@ fn group(ms: &[&Mission]) -> Value {
         .filter_map(|m| mean(&m.durations.iter().map(|d| *d as f64).collect::<Vec<_>>()))
         .collect();
     let qualified: Vec<f64> = ms.iter().filter_map(|m| m.qualified_since_s).collect();
+    let causes: Map<String, Value> = mpl_oracle::Cause::ALL
+        .iter()
+        .map(|c| {
+            let per_user = f(&|m| m.causes[c.index()] as f64);
+            let s = summary(&per_user);
+            let total: f64 = per_user.iter().sum();
+            (
+                c.name().to_string(),
+                json!({"total": total as u64, "mean": s.mean, "ci95": s.ci95}),
+            )
+        })
+        .collect();
     let (si, ss, sq, st, sd_u) = (
         summary(&interventions),
         summary(&steps),
@@ -53,6 +65,7 @@ fn group(ms: &[&Mission]) -> Value {
     json!({
         "users": ms.len(),
         "interventions_mean": si.mean, "interventions_sd": si.sd, "interventions_ci95": si.ci95,
+        "causes": causes,
         "duration_mean": mean(&durations), "duration_sd": sd(&durations),
         "duration_interventions": durations.len(),
         "duration_user_mean_ci95": sd_u.ci95,
@@ -79,6 +92,54 @@ const RATIO_KEYS: [&str; 6] = [
     "mission_time_mean",
     "collisions_mean",
 ];
+
+/// How a count is read off a mission.
+type Count = fn(&Mission) -> f64;
+
+/// Keys of the paired comparison with pooled, and how each is read off a mission.
+const PAIRED_KEYS: [(&str, Count); 2] = [
+    ("interventions", |m| m.interventions as f64),
+    ("instruction_steps", |m| m.instruction_steps as f64),
+];
+
+/// Per method and group: method − pooled over the same users (paired by user id and site),
+/// mean and 95 % CI of the difference, and the method's total over pooled's.
+fn paired_table(methods: &[String], missions: &[Mission]) -> Map<String, Value> {
+    let mut out = Map::new();
+    if !methods.iter().any(|m| m == "pooled") {
+        return out;
+    }
+    let pooled = |user: &str, site: u64| {
+        missions
+            .iter()
+            .find(|x| x.method == "pooled" && x.user == user && x.site_seed == site)
+    };
+    for m in methods.iter().filter(|m| *m != "pooled") {
+        let mut g = Map::new();
+        for name in GROUPS {
+            let pairs: Vec<(&Mission, &Mission)> = missions
+                .iter()
+                .filter(|x| &x.method == m && (name == "all" || x.user_type == name))
+                .filter_map(|x| pooled(&x.user, x.site_seed).map(|p| (x, p)))
+                .collect();
+            let keys: Map<String, Value> = PAIRED_KEYS
+                .iter()
+                .map(|(k, f)| {
+                    let v: Vec<(f64, f64)> = pairs.iter().map(|(a, b)| (f(a), f(b))).collect();
+                    let d = paired(&v);
+                    let (sa, sb): (f64, f64) = v.iter().fold((0.0, 0.0), |s, p| (s.0 + p.0, s.1 + p.1));
+                    (
+                        k.to_string(),
+                        json!({"pairs": d.n, "mean_diff": d.mean, "ci95": d.ci95, "ratio": ratio(Some(sa), Some(sb))}),
+                    )
+                })
+                .collect();
+            g.insert(name.into(), Value::Object(keys));
+        }
+        out.insert(m.clone(), Value::Object(g));
+    }
+    out
+}
 
 /// results.json.
 pub fn results(
@@ -118,6 +179,7 @@ pub fn results(
             ratios.insert(m.clone(), Value::Object(g));
         }
     }
+    let paired_to_pooled = paired_table(&plan.methods, missions);
     let l2: Map<String, Value> = plan
         .methods
         .iter()
@@ -146,6 +208,7 @@ pub fn results(
         },
         "online": online,
         "ratio_to_pooled": ratios,
+        "paired_to_pooled": paired_to_pooled,
         "paper": paper(),
         "missions": missions,
     })
@@ -161,6 +224,88 @@ fn ci(v: &Value, digits: usize) -> String {
     match v.as_array() {
         Some(a) if a.len() == 2 => format!("[{}, {}]", num(&a[0], digits), num(&a[1], digits)),
         _ => "–".into(),
+    }
+}
+
+/// The paired comparison with pooled: per user, method − pooled.
+fn paired_section(s: &mut String, r: &Value) {
+    let Some(p) = r["paired_to_pooled"].as_object().filter(|p| !p.is_empty()) else {
+        return;
+    };
+    let _ = writeln!(
+        s,
+        "\n### Paired by user: method − pooled\n\n\
+         Every user flew every method; per user the method's count minus pooled's, mean [95 % CI \
+         of the mean difference, Student's t over the users], and the method's total over \
+         pooled's. An interval below zero: fewer than pooled, resolved with these users.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| method | type | users | interventions, difference | interventions, ratio | instruction steps, difference | instruction steps, ratio |\n|---|---|---|---|---|---|---|"
+    );
+    for (m, groups) in p {
+        for g in GROUPS {
+            let (i, st) = (&groups[g]["interventions"], &groups[g]["instruction_steps"]);
+            let _ = writeln!(
+                s,
+                "| {m} | {g} | {} | {} {} | {} | {} {} | {} |",
+                i["pairs"],
+                num(&i["mean_diff"], 2),
+                ci(&i["ci95"], 2),
+                num(&i["ratio"], 2),
+                num(&st["mean_diff"], 1),
+                ci(&st["ci95"], 1),
+                num(&st["ratio"], 2),
+            );
+        }
+    }
+}
+
+/// The table of interventions by cause (issue 24's diagnosis).
+fn causes_section(s: &mut String, online: &Map<String, Value>) {
+    let _ = writeln!(
+        s,
+        "\n### Interventions by cause\n\n\
+         Each intervention classified at its first period (mpl_oracle::causes): (a) cold start, the \
+         user's first; (b) situation change, the first correction since the team was in another \
+         situation (open, near an obstacle, near a target); (c) realisation, Ĥ within 0.1 of h* \
+         on every instructed behaviour, so R missed Ĥ (with the patience rule a judged behaviour \
+         has |R − Ĥ| ≤ 0.05, so the issue's |R − Ĥ| > 0.1 never holds; (c) is the case where that \
+         smaller miss carried R across the band); (d) within situation, the situation of the \
+         last correction (slow adaptation or overshoot). Mean per user [95 % CI], and the share \
+         of the group's interventions.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| method | type | (a) cold start | (b) situation change | (c) realisation | (d) within situation |\n|---|---|---|---|---|---|"
+    );
+    for (m, groups) in online {
+        for g in GROUPS {
+            let c = &groups[g]["causes"];
+            let total: f64 = mpl_oracle::Cause::ALL
+                .iter()
+                .filter_map(|k| c[k.name()]["total"].as_f64())
+                .sum();
+            let cells: Vec<String> = mpl_oracle::Cause::ALL
+                .iter()
+                .map(|k| {
+                    let x = &c[k.name()];
+                    let share = x["total"]
+                        .as_f64()
+                        .filter(|_| total > 0.0)
+                        .map(|t| 100.0 * t / total);
+                    format!(
+                        "{} {} ({} %)",
+                        num(&x["mean"], 2),
+                        ci(&x["ci95"], 2),
+                        share
+                            .map(|p| format!("{p:.0}"))
+                            .unwrap_or_else(|| "–".into())
+                    )
+                })
+                .collect();
+            let _ = writeln!(s, "| {m} | {g} | {} |", cells.join(" | "));
+        }
     }
 }
 
@@ -273,6 +418,7 @@ fn online_section(s: &mut String, r: &Value) {
             );
         }
     }
+    causes_section(s, &online);
     let ratios = r["ratio_to_pooled"]
         .as_object()
         .cloned()
@@ -284,6 +430,7 @@ fn online_section(s: &mut String, r: &Value) {
         );
         return;
     }
+    paired_section(s, r);
     let _ = writeln!(
         s,
         "\n### Ratio to the pooled baseline (method / pooled)\n\n| method | type | interventions | duration | instruction steps | until qualified | mission time |\n|---|---|---|---|---|---|---|"

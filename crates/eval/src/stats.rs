@@ -69,6 +69,12 @@ pub fn summary(x: &[f64]) -> Summary {
     }
 }
 
+/// The paired differences a_i − b_i of the pairs whose both values are known: their mean,
+/// sd and 95 % confidence interval (Student's t over the pairs).
+pub fn paired(pairs: &[(f64, f64)]) -> Summary {
+    summary(&pairs.iter().map(|(a, b)| a - b).collect::<Vec<f64>>())
+}
+
 /// `a / b` when both are known and b is not zero.
 pub fn ratio(a: Option<f64>, b: Option<f64>) -> Option<f64> {
     match (a, b) {
@@ -121,6 +127,23 @@ mod tests {
         assert!(close(t975(60), 2.0003, 2e-4), "{}", t975(60));
         assert!(close(t975(1000), 1.9623, 2e-4), "{}", t975(1000));
         assert!(t975(0).is_infinite());
+    }
+
+    /// Pairing removes what the pairs share: a constant offset over noisy users has a zero-width
+    /// interval, which the unpaired intervals of the two means cannot show.
+    #[test]
+    fn paired_differences_remove_what_the_pairs_share() {
+        let users = [3.0, 9.0, 1.0, 14.0, 6.0];
+        let pairs: Vec<(f64, f64)> = users.iter().map(|u| (u - 2.0, *u)).collect();
+        let d = paired(&pairs);
+        assert_eq!((d.n, d.mean), (5, Some(-2.0)));
+        assert_eq!(d.ci95, Some([-2.0, -2.0]));
+        let [lo, hi] = summary(&users).ci95.unwrap();
+        assert!(hi - lo > 5.0);
+        // (1 − 0, 2 − 0, 3 − 0): mean 2, sd 1, df 2.
+        let [lo, hi] = paired(&[(1.0, 0.0), (2.0, 0.0), (3.0, 0.0)]).ci95.unwrap();
+        let half = 4.303 / 3f64.sqrt();
+        assert!(close(lo, 2.0 - half, 1e-12) && close(hi, 2.0 + half, 1e-12));
     }
 
     #[test]

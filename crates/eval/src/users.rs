@@ -75,6 +75,12 @@ impl Plan {
                 (users, format!("user file {}", file.display()))
             }
             None => {
+                if a.skip_users > 10_000 {
+                    bail!(
+                        "--skip-users {} is out of range; allowed 0..=10000",
+                        a.skip_users
+                    );
+                }
                 if !(1..=3000).contains(&a.test_users) {
                     bail!(
                         "--test-users {} is out of range; allowed 1..=3000",
@@ -82,11 +88,17 @@ impl Plan {
                     );
                 }
                 (
-                    sample_even(a.seed, family, a.test_users),
-                    format!(
-                        "sampled: test split, seed {}, family {family:?}, first users of each type",
-                        a.seed
-                    ),
+                    sample_even(a.seed, family, a.test_users, a.skip_users),
+                    match a.skip_users {
+                        0 => format!(
+                            "sampled: test split, seed {}, family {family:?}, first users of each type",
+                            a.seed
+                        ),
+                        k => format!(
+                            "sampled: test split, seed {}, family {family:?}, users of each type after its first {k}",
+                            a.seed
+                        ),
+                    },
                 )
             }
         };
@@ -124,20 +136,24 @@ pub fn users_file(out: &Path) -> PathBuf {
 }
 
 /// `count` test users, the first of each type of the sampler's test stream in turn
-/// (aggressive, medium, reserved), so that the types differ in size by one at most.
-pub fn sample_even(seed: u64, family: Family, count: usize) -> Vec<User> {
+/// (aggressive, medium, reserved), so that the types differ in size by one at most, passing over the first `skip` users of each type first (a user set
+/// disjoint from every set of at most `skip` users per type sampled with `skip` 0).
+pub fn sample_even(seed: u64, family: Family, count: usize, skip: usize) -> Vec<User> {
     let quota = |t: usize| count / 3 + usize::from(t < count % 3);
-    let mut taken = [0usize; 3];
     let mut out = Vec::with_capacity(count);
     // Each type has probability 1/3: 40 draws per user are plenty; grow if ever short.
-    let mut pool = 40 * count.max(1);
+    let mut pool = 40 * (count + 3 * skip).max(1);
     loop {
+        let (mut taken, mut passed) = ([0usize; 3], [0usize; 3]);
+        out.clear();
         for u in sample_users(seed, Split::Test, family, pool) {
             let t = UserType::ALL
                 .iter()
                 .position(|x| *x == u.user_type)
                 .unwrap_or(1);
-            if taken[t] < quota(t) && !out.iter().any(|x: &User| x.id == u.id) {
+            if passed[t] < skip {
+                passed[t] += 1;
+            } else if taken[t] < quota(t) && !out.iter().any(|x: &User| x.id == u.id) {
                 taken[t] += 1;
                 out.push(u);
             }
@@ -170,12 +186,18 @@ mod tests {
 
     #[test]
     fn sampled_users_are_spread_evenly_over_the_types() {
-        let users = sample_even(0, Family::V1, 30);
+        let users = sample_even(0, Family::V1, 30, 0);
         assert_eq!(users.len(), 30);
         assert_eq!(by_type(&users), "10 aggressive, 10 medium, 10 reserved");
-        let again = sample_even(0, Family::V1, 30);
+        let again = sample_even(0, Family::V1, 30, 0);
         assert_eq!(users, again);
-        let four = sample_even(0, Family::V1, 4);
+        let four = sample_even(0, Family::V1, 4, 0);
         assert_eq!(by_type(&four), "2 aggressive, 1 medium, 1 reserved");
+        // The 30 are the first 10 of each type of the 300; skipping 100 per type gives others.
+        let many = sample_even(0, Family::V1, 300, 0);
+        assert!(users.iter().all(|u| many.contains(u)));
+        let other = sample_even(0, Family::V1, 300, 100);
+        assert_eq!(by_type(&other), "100 aggressive, 100 medium, 100 reserved");
+        assert!(other.iter().all(|u| !many.iter().any(|m| m.id == u.id)));
     }
 }

@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use mpl_learner::{Split as Tasks, TaskSet};
 use mpl_oracle::states::{sample_situation, sample_state};
 use mpl_oracle::{h_star, sample_users, Family, Situation, Split};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
@@ -223,6 +223,43 @@ pub fn sample(
             states.describe()
         ),
     }
+}
+
+/// Adds the online-protocol support sets (`Split::xs1`, `hs1`; `ys1` holds h* too) to the
+/// training users of `set`, which `sample(seed, family, ..)` made: per user K = 10 states in
+/// sequence, all from one situation (half the users) or a run from one situation followed by
+/// a run from another (issue 24: what the learner's buffer holds in a mission). Their own
+/// random stream: the iid data, and so the paper's models, do not change.
+pub fn add_online_support(set: &mut TaskSet, seed: u64, family: Family, states: &States) {
+    let t = &mut set.train;
+    let people = sample_users(seed, Split::Train, family, t.users);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(31) ^ 0x05e9_5a9d);
+    let k = t.k;
+    let (mut xs1, mut hs1) = (Vec::with_capacity(t.users * k * 20), Vec::new());
+    for u in &people {
+        let first = sample_situation(&mut rng);
+        let (run, second) = if rng.random_bool(0.5) {
+            (k, first)
+        } else {
+            let others: Vec<Situation> = [Situation::Open, Situation::Obstacle, Situation::Target]
+                .into_iter()
+                .filter(|s| *s != first)
+                .collect();
+            (
+                rng.random_range(2..k.max(3) - 1),
+                others[rng.random_range(0..others.len())],
+            )
+        };
+        for j in 0..k {
+            let s = if j < run { first } else { second };
+            let state = states.draw(&mut rng, s);
+            xs1.extend_from_slice(&state);
+            hs1.extend(h_star(family, u, &state));
+        }
+    }
+    t.ys1 = hs1.clone();
+    (t.xs1, t.hs1) = (xs1, hs1);
+    set.source = format!("{}; online-protocol support", set.source);
 }
 
 /// Replaces the test users of `set` by `people` (a lab's user file), each with freshly

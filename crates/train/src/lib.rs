@@ -12,8 +12,8 @@ use anyhow::{bail, Context};
 use clap::Args;
 use mpl_learner::dataset::Support;
 use mpl_learner::eval::{Evaluator, Protocol};
-use mpl_learner::train::{train, Progress};
-use mpl_learner::{Algo, Mlp, Model, TaskSet, TrainConfig};
+use mpl_learner::train::{train_with_steps, Progress};
+use mpl_learner::{Algo, Mlp, Model, TaskKind, TaskSet, TrainConfig};
 use mpl_oracle::Family;
 use serde_json::json;
 
@@ -48,7 +48,7 @@ pub struct DataArgs {
 /// Options of `mpl train`.
 #[derive(Args, Debug, Clone)]
 pub struct TrainArgs {
-    /// maml, fomaml, reptile, pooled or scratch.
+    /// maml, fomaml, reptile, metasgd, pooled or scratch.
     #[arg(long, default_value = "maml")]
     pub algo: String,
     /// Outer steps.
@@ -66,6 +66,10 @@ pub struct TrainArgs {
     /// Precision of the gradient computations: f64 or f32 (weights are saved in f64).
     #[arg(long, default_value = "f64")]
     pub precision: String,
+    /// Meta-training tasks: iid (the paper's) or online (sequential support from one or two
+    /// situations, labelled by the instruction rule from the model's own prediction).
+    #[arg(long, default_value = "iid")]
+    pub tasks: String,
     /// The data.
     #[command(flatten)]
     pub data: DataArgs,
@@ -134,8 +138,19 @@ fn sampled(d: &DataArgs, family: Family, states: &data::States) -> TaskSet {
 
 fn algo(name: &str) -> anyhow::Result<Algo> {
     Algo::from_name(name).with_context(|| {
-        format!("unknown algorithm {name:?}; allowed: maml, fomaml, reptile, pooled, scratch")
+        format!(
+            "unknown algorithm {name:?}; allowed: maml, fomaml, reptile, metasgd, pooled, scratch"
+        )
     })
+}
+
+/// The meta-training task kind of `--tasks`.
+pub fn task_kind(name: &str) -> anyhow::Result<TaskKind> {
+    match name {
+        "iid" => Ok(TaskKind::Iid),
+        "online" => Ok(TaskKind::Online),
+        other => bail!("--tasks {other:?} is not allowed; allowed: iid, online"),
+    }
 }
 
 /// Trains one model with a progress bar and saves it; returns the model and the training time.
@@ -151,7 +166,7 @@ pub fn train_model(set: &TaskSet, cfg: &TrainConfig, out: &Path) -> anyhow::Resu
     bar.set_prefix(cfg.algo.name());
     let mut last_val = f64::NAN;
     let t0 = Instant::now();
-    let params = train(&mlp, set, cfg, |p: &Progress| {
+    let (params, step_sizes) = train_with_steps(&mlp, set, cfg, |p: &Progress| {
         if let Some(v) = p.val_l2 {
             last_val = v;
         }
@@ -174,9 +189,15 @@ pub fn train_model(set: &TaskSet, cfg: &TrainConfig, out: &Path) -> anyhow::Resu
         ("meta_batch".to_string(), cfg.meta_batch.to_string()),
         ("steps".to_string(), cfg.steps.to_string()),
         ("seed".to_string(), cfg.seed.to_string()),
+        ("tasks".to_string(), cfg.tasks.name().to_string()),
         ("data".to_string(), set.source.clone()),
     ]);
-    let model = Model { mlp, params, meta };
+    let model = Model {
+        mlp,
+        params,
+        meta,
+        step_sizes,
+    };
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
@@ -196,9 +217,24 @@ pub fn train_cmd(a: &TrainArgs) -> anyhow::Result<i32> {
         steps: a.steps,
         alpha: a.alpha,
         seed: a.seed,
+        tasks: task_kind(&a.tasks)?,
         ..TrainConfig::default()
     };
-    let set = task_set(&a.data)?;
+    let mut set = task_set(&a.data)?;
+    if cfg.tasks == TaskKind::Online {
+        if a.data.data.is_some() {
+            bail!("--tasks online samples its support sets: use it with sampled users, not --data");
+        }
+        if a.data.states != "synth" || a.data.user_file.is_some() {
+            bail!("--tasks online is built over --states synth with sampled training users");
+        }
+        let family = if a.data.family == "v0" {
+            Family::V0
+        } else {
+            Family::V1
+        };
+        data::add_online_support(&mut set, a.data.data_seed, family, &data::States::Synth);
+    }
     let (model, secs) = train_model(&set, &cfg, &a.out)?;
     let (d_in, d_out) = (set.d_in, set.d_out);
     let (test, _) = Evaluator {
@@ -208,6 +244,7 @@ pub fn train_cmd(a: &TrainArgs) -> anyhow::Result<i32> {
         d_in,
         d_out,
         alpha: cfg.alpha,
+        step_sizes: model.step_sizes.as_deref(),
     }
     .table(Support::Iid, Protocol::Labels);
     let (val, _) = Evaluator {
@@ -217,6 +254,7 @@ pub fn train_cmd(a: &TrainArgs) -> anyhow::Result<i32> {
         d_in,
         d_out,
         alpha: cfg.alpha,
+        step_sizes: model.step_sizes.as_deref(),
     }
     .table(Support::Iid, Protocol::Labels);
     println!(
@@ -324,6 +362,7 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
                         alpha: a.alpha,
                         ..TrainConfig::default()
                     },
+                    // (the iid tasks: `mpl eval offline` trains only the paper's kind)
                     &path,
                 )?
                 .0
@@ -347,6 +386,7 @@ pub fn eval_cmd(a: &EvalArgs) -> anyhow::Result<i32> {
                     d_in: set.d_in,
                     d_out: set.d_out,
                     alpha,
+                    step_sizes: model.step_sizes.as_deref(),
                 }
                 .table(support, protocol);
                 let support_name = if support == Support::Iid {
@@ -386,6 +426,7 @@ pub fn tune_alpha(model: &Model, set: &TaskSet) -> f64 {
             d_in: set.d_in,
             d_out: set.d_out,
             alpha,
+            step_sizes: None,
         }
         .mean_loss_after(Support::Iid, Protocol::Labels, 2)
     };

@@ -52,6 +52,8 @@ pub struct Evaluator<'a> {
     pub d_out: usize,
     /// Test-time SGD step α.
     pub alpha: f64,
+    /// Per-parameter step sizes (Meta-SGD), used instead of `alpha` when given.
+    pub step_sizes: Option<&'a [f64]>,
 }
 
 impl Evaluator<'_> {
@@ -89,8 +91,17 @@ impl Evaluator<'_> {
                         n: split.k,
                     },
                 );
-                for (a, b) in p.iter_mut().zip(&g) {
-                    *a -= self.alpha * b;
+                match self.step_sizes {
+                    Some(steps) => {
+                        for ((a, b), s) in p.iter_mut().zip(&g).zip(steps) {
+                            *a -= s * b;
+                        }
+                    }
+                    None => {
+                        for (a, b) in p.iter_mut().zip(&g) {
+                            *a -= self.alpha * b;
+                        }
+                    }
                 }
                 done += 1;
             }

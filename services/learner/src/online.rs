@@ -1,6 +1,8 @@
 //! Online adaptation (spec/mpl.md section 5): instructions become labels
 //! clip(Ĥ(I) + 0.1 Ins, 0, 1) in a support buffer of the last K states, and a few SGD steps
-//! from the current adapted weights follow each instruction.
+//! from the current adapted weights follow each instruction. Options (issue 24): per-parameter
+//! step sizes (a Meta-SGD model's) and a buffer that keeps the last K states of each
+//! situation ([`BufferPolicy::PerSituation`]) instead of the last K overall.
 //!
 //! The adapter computes in `R` (f32 by default in the learner service: an adaptation step
 //! costs about 0.6x of f64 and the instruction threshold is 0.1).
@@ -43,6 +45,55 @@ pub enum CheckpointError {
     NotFinite,
 }
 
+/// Which labelled states the support buffer keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BufferPolicy {
+    /// The last K states (the paper's).
+    #[default]
+    Last,
+    /// The last K states of each situation (open, near an obstacle, near a target: features
+    /// 16 and 17, spec/mpl.md section 2), so that a correction in one situation does not push
+    /// out what was learnt in another; at most 3 K states.
+    PerSituation,
+}
+
+impl BufferPolicy {
+    /// Every policy.
+    pub const ALL: [BufferPolicy; 2] = [BufferPolicy::Last, BufferPolicy::PerSituation];
+
+    /// Name in launch files and method names.
+    pub fn name(self) -> &'static str {
+        match self {
+            BufferPolicy::Last => "last",
+            BufferPolicy::PerSituation => "per-situation",
+        }
+    }
+
+    /// The policy of this name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    /// Most states the buffer holds for capacity K.
+    fn max_len(self, capacity: usize) -> usize {
+        match self {
+            BufferPolicy::Last => capacity,
+            BufferPolicy::PerSituation => 3 * capacity,
+        }
+    }
+}
+
+/// The situation of a feature vector: 0 open, 1 near an obstacle (wins), 2 near a target.
+fn situation<R: Real>(x: &[R]) -> u8 {
+    if x[16].to_f64() > 0.5 {
+        1
+    } else if x[17].to_f64() > 0.5 {
+        2
+    } else {
+        0
+    }
+}
+
 /// The learner's per-user state.
 #[derive(Debug, Clone)]
 pub struct OnlineAdapter<R: Real = f32> {
@@ -51,7 +102,9 @@ pub struct OnlineAdapter<R: Real = f32> {
     params: Vec<R>,
     buffer: VecDeque<(Vec<R>, Vec<R>)>,
     capacity: usize,
-    alpha: R,
+    policy: BufferPolicy,
+    /// Step size per parameter (all α, or a Meta-SGD model's).
+    steps: Vec<R>,
     inner_steps: usize,
     updates: u32,
 }
@@ -63,12 +116,48 @@ impl<R: Real> OnlineAdapter<R> {
         Self {
             mlp,
             meta: params.clone(),
+            steps: vec![R::from_f64(alpha); params.len()],
             params,
             buffer: VecDeque::new(),
             capacity: capacity.max(1),
-            alpha: R::from_f64(alpha),
+            policy: BufferPolicy::Last,
             inner_steps,
             updates: 0,
+        }
+    }
+
+    /// The same adapter stepping with a step size per parameter (a Meta-SGD model's, laid
+    /// out as the parameters; a wrong length leaves α everywhere).
+    pub fn with_step_sizes(mut self, steps: &[f64]) -> Self {
+        if steps.len() == self.steps.len() {
+            self.steps = steps.iter().map(|a| R::from_f64(*a)).collect();
+        }
+        self
+    }
+
+    /// The same adapter with the buffer policy `policy`.
+    pub fn with_buffer_policy(mut self, policy: BufferPolicy) -> Self {
+        self.policy = policy;
+        self
+    }
+
+    /// Makes room for a new state of features `x`.
+    fn make_room(&mut self, x: &[R]) {
+        match self.policy {
+            BufferPolicy::Last => {
+                if self.buffer.len() == self.capacity {
+                    self.buffer.pop_front();
+                }
+            }
+            BufferPolicy::PerSituation => {
+                let s = situation(x);
+                let same: Vec<usize> = (0..self.buffer.len())
+                    .filter(|i| situation(&self.buffer[*i].0) == s)
+                    .collect();
+                if same.len() >= self.capacity {
+                    self.buffer.remove(same[0]);
+                }
+            }
         }
     }
 
@@ -102,9 +191,7 @@ impl<R: Real> OnlineAdapter<R> {
                 }
             })
             .collect();
-        if self.buffer.len() == self.capacity {
-            self.buffer.pop_front();
-        }
+        self.make_room(&x);
         self.buffer.push_back((x, label));
         let n = self.buffer.len();
         let xs: Vec<R> = self
@@ -119,8 +206,8 @@ impl<R: Real> OnlineAdapter<R> {
             .collect();
         for _ in 0..self.inner_steps {
             let g = self.mlp.grad(&self.params, &Batch { x: &xs, y: &ys, n });
-            for (p, d) in self.params.iter_mut().zip(&g) {
-                *p -= self.alpha * *d;
+            for ((p, d), a) in self.params.iter_mut().zip(&g).zip(&self.steps) {
+                *p -= *a * *d;
             }
         }
         self.updates += 1;
@@ -159,11 +246,11 @@ impl<R: Real> OnlineAdapter<R> {
             }
         };
         size("parameter count", c.params.len(), self.mlp.n_params())?;
-        if c.buffer.len() > self.capacity {
+        if c.buffer.len() > self.policy.max_len(self.capacity) {
             return Err(CheckpointError::Size {
                 what: "buffer length",
                 found: c.buffer.len(),
-                expected: self.capacity,
+                expected: self.policy.max_len(self.capacity),
             });
         }
         for (x, y) in &c.buffer {
@@ -249,6 +336,56 @@ mod tests {
         let mut nan = c;
         nan.buffer[0].1[2] = f64::NAN;
         assert_eq!(b.restore(&nan), Err(CheckpointError::NotFinite));
+    }
+
+    /// Per situation, the last K states of each situation stay; the plain buffer keeps the
+    /// last K overall.
+    #[test]
+    fn the_per_situation_buffer_keeps_each_situations_last_states() {
+        let m = Mlp::new(&[20, 6, 4]);
+        let p = m.glorot(3);
+        let state = |s: u8, v: f64| {
+            let mut x = vec![v; 20];
+            (x[16], x[17]) = (f64::from(u8::from(s == 1)), f64::from(u8::from(s == 2)));
+            x
+        };
+        let run = |policy| {
+            let mut a =
+                OnlineAdapter::<f64>::new(m.clone(), &p, 0.5, 1, 2).with_buffer_policy(policy);
+            // Two obstacle states, then five open ones.
+            for (k, s) in [1, 1, 0, 0, 0, 0, 0].into_iter().enumerate() {
+                a.instruct(&state(s, 0.1 * k as f64), &[1, 0, 0, 0]);
+            }
+            a.checkpoint()
+                .buffer
+                .iter()
+                .map(|(x, _)| (situation(x), (10.0 * x[0]).round() as u8))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(BufferPolicy::Last), [(0, 5), (0, 6)]);
+        assert_eq!(
+            run(BufferPolicy::PerSituation),
+            [(1, 0), (1, 1), (0, 5), (0, 6)]
+        );
+    }
+
+    /// Per-parameter step sizes: all equal to α is the plain adapter; zero freezes the model.
+    #[test]
+    fn step_sizes_per_parameter() {
+        let m = Mlp::new(&[3, 8, 2]);
+        let p = m.glorot(1);
+        let x = [0.2, 0.4, 0.6];
+        let mut plain = OnlineAdapter::<f64>::new(m.clone(), &p, 0.5, 1, 10);
+        let mut same = OnlineAdapter::<f64>::new(m.clone(), &p, 0.1, 1, 10)
+            .with_step_sizes(&vec![0.5; m.n_params()]);
+        let mut frozen = OnlineAdapter::<f64>::new(m.clone(), &p, 0.5, 1, 10)
+            .with_step_sizes(&vec![0.0; m.n_params()]);
+        let before = frozen.predict(&x);
+        for a in [&mut plain, &mut same, &mut frozen] {
+            a.instruct(&x, &[1, -1]);
+        }
+        assert_eq!(plain.predict(&x), same.predict(&x));
+        assert_eq!(frozen.predict(&x), before);
     }
 
     #[test]

@@ -14,7 +14,9 @@ use crate::adam::Adam;
 use crate::dataset::{Support, TaskSet};
 use crate::eval::{Evaluator, Protocol};
 use crate::maml::{fomaml_gradient, maml_gradient, reptile_gradient, Task};
+use crate::meta_sgd::{clamp_steps, meta_sgd_gradient};
 use crate::mlp::{Batch, Mlp};
+use crate::online_protocol::{instruction_labels, TaskKind};
 use crate::real::Real;
 
 /// A training algorithm.
@@ -26,6 +28,8 @@ pub enum Algo {
     Fomaml,
     /// Reptile with k inner steps.
     Reptile,
+    /// Meta-SGD: one-step MAML with a learned step size per parameter.
+    MetaSgd,
     /// The paper's baseline: one network trained on all users' samples, no meta-learning.
     Pooled,
     /// No training: adaptation starts from the Glorot initialisation.
@@ -34,10 +38,11 @@ pub enum Algo {
 
 impl Algo {
     /// Every algorithm.
-    pub const ALL: [Algo; 5] = [
+    pub const ALL: [Algo; 6] = [
         Algo::Maml,
         Algo::Fomaml,
         Algo::Reptile,
+        Algo::MetaSgd,
         Algo::Pooled,
         Algo::Scratch,
     ];
@@ -48,6 +53,7 @@ impl Algo {
             Algo::Maml => "maml",
             Algo::Fomaml => "fomaml",
             Algo::Reptile => "reptile",
+            Algo::MetaSgd => "metasgd",
             Algo::Pooled => "pooled",
             Algo::Scratch => "scratch",
         }
@@ -94,6 +100,8 @@ pub struct TrainConfig {
     pub eval_every: usize,
     /// Precision of the gradient computations.
     pub precision: Precision,
+    /// How the meta-training tasks are drawn (the support set and its labels).
+    pub tasks: TaskKind,
 }
 
 impl Default for TrainConfig {
@@ -110,6 +118,7 @@ impl Default for TrainConfig {
             seed: 0,
             eval_every: 1000,
             precision: Precision::F64,
+            tasks: TaskKind::Iid,
         }
     }
 }
@@ -117,6 +126,10 @@ impl Default for TrainConfig {
 /// Tasks whose one-step MAML passes are stacked into one group ([`Mlp::maml_sum_one_step`]);
 /// a meta-batch of 10 makes two groups, one per core of a 2-core machine.
 pub const MAML_GROUP: usize = 5;
+
+/// Weight of the query loss before adaptation in the meta-loss of online-protocol tasks
+/// ([`TaskKind::Online`]): L_q(θ') + w L_q(θ).
+pub const PRIOR_WEIGHT: f64 = 1.0;
 
 /// What the training loop reports after each step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -135,6 +148,9 @@ struct Arrays<R> {
     ys: Vec<R>,
     xq: Vec<R>,
     yq: Vec<R>,
+    /// Online-protocol support inputs and h* ([`TaskKind::Online`]; may be empty).
+    xs1: Vec<R>,
+    hs1: Vec<R>,
     k: usize,
     q: usize,
     users: usize,
@@ -151,6 +167,8 @@ impl<R: Real> Arrays<R> {
             ys: conv(&s.ys),
             xq: conv(&s.xq),
             yq: conv(&s.yq),
+            xs1: conv(&s.xs1),
+            hs1: conv(&s.hs1),
             k: s.k,
             q: s.q,
             users: s.users,
@@ -174,6 +192,29 @@ impl<R: Real> Arrays<R> {
                 n: self.q,
             },
         }
+    }
+
+    /// User `u`'s online-protocol support labels at `params`: the instruction rule applied to
+    /// the model's own prediction.
+    fn online_labels(&self, m: &Mlp, params: &[R], u: usize) -> Vec<R> {
+        let (di, dout) = (self.d_in, self.d_out);
+        let x = &self.xs1[u * self.k * di..(u + 1) * self.k * di];
+        let h = &self.hs1[u * self.k * dout..(u + 1) * self.k * dout];
+        instruction_labels(&m.forward(params, x, self.k), x, h, di)
+    }
+
+    /// User `u`'s task with the support set of `kind` (`labels`: the online labels).
+    fn task_of<'a>(&'a self, u: usize, kind: TaskKind, labels: &'a [R]) -> Task<'a, R> {
+        let mut t = self.task(u);
+        if kind == TaskKind::Online {
+            let di = self.d_in;
+            t.support = Batch {
+                x: &self.xs1[u * self.k * di..(u + 1) * self.k * di],
+                y: labels,
+                n: self.k,
+            };
+        }
+        t
     }
 
     /// Sample `j` (support first, then query) of user `u`: (x, y).
@@ -203,9 +244,25 @@ pub fn train(
     cfg: &TrainConfig,
     progress: impl FnMut(&Progress),
 ) -> Vec<f64> {
+    train_with_steps(m, data, cfg, progress).0
+}
+
+/// As [`train`], also returning the learned per-parameter step sizes (Meta-SGD only). Panics
+/// when `cfg.tasks` is [`TaskKind::Online`] and the training split has no online support
+/// sets (`Split::xs1`).
+pub fn train_with_steps(
+    m: &Mlp,
+    data: &TaskSet,
+    cfg: &TrainConfig,
+    progress: impl FnMut(&Progress),
+) -> (Vec<f64>, Option<Vec<f64>>) {
     if cfg.algo == Algo::Scratch || data.train.users == 0 {
-        return m.glorot(cfg.seed);
+        return (m.glorot(cfg.seed), None);
     }
+    assert!(
+        cfg.tasks == TaskKind::Iid || data.train.has_single(),
+        "online-protocol tasks need the training split's sequential support sets"
+    );
     match cfg.precision {
         Precision::F64 => train_in(m, data, &Arrays::<f64>::of(data), cfg, progress),
         Precision::F32 => train_in(m, data, &Arrays::<f32>::of(data), cfg, progress),
@@ -218,17 +275,24 @@ fn train_in<R: Real>(
     arrays: &Arrays<R>,
     cfg: &TrainConfig,
     mut progress: impl FnMut(&Progress),
-) -> Vec<f64> {
+) -> (Vec<f64>, Option<Vec<f64>>) {
+    let n_params = m.n_params();
     let mut params = m.glorot(cfg.seed);
+    let meta_sgd = cfg.algo == Algo::MetaSgd;
+    // Meta-SGD: θ and α in one vector for Adam, α after θ.
+    if meta_sgd {
+        params.extend(std::iter::repeat_n(cfg.alpha, n_params));
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x5eed_7a5c);
-    let mut adam = Adam::new(cfg.outer_lr, m.n_params());
+    let mut adam = Adam::new(cfg.outer_lr, params.len());
     let mut order: Vec<usize> = (0..arrays.users).collect();
     let mut cursor = order.len();
     let (d_in, d_out) = (data.d_in, data.d_out);
     for step in 1..=cfg.steps {
-        let p_r: Vec<R> = params.iter().map(|p| R::from_f64(*p)).collect();
+        let all_r: Vec<R> = params.iter().map(|p| R::from_f64(*p)).collect();
+        let (p_r, steps_r) = all_r.split_at(n_params);
         let (loss, grad) = if cfg.algo == Algo::Pooled {
-            let (l, g) = pooled_step(m, &p_r, arrays, cfg.pooled_batch, &mut rng);
+            let (l, g) = pooled_step(m, p_r, arrays, cfg.pooled_batch, &mut rng);
             (l, g.into_iter().map(R::to_f64).collect())
         } else {
             let mut batch = Vec::with_capacity(cfg.meta_batch);
@@ -240,33 +304,43 @@ fn train_in<R: Real>(
                 batch.push(order[cursor]);
                 cursor += 1;
             }
+            let labels: Vec<Vec<R>> = match cfg.tasks {
+                TaskKind::Iid => vec![Vec::new(); batch.len()],
+                TaskKind::Online => batch
+                    .iter()
+                    .map(|u| arrays.online_labels(m, p_r, *u))
+                    .collect(),
+            };
+            let task = |i: usize| arrays.task_of(batch[i], cfg.tasks, &labels[i]);
+            let idx: Vec<usize> = (0..batch.len()).collect();
             let per_task: Vec<(f64, Vec<R>)> = if cfg.algo == Algo::Maml && cfg.inner_steps == 1 {
                 // Fixed groups, whatever the thread count: the same sums for a seed.
-                batch
-                    .par_chunks(MAML_GROUP)
-                    .map(|users| {
-                        let tasks: Vec<Task<R>> = users.iter().map(|u| arrays.task(*u)).collect();
-                        m.maml_sum_one_step(&p_r, &tasks, cfg.alpha)
+                idx.par_chunks(MAML_GROUP)
+                    .map(|group| {
+                        let tasks: Vec<Task<R>> = group.iter().map(|i| task(*i)).collect();
+                        m.maml_sum_one_step(p_r, &tasks, cfg.alpha)
                     })
                     .collect()
             } else {
-                batch
-                    .par_iter()
-                    .map(|u| {
-                        let t = arrays.task(*u);
+                idx.par_iter()
+                    .map(|i| {
+                        let t = task(*i);
                         match cfg.algo {
-                            Algo::Maml => maml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps),
-                            Algo::Fomaml => {
-                                fomaml_gradient(m, &p_r, &t, cfg.alpha, cfg.inner_steps)
+                            Algo::Maml => maml_gradient(m, p_r, &t, cfg.alpha, cfg.inner_steps),
+                            Algo::Fomaml => fomaml_gradient(m, p_r, &t, cfg.alpha, cfg.inner_steps),
+                            Algo::MetaSgd => {
+                                let (l, mut gp, ga) = meta_sgd_gradient(m, p_r, steps_r, &t);
+                                gp.extend(ga);
+                                (l, gp)
                             }
-                            _ => reptile_gradient(m, &p_r, &t, cfg.alpha, cfg.reptile_k),
+                            _ => reptile_gradient(m, p_r, &t, cfg.alpha, cfg.reptile_k),
                         }
                     })
                     .collect()
             };
             // The mean over the meta-batch's tasks (an entry of a MAML group sums 5 of them).
             let scale = 1.0 / batch.len() as f64;
-            let mut grad = vec![0.0; m.n_params()];
+            let mut grad = vec![0.0; params.len()];
             let mut loss = 0.0;
             for (l, g) in &per_task {
                 loss += l * scale;
@@ -274,26 +348,45 @@ fn train_in<R: Real>(
                     *a += b.to_f64() * scale;
                 }
             }
+            // Online-protocol tasks: the model flies its prior until the first instruction,
+            // so the query loss before adaptation counts too (weight PRIOR_WEIGHT).
+            if cfg.tasks == TaskKind::Online {
+                let prior: Vec<(f64, Vec<R>)> = idx
+                    .par_iter()
+                    .map(|i| m.loss_grad(p_r, &task(*i).query))
+                    .collect();
+                for (l, g) in &prior {
+                    loss += PRIOR_WEIGHT * l * scale;
+                    for (a, b) in grad.iter_mut().zip(g) {
+                        *a += PRIOR_WEIGHT * b.to_f64() * scale;
+                    }
+                }
+            }
             (loss, grad)
         };
         adam.step(&mut params, &grad);
+        if meta_sgd {
+            clamp_steps(&mut params[n_params..]);
+        }
         let val_l2 = (cfg.eval_every > 0
             && (step.is_multiple_of(cfg.eval_every) || step == cfg.steps)
             && data.val.users > 0)
             .then(|| {
                 Evaluator {
                     mlp: m,
-                    params: &params,
+                    params: &params[..n_params],
                     split: &data.val,
                     d_in,
                     d_out,
                     alpha: cfg.alpha,
+                    step_sizes: meta_sgd.then(|| &params[n_params..]),
                 }
                 .mean_loss_after(Support::Iid, Protocol::Labels, 2)
             });
         progress(&Progress { step, loss, val_l2 });
     }
-    params
+    let steps = meta_sgd.then(|| params.split_off(n_params));
+    (params, steps)
 }
 
 /// One pooled step: a batch of samples drawn uniformly from every training user's support and
@@ -367,6 +460,71 @@ mod tests {
             loss += l / 7.0;
             grad.iter_mut().zip(&g).for_each(|(a, b)| *a += b / 7.0);
         }
+        assert!((reported - loss).abs() < 1e-12, "{reported} vs {loss}");
+        let mut want = theta.clone();
+        Adam::new(cfg.outer_lr, m.n_params()).step(&mut want, &grad);
+        for (i, (a, b)) in after.iter().zip(&want).enumerate() {
+            assert!((a - b).abs() < 1e-9, "parameter {i}: {a} vs {b}");
+        }
+    }
+
+    /// One online-protocol MAML step: the support labels are the instruction rule applied to
+    /// the model's own prediction on the sequential support, and the prior's query loss is
+    /// added (20 inputs, so that feature 16, near an obstacle, exists).
+    #[test]
+    fn an_online_protocol_step_labels_from_the_models_own_prediction() {
+        let mut data = small_set(5, 6, 4);
+        let d_in = 20;
+        let wave = |n: usize, f: f64| -> Vec<f64> {
+            (0..n).map(|i| 0.5 + 0.45 * (f * i as f64).sin()).collect()
+        };
+        data.d_in = d_in;
+        data.train.xs = wave(5 * 6 * d_in, 0.37);
+        data.train.xq = wave(5 * 4 * d_in, 0.53);
+        data.train.xs1 = wave(5 * 6 * d_in, 0.71);
+        data.train.hs1 = wave(5 * 6 * 3, 0.13);
+        data.train.ys1 = data.train.hs1.clone();
+        let m = Mlp::new(&[d_in, 8, 3]);
+        let cfg = TrainConfig {
+            steps: 1,
+            eval_every: 0,
+            meta_batch: 5,
+            tasks: TaskKind::Online,
+            ..TrainConfig::default()
+        };
+        let mut reported = f64::NAN;
+        let after = train(&m, &data, &cfg, |p| reported = p.loss);
+        let theta = m.glorot(cfg.seed);
+        let t = &data.train;
+        let (mut loss, mut grad) = (0.0, vec![0.0; m.n_params()]);
+        let mut moved = 0;
+        for u in 0..5 {
+            let x = &t.xs1[u * 6 * d_in..(u + 1) * 6 * d_in];
+            let h = &t.hs1[u * 6 * 3..(u + 1) * 6 * 3];
+            let pred = m.forward(&theta, x, 6);
+            let labels = instruction_labels(&pred, x, h, d_in);
+            moved += labels.iter().zip(&pred).filter(|(l, p)| l != p).count();
+            let query = Batch {
+                x: &t.xq[u * 4 * d_in..(u + 1) * 4 * d_in],
+                y: &t.yq[u * 4 * 3..(u + 1) * 4 * 3],
+                n: 4,
+            };
+            let task = Task {
+                support: Batch {
+                    x,
+                    y: &labels,
+                    n: 6,
+                },
+                query,
+            };
+            let (l, g) = maml_gradient(&m, &theta, &task, cfg.alpha, 1);
+            let (l0, g0) = m.loss_grad(&theta, &query);
+            loss += (l + PRIOR_WEIGHT * l0) / 5.0;
+            for ((a, b), c) in grad.iter_mut().zip(&g).zip(&g0) {
+                *a += (b + PRIOR_WEIGHT * c) / 5.0;
+            }
+        }
+        assert!(moved > 0, "some labels must differ from the prediction");
         assert!((reported - loss).abs() < 1e-12, "{reported} vs {loss}");
         let mut want = theta.clone();
         Adam::new(cfg.outer_lr, m.n_params()).step(&mut want, &grad);

@@ -58,6 +58,9 @@ pub struct Model {
     pub params: Vec<f64>,
     /// Metadata (algorithm, alpha, seed, steps, data, ...).
     pub meta: HashMap<String, String>,
+    /// Learned per-parameter step sizes (Meta-SGD), laid out as `params`; saved as the
+    /// tensors `step_sizes.layers.{i}.weight` and `.bias`.
+    pub step_sizes: Option<Vec<f64>>,
 }
 
 impl Model {
@@ -74,23 +77,31 @@ impl Model {
         };
         let sizes = self.mlp.sizes();
         let mut bytes: Vec<(String, Vec<u8>, Vec<usize>)> = Vec::new();
-        let mut off = 0;
-        for (i, w) in sizes.windows(2).enumerate() {
-            let (din, dout) = (w[0], w[1]);
-            let take = |from: usize, n: usize| {
-                self.params[from..from + n]
-                    .iter()
-                    .flat_map(|v| v.to_le_bytes())
-                    .collect::<Vec<u8>>()
-            };
-            bytes.push((
-                format!("layers.{i}.weight"),
-                take(off, din * dout),
-                vec![din, dout],
-            ));
-            off += din * dout;
-            bytes.push((format!("layers.{i}.bias"), take(off, dout), vec![dout]));
-            off += dout;
+        let vectors = std::iter::once(("", &self.params))
+            .chain(self.step_sizes.iter().map(|s| (STEP_SIZES, s)));
+        for (prefix, values) in vectors {
+            let mut off = 0;
+            for (i, w) in sizes.windows(2).enumerate() {
+                let (din, dout) = (w[0], w[1]);
+                let take = |from: usize, n: usize| {
+                    values[from..from + n]
+                        .iter()
+                        .flat_map(|v| v.to_le_bytes())
+                        .collect::<Vec<u8>>()
+                };
+                bytes.push((
+                    format!("{prefix}layers.{i}.weight"),
+                    take(off, din * dout),
+                    vec![din, dout],
+                ));
+                off += din * dout;
+                bytes.push((
+                    format!("{prefix}layers.{i}.bias"),
+                    take(off, dout),
+                    vec![dout],
+                ));
+                off += dout;
+            }
         }
         let views: Vec<(String, TensorView)> = bytes
             .iter()
@@ -161,11 +172,37 @@ impl Model {
             }
         }
         let tensors = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
+        let params = read_vector(&tensors, expected, "", &bad)?;
+        let step_sizes = if tensors.names().iter().any(|n| n.starts_with(STEP_SIZES)) {
+            Some(read_vector(&tensors, expected, STEP_SIZES, &bad)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            mlp: expected.clone(),
+            params,
+            meta,
+            step_sizes,
+        })
+    }
+}
+
+/// Prefix of the step-size tensors' names.
+const STEP_SIZES: &str = "step_sizes.";
+
+/// The flat vector of the tensors `{prefix}layers.{i}.weight` and `.bias`, checked finite.
+fn read_vector(
+    tensors: &SafeTensors,
+    expected: &Mlp,
+    prefix: &str,
+    bad: &dyn Fn(String) -> WeightsError,
+) -> Result<Vec<f64>, WeightsError> {
+    {
         let mut params = Vec::with_capacity(expected.n_params());
         for (i, w) in expected.sizes().windows(2).enumerate() {
             for (name, shape) in [
-                (format!("layers.{i}.weight"), vec![w[0], w[1]]),
-                (format!("layers.{i}.bias"), vec![w[1]]),
+                (format!("{prefix}layers.{i}.weight"), vec![w[0], w[1]]),
+                (format!("{prefix}layers.{i}.bias"), vec![w[1]]),
             ] {
                 let t = tensors
                     .tensor(&name)
@@ -185,13 +222,9 @@ impl Model {
             }
         }
         if let Some(i) = params.iter().position(|p| !p.is_finite()) {
-            return Err(bad(format!("parameter {i} is not finite")));
+            return Err(bad(format!("{prefix}parameter {i} is not finite")));
         }
-        Ok(Self {
-            mlp: expected.clone(),
-            params,
-            meta,
-        })
+        Ok(params)
     }
 }
 
@@ -217,6 +250,7 @@ mod tests {
                 ("algorithm".into(), "maml".into()),
                 ("alpha".into(), "0.5".into()),
             ]),
+            step_sizes: None,
         };
         let path =
             std::env::temp_dir().join(format!("mpl-weights-{}.safetensors", std::process::id()));
@@ -225,6 +259,17 @@ mod tests {
         assert_eq!(back.params, model.params);
         assert_eq!(back.alpha(), Some(0.5));
         assert_eq!(back.meta["algorithm"], "maml");
+        assert_eq!(back.step_sizes, None);
+        let with_steps = Model {
+            step_sizes: Some((0..m.n_params()).map(|i| 0.01 * i as f64).collect()),
+            ..model.clone()
+        };
+        with_steps.save(&path).unwrap();
+        let back = Model::load(&path, &m).unwrap();
+        assert_eq!(
+            (&back.params, &back.step_sizes),
+            (&with_steps.params, &with_steps.step_sizes)
+        );
         let err = Model::load(&path, &Mlp::new(&[20, 16, 4]))
             .unwrap_err()
             .to_string();

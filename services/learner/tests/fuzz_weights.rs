@@ -90,6 +90,7 @@ fn good_file(m: &Mlp) -> &'static [u8] {
             mlp: m.clone(),
             params: m.glorot(1),
             meta: HashMap::from([("algorithm".to_string(), "maml".to_string())]),
+            step_sizes: None,
         }
         .save(&path)
         .unwrap();

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::causes::Cause;
 use crate::instruction::Judgement;
 
 /// One intervention.
@@ -16,6 +17,8 @@ pub struct Intervention {
     pub duration: u64,
     /// Non-zero instructions per behaviour over the run (inner, height, speed, safety).
     pub instructions: [u64; 4],
+    /// Why it opened (None where the caller did not classify it).
+    pub cause: Option<Cause>,
 }
 
 /// The interventions of one episode and its period counters.
@@ -39,6 +42,17 @@ pub struct InterventionLog {
 impl InterventionLog {
     /// Records the judgement of period `period`, which ended at `tick`.
     pub fn record(&mut self, period: u64, tick: u64, j: &Judgement) {
+        self.record_with_cause(period, tick, j, None);
+    }
+
+    /// As [`record`](Self::record); `cause` is the cause of an intervention this period opens.
+    pub fn record_with_cause(
+        &mut self,
+        period: u64,
+        tick: u64,
+        j: &Judgement,
+        cause: Option<Cause>,
+    ) {
         self.periods += 1;
         if j.qualified() {
             self.qualified_periods += 1;
@@ -53,6 +67,7 @@ impl InterventionLog {
                 start_period: period,
                 duration: 0,
                 instructions: [0; 4],
+                cause,
             });
             run.duration += 1;
             for (n, i) in run.instructions.iter_mut().zip(j.ins) {
@@ -73,6 +88,15 @@ impl InterventionLog {
     /// Number of interventions (the open one included).
     pub fn count(&self) -> usize {
         self.interventions.len() + usize::from(self.open.is_some())
+    }
+
+    /// Interventions per cause, in the order of [`Cause::ALL`] (unclassified ones not counted).
+    pub fn by_cause(&self) -> [u64; 4] {
+        let mut n = [0; 4];
+        for c in self.all().iter().filter_map(|i| i.cause) {
+            n[c.index()] += 1;
+        }
+        n
     }
 
     /// Mean and standard deviation of the durations, in periods (None without interventions).

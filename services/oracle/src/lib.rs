@@ -6,6 +6,7 @@
 //! spec/mpl.md section 4), [`interventions`] turns instructions into interventions, and
 //! [`supervisor::Supervisor`] runs one episode tick by tick. Nothing here knows iceoryx2.
 
+pub mod causes;
 pub mod instruction;
 pub mod interventions;
 pub mod sampler;
@@ -15,6 +16,7 @@ pub mod synth;
 pub mod user;
 pub mod user_file;
 
+pub use causes::{Cause, CauseTracker, PeriodFacts};
 pub use instruction::{instruct, Judgement, PATIENCE_BAND, THRESHOLD};
 pub use interventions::{Intervention, InterventionLog};
 pub use sampler::{sample_user, sample_users, Split, MAX_SAMPLE_INDEX};

@@ -2,9 +2,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::causes::{CauseTracker, PeriodFacts};
 use crate::instruction::{instruct, Judgement};
 use crate::interventions::InterventionLog;
-use crate::synth::{h_star, situation_bits, Family};
+use crate::synth::{h_star, situation_bits, situation_of, Family};
 use crate::user::User;
 
 /// How the supervisor behaves.
@@ -61,6 +62,7 @@ pub struct Supervisor {
     ticks_in_period: u32,
     period: u64,
     log: InterventionLog,
+    causes: CauseTracker,
 }
 
 impl Supervisor {
@@ -73,6 +75,7 @@ impl Supervisor {
             ticks_in_period: 0,
             period: 0,
             log: InterventionLog::default(),
+            causes: CauseTracker::default(),
         }
     }
 
@@ -116,7 +119,14 @@ impl Supervisor {
             truth.situation & 1 != 0,
             self.cfg.patience,
         );
-        self.log.record(self.period, tick, &judgement);
+        let cause = self.causes.observe(&PeriodFacts {
+            ins: judgement.ins,
+            h_star: truth.h_star,
+            h_hat: h_hat.copied(),
+            situation: situation_of(features),
+        });
+        self.log
+            .record_with_cause(self.period, tick, &judgement, cause);
         let report = PeriodReport {
             period: self.period,
             tick,

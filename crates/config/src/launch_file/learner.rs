@@ -25,6 +25,10 @@ pub struct LearnerSection {
     /// Labelled states kept per user (K).
     #[serde(default = "ten")]
     pub buffer: Spanned<u32>,
+    /// Which states the buffer keeps: `last` (the last K) or `per-situation` (the last K of
+    /// each situation).
+    #[serde(default = "last")]
+    pub buffer_policy: Spanned<String>,
     /// Outer steps when the model must be trained.
     #[serde(default = "steps")]
     pub train_steps: Spanned<u32>,
@@ -44,6 +48,7 @@ impl Default for LearnerSection {
             alpha: None,
             inner_steps: one(),
             buffer: ten(),
+            buffer_policy: last(),
             train_steps: steps(),
             train_users: steps(),
             train_seed: 0,
@@ -63,6 +68,9 @@ fn one() -> Spanned<u32> {
 fn ten() -> Spanned<u32> {
     Spanned::new(0..0, 10)
 }
+fn last() -> Spanned<String> {
+    Spanned::new(0..0, "last".into())
+}
 fn steps() -> Spanned<u32> {
     Spanned::new(0..0, 20_000)
 }
@@ -71,6 +79,12 @@ impl LearnerSection {
     /// The model file, resolved against the launch file's folder.
     pub fn model_path(&self, base: &Path) -> PathBuf {
         base.join(self.model.get_ref())
+    }
+
+    /// The buffer policy (validated).
+    pub fn policy(&self) -> mpl_learner::online::BufferPolicy {
+        mpl_learner::online::BufferPolicy::from_name(self.buffer_policy.get_ref())
+            .unwrap_or_default()
     }
 
     /// Checks the values; errors point at the offending key.
@@ -83,8 +97,18 @@ impl LearnerSection {
                 self.algo.span(),
                 "learner.algo",
                 format!(
-                    "{:?} is not allowed; allowed: maml, fomaml, reptile, pooled, scratch",
+                    "{:?} is not allowed; allowed: maml, fomaml, reptile, metasgd, pooled, scratch",
                     self.algo.get_ref()
+                ),
+            ));
+        }
+        if mpl_learner::online::BufferPolicy::from_name(self.buffer_policy.get_ref()).is_none() {
+            return Err(err(
+                self.buffer_policy.span(),
+                "learner.buffer_policy",
+                format!(
+                    "{:?} is not allowed; allowed: last, per-situation",
+                    self.buffer_policy.get_ref()
                 ),
             ));
         }

@@ -95,12 +95,18 @@ impl Loaded {
             .map(|a| *a.get_ref())
             .or(model.alpha())
             .unwrap_or(0.5);
-        Ok(OnlineAdapter::new(
+        let adapter = OnlineAdapter::new(
             model.mlp,
             &model.params,
             alpha,
             *l.inner_steps.get_ref() as usize,
             *l.buffer.get_ref() as usize,
-        ))
+        )
+        .with_buffer_policy(l.policy());
+        // A Meta-SGD model steps with its learned step sizes (learner.alpha does not apply).
+        Ok(match &model.step_sizes {
+            Some(steps) => adapter.with_step_sizes(steps),
+            None => adapter,
+        })
     }
 }
