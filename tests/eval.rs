@@ -6,10 +6,11 @@ mod common;
 use common::*;
 use std::path::Path;
 
-/// A small eval: 3 users (one per type), 2 methods, 400-tick missions, small models trained
-/// into `models` (shared by the runs of a test).
+/// A small eval: 3 users (one per type), 3 methods (the paper's maml, issue 24's Meta-SGD on
+/// online-protocol tasks with the per-situation buffer, pooled), 400-tick missions, small
+/// models trained into `models` (shared by the runs of a test).
 fn eval(out: &Path, models: &Path, extra: &[&str]) -> std::process::Output {
-    eval_methods("maml,pooled", out, models, extra)
+    eval_methods("maml,metasgd-online-sit,pooled", out, models, extra)
 }
 
 /// [`eval`] with other methods.
@@ -43,9 +44,28 @@ fn in_process_and_multi_process_runs_write_the_same_results() {
     );
 
     let r = json(&dir.join("pipeline").join("results.json"));
-    for m in ["maml", "pooled"] {
+    for m in ["maml", "metasgd-online-sit", "pooled"] {
         for g in ["all", "aggressive", "medium", "reserved"] {
             let x = &r["online"][m][g];
+            let by_cause: u64 = [
+                "cold_start",
+                "situation_change",
+                "realisation",
+                "within_situation",
+            ]
+            .iter()
+            .map(|c| x["causes"][c]["total"].as_u64().unwrap())
+            .sum();
+            let interventions =
+                x["interventions_mean"].as_f64().unwrap_or(0.0) * x["users"].as_f64().unwrap();
+            assert!(
+                (by_cause as f64 - interventions).abs() < 1e-9,
+                "online.{m}.{g}: every intervention has one cause: {x}"
+            );
+            if m != "pooled" {
+                let d = &r["paired_to_pooled"][m][g]["interventions"];
+                assert_eq!(d["pairs"], x["users"], "{d}");
+            }
             for k in [
                 "users",
                 "interventions_mean",
@@ -63,7 +83,7 @@ fn in_process_and_multi_process_runs_write_the_same_results() {
         assert_eq!(r["online"][m]["aggressive"]["users"], 1);
     }
     let missions = r["missions"].as_array().unwrap();
-    assert_eq!(missions.len(), 6);
+    assert_eq!(missions.len(), 9);
     // 400 ticks and the final state: 20 judged periods per mission.
     assert!(missions.iter().all(|m| m["periods"] == 20), "{missions:?}");
     assert!(r["offline"]["rows"].as_array().unwrap().len() >= 4);
@@ -82,6 +102,9 @@ fn in_process_and_multi_process_runs_write_the_same_results() {
         "loss after k updates",
         "| maml | aggressive |",
         "Ratio to the pooled baseline",
+        "Interventions by cause",
+        "Paired by user: method − pooled",
+        "| metasgd-online-sit | reserved |",
         "12.6 ± 3.7",
         "21.9 ± 17",
         "metaloss.png",

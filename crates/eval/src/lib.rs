@@ -40,7 +40,11 @@ pub struct EvalArgs {
     /// Methods, comma separated: maml, fomaml, reptile, pooled, pooled-tuned, scratch, and
     /// issue 24's maml-online, metasgd, metasgd-online and the `-sit` variants (per-situation
     /// buffer) of maml, reptile, maml-online, metasgd, metasgd-online.
-    #[arg(long, value_delimiter = ',', default_value = "maml,reptile,pooled")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "maml,reptile,metasgd-online,pooled"
+    )]
     pub methods: Vec<String>,
     /// Generated sites the missions are spread over (user i flies site i mod K).
     #[arg(long, default_value_t = 1)]
