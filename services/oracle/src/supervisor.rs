@@ -2,10 +2,11 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::causes::{CauseTracker, PeriodFacts};
 use crate::instruction::{instruct, Judgement};
 use crate::interventions::InterventionLog;
 use crate::period::PeriodClock;
-use crate::synth::{h_star, situation_bits, Family};
+use crate::synth::{h_star, situation_bits, situation_of, Family};
 use crate::user::User;
 
 /// How the supervisor behaves.
@@ -60,6 +61,7 @@ pub struct Supervisor {
     user: User,
     clock: PeriodClock,
     log: InterventionLog,
+    causes: CauseTracker,
 }
 
 impl Supervisor {
@@ -70,6 +72,7 @@ impl Supervisor {
             user,
             clock: PeriodClock::new(cfg.period_ticks),
             log: InterventionLog::default(),
+            causes: CauseTracker::default(),
         }
     }
 
@@ -107,7 +110,14 @@ impl Supervisor {
             truth.situation & 1 != 0,
             self.cfg.patience,
         );
-        self.log.record(end.period, tick, &judgement);
+        let cause = self.causes.observe(&PeriodFacts {
+            ins: judgement.ins,
+            h_star: truth.h_star,
+            h_hat: h_hat.copied(),
+            situation: situation_of(features),
+        });
+        self.log
+            .record_with_cause(end.period, tick, &judgement, cause);
         let report = PeriodReport {
             period: end.period,
             tick,
