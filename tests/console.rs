@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use common::*;
 
-#[path = "console/browser.rs"]
+#[path = "../tools/src/bench/browser.rs"]
 mod browser;
 #[path = "console/oracle_page.rs"]
 mod oracle_page;
@@ -246,8 +246,8 @@ fn a_person_supervises_a_realtime_run_from_the_browser() {
     );
     let url = console_url(&bg);
     let (mut echo, instructions) = echo_instructions(&bg.run_id());
-    let b = Browser::start(&dir);
-    b.goto(&url);
+    let b = Browser::start(&dir).unwrap();
+    b.goto(&url).unwrap();
     // The page instructs (the only one), and shows five robots that move.
     assert!(b.until(Duration::from_secs(10), |b| b
         .attr("#role", "data-role")

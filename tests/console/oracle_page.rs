@@ -88,8 +88,8 @@ pub fn run() {
         bg.seen
     );
     let url = console_url(&bg);
-    let b = Browser::start(&dir);
-    b.goto(&url);
+    let b = Browser::start(&dir).unwrap();
+    b.goto(&url).unwrap();
     let user = mpl_oracle::sample_user(0, Split::Test, Family::V1, 0).unwrap();
     let sent = supervise(&b, &user);
     drop(b);
@@ -110,12 +110,25 @@ pub fn run() {
     let person = json(&run_dir.join("summary.json"));
     let oracle = json(&oracle_dir.join("summary.json"));
     assert_eq!(person["interventions"]["supervisor"], "person");
-    for key in ["count", "instruction_steps", "periods", "log"] {
+    for key in ["count", "instruction_steps", "periods"] {
         assert_eq!(
             person["interventions"][key], oracle["interventions"][key],
             "interventions.{key}"
         );
     }
+    // A person's interventions carry no cause (that needs h*); the rest is the oracle's.
+    let without_cause = |log: &serde_json::Value| -> Vec<serde_json::Value> {
+        let mut log = log.as_array().cloned().unwrap_or_default();
+        for i in &mut log {
+            i.as_object_mut().map(|o| o.remove("cause"));
+        }
+        log
+    };
+    assert_eq!(
+        without_cause(&person["interventions"]["log"]),
+        without_cause(&oracle["interventions"]["log"]),
+        "interventions.log"
+    );
     // The shadow judged the person's run as the oracle did its own.
     assert_eq!(
         person["shadow_oracle"]["log"],

@@ -10,6 +10,10 @@ const BEHAVIOURS = [
   { id: "safety_distance", label: "safety distance", unit: "m", less: "f", more: "r" },
 ];
 let page = null, site = null, last = null, status = null, socket = null;
+// Latency of each answer sent with Enter (read by `mpl bench console`), ms from the key to the
+// instruction published, to the learner's Ĥ updated (as the console saw it), to that Ĥ shown.
+window.mplLatency = [];
+let answering = null;
 const $ = (id) => document.getElementById(id);
 
 function buildRows() {
@@ -62,7 +66,12 @@ async function sendAnswer() {
 document.addEventListener("keydown", (e) => {
   if (e.repeat || e.ctrlKey || e.metaKey || e.altKey) return;
   const k = e.key.toLowerCase();
-  if (k === "enter") { sendAnswer(); e.preventDefault(); return; }
+  if (k === "enter") {
+    answering = { t0: Date.now(), updates: last ? last.updates : null };
+    sendAnswer();
+    e.preventDefault();
+    return;
+  }
   for (const b of BEHAVIOURS) {
     if (k === b.less) press(b.id, "less");
     if (k === b.more) press(b.id, "more");
@@ -150,6 +159,20 @@ function render() {
     log.appendChild(li);
   }
   draw(f);
+  measure(f);
+}
+
+function measure(f) {
+  const a = answering;
+  if (!a || f.updates === null || a.updates === null || f.updates <= a.updates) return;
+  if (f.answered_unix_ms === null || f.answered_unix_ms < a.t0 || f.updated_unix_ms === null) return;
+  answering = null;
+  // Shown: the frame's values are in the page and the browser is about to paint them.
+  requestAnimationFrame(() => window.mplLatency.push({
+    published: f.answered_unix_ms - a.t0,
+    updated: f.updated_unix_ms - a.t0,
+    shown: Date.now() - a.t0,
+  }));
 }
 
 function tickAge() {

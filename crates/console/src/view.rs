@@ -116,4 +116,8 @@ pub struct Frame {
     pub interventions: u64,
     /// Periods with an instruction so far.
     pub instruction_steps: u64,
+    /// Wall clock (Unix ms) when the console last published an instruction.
+    pub answered_unix_ms: Option<f64>,
+    /// Wall clock (Unix ms) when the console first saw the learner's current update count.
+    pub updated_unix_ms: Option<f64>,
 }

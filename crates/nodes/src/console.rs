@@ -38,6 +38,10 @@ pub struct Shown<'a> {
     pub bounds: [f64; 4],
     /// Wall clock (Unix ms) when the state was taken.
     pub taken_unix_ms: f64,
+    /// Wall clock (Unix ms) of the last instruction published.
+    pub answered_unix_ms: Option<f64>,
+    /// Wall clock (Unix ms) when the learner's current update count was first seen.
+    pub updated_unix_ms: Option<f64>,
 }
 
 /// One person supervising one mission through the console.
@@ -139,6 +143,8 @@ impl ConsoleNode {
             ended,
             bounds,
             taken_unix_ms,
+            answered_unix_ms,
+            updated_unix_ms,
         } = *with;
         let n = (st.n_robots as usize).min(st.robots.len());
         let robots = st.robots[..n]
@@ -204,6 +210,8 @@ impl ConsoleNode {
             log: self.shown.iter().copied().collect(),
             interventions: self.log.count() as u64,
             instruction_steps: self.log.instruction_steps,
+            answered_unix_ms,
+            updated_unix_ms,
         }
     }
 

@@ -3,6 +3,8 @@
 use clap::Subcommand;
 
 mod all;
+mod browser;
+mod console;
 mod flocking;
 mod iris;
 mod learner;
@@ -65,6 +67,13 @@ pub enum BenchCmd {
         /// Extra launch overrides (section.key=value, repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         sets: Vec<String>,
+    },
+    /// A person's answer at the console, in headless Chromium: from the Enter key to the
+    /// instruction published, to the learner's Ĥ updated, to that Ĥ shown on the page.
+    Console {
+        /// Answers (one per instruction period).
+        #[arg(long, default_value_t = 30)]
+        periods: u64,
     },
     /// Lockstep pipeline rate (ticks/s) with event wakeup and busy polling.
     Lockstep {
@@ -148,6 +157,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
         } => iris::run(peer_python, repeat, &site_seeds, no_peer),
         BenchCmd::Quadrotor { steps, reps } => quadrotor::run(steps, reps),
         BenchCmd::Flocking { reps } => flocking::run(reps),
+        BenchCmd::Console { periods } => console::run(periods),
         BenchCmd::Latency {
             file,
             seconds,

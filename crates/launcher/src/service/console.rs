@@ -10,7 +10,7 @@ use mpl_console::{Console, ConsoleConfig};
 use mpl_nodes::console::{near_obstacle, site, ConsoleNode, Shown};
 use mpl_runtime::observed::HELLO_EVERY;
 use mpl_runtime::{Acknowledger, RunSpec, WaitError};
-use mpl_schema::{Instruction, Plan, Preference, Scene, SourceId, Topic};
+use mpl_schema::{Instruction, Plan, Preference, Scene, SourceId, State, Topic};
 use serde_json::json;
 
 use mpl_config::launch_file::{Loaded, Mode};
@@ -45,14 +45,17 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     })?;
     let fixed = loaded.fixed_preference()?.normalised();
     let mut rt = super::runtime(spec, "console")?;
-    let mut states = super::answering_states(&rt, loaded)?;
+    // Physics waits for the console only at a period's end (and, in lockstep, lets it fall
+    // at most the observer window behind): its queues hold a window's states and Ĥ.
+    let depth = mpl_runtime::settings(Topic::State).max_buffer;
+    let mut states = rt.subscriber_with_buffer::<State>(Topic::State, depth)?;
     let mut scenes = rt.subscriber::<Scene>(Topic::Scene)?;
     let mut plans = match loaded.reaches(Topic::Plan) {
         true => Some(rt.subscriber::<Plan>(Topic::Plan)?),
         false => None,
     };
     let learner = loaded.reaches(Topic::Preference);
-    let mut prefs = rt.subscriber::<Preference>(Topic::Preference)?;
+    let mut prefs = rt.subscriber_with_buffer::<Preference>(Topic::Preference, depth)?;
     let mut instructions = rt.publisher::<Instruction>(Topic::Instruction)?;
     instructions.keep_last();
     // Lockstep: physics runs at most a window of states ahead of what the console took.
@@ -74,6 +77,9 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let mut bounds = [0.0, 0.0, 400.0, 400.0];
     let mut plan: Option<Box<Plan>> = None;
     let (mut h_hat, mut updates) = (fixed, None);
+    // When the last instruction went out and when Ĥ's update count last changed (the page
+    // measures its answers' latency from them: `mpl bench console`).
+    let (mut answered_at, mut updated_at) = (None, None);
     let mut last_tick = None;
     let outcome = (|| -> anyhow::Result<()> {
         // Lockstep: until its first state the console says hello, so that a restarted one
@@ -90,13 +96,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         loop {
             let next = match first.take() {
                 Some(st) => super::NextState::New(st),
-                None => super::next_state(
-                    &mut rt,
-                    &mut states,
-                    last_tick,
-                    f.run.mode,
-                    learner.then_some(&prefs),
-                )?,
+                None => super::next_state(&mut rt, &mut states, last_tick, f.run.mode, None)?,
             };
             let st = match next {
                 super::NextState::New(st) => st,
@@ -126,6 +126,9 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                     Mode::Realtime => prefs.latest()?,
                 };
                 if let Some(p) = p {
+                    if updates != Some(p.updates) {
+                        updated_at = Some(now_unix_ms());
+                    }
                     (h_hat, updates) = (p.h, Some(p.updates));
                 }
             }
@@ -144,6 +147,8 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                     ended: ended.as_ref().filter(|_| lockstep),
                     bounds,
                     taken_unix_ms: now_unix_ms(),
+                    answered_unix_ms: answered_at,
+                    updated_unix_ms: updated_at,
                 };
                 let frame = node.frame(&st, &shown);
                 console.show(&frame);
@@ -172,6 +177,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                     }
                 };
                 instructions.publish(tick, origin, |m| node.answer(&end, ins, near, m))?;
+                answered_at = Some(now_unix_ms());
                 mpl_config::run_dir::write_atomic(&log_path, &serde_json::to_vec(&node.saved())?)?;
             }
             last_tick = Some(tick);

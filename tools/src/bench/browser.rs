@@ -1,5 +1,8 @@
-//! A real browser for the console tests: Debian's headless Chromium driven over WebDriver
-//! (chromedriver, `fantoccini`), in a profile of its own; killed with the test.
+//! A real browser for the console: Debian's headless Chromium driven over WebDriver
+//! (chromedriver, `fantoccini`), in a profile of its own, killed when dropped. Used by
+//! `mpl bench console` and by the console's tests (tests/console.rs includes this file), which
+//! use more of it than the benchmark does.
+#![allow(dead_code)]
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -27,24 +30,25 @@ pub struct Browser {
 
 impl Browser {
     /// Starts chromedriver and a headless Chromium whose profile lives in `dir`.
-    pub fn start(dir: &Path) -> Self {
+    pub fn start(dir: &Path) -> anyhow::Result<Self> {
+        use anyhow::Context;
         let port = free_port();
-        let driver = Command::new("chromedriver")
+        let mut driver = Command::new("chromedriver")
             .arg(format!("--port={port}"))
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
-            .expect("chromedriver (Debian's chromium-driver, installed by tools/deps)");
+            .context("starting chromedriver (Debian's chromium-driver: run tools/deps)")?;
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
-            .build()
-            .unwrap();
+            .build()?;
         let t0 = Instant::now();
         while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-            assert!(
-                t0.elapsed() < Duration::from_secs(20),
-                "chromedriver never listened"
-            );
+            if t0.elapsed() > Duration::from_secs(20) {
+                let _ = driver.kill();
+                let _ = driver.wait();
+                anyhow::bail!("chromedriver did not listen on port {port} within 20 s");
+            }
             std::thread::sleep(Duration::from_millis(50));
         }
         let profile = dir.join("chromium-profile");
@@ -61,19 +65,24 @@ impl Browser {
         });
         let caps = caps.as_object().unwrap().clone().into_iter().collect();
         let connector = hyper_util::client::legacy::connect::HttpConnector::new();
-        let client = rt
-            .block_on(
-                ClientBuilder::new(connector)
-                    .capabilities(caps)
-                    .connect(&format!("http://127.0.0.1:{port}")),
-            )
-            .expect("a Chromium session");
-        Self { driver, client, rt }
+        let client = rt.block_on(
+            ClientBuilder::new(connector)
+                .capabilities(caps)
+                .connect(&format!("http://127.0.0.1:{port}")),
+        );
+        match client {
+            Ok(client) => Ok(Self { driver, client, rt }),
+            Err(e) => {
+                let _ = driver.kill();
+                let _ = driver.wait();
+                anyhow::bail!("no Chromium session (/usr/bin/chromium, Debian's chromium): {e}")
+            }
+        }
     }
 
     /// Opens `url` in the current window.
-    pub fn goto(&self, url: &str) {
-        self.rt.block_on(self.client.goto(url)).unwrap();
+    pub fn goto(&self, url: &str) -> anyhow::Result<()> {
+        Ok(self.rt.block_on(self.client.goto(url))?)
     }
 
     /// The attribute `name` of the first element matching `css` (None: no such element or
@@ -111,6 +120,13 @@ impl Browser {
             std::thread::sleep(Duration::from_millis(20));
         }
         false
+    }
+
+    /// The value of the script `js` (a function body that returns it).
+    pub fn eval(&self, js: &str) -> serde_json::Value {
+        self.rt
+            .block_on(self.client.execute(js, vec![]))
+            .unwrap_or_default()
     }
 
     /// Writes a screenshot of the page to `path`.
