@@ -14,7 +14,7 @@ use anyhow::{bail, Context};
 use super::browser::{free_port, Browser};
 
 /// The launch file of the benchmark: the console instead of the oracle, in lockstep.
-fn launch_text(periods: u64, port: u16, model: &std::path::Path) -> String {
+fn launch_text(periods: u64, port: u16, rate_hz: f64, model: &std::path::Path) -> String {
     format!(
         r#"name = "bench-console"
 seed = 7
@@ -28,6 +28,7 @@ site = {{ seed = 0 }}
 model = "{model}"
 [console]
 port = {port}
+max_rate_hz = {rate_hz}
 [services.physics]
 [services.planner]
 depends_on = ["physics"]
@@ -62,15 +63,41 @@ fn quantiles(v: &mut [f64]) -> serde_json::Value {
     serde_json::json!({ "p50_ms": at(0.5), "p99_ms": at(0.99), "max_ms": at(1.0) })
 }
 
-/// Runs `periods` answers and prints one JSON line of their latencies.
+/// The page's frame rates compared: the default (20 Hz) and the most the console allows.
+const RATES_HZ: [f64; 2] = [20.0, 60.0];
+
+/// Runs `periods` answers at each of [`RATES_HZ`] and prints one JSON line per rate, then the
+/// ratio of the key-to-page p50s.
 pub fn run(periods: u64) -> anyhow::Result<i32> {
+    let mut p50 = Vec::new();
+    for rate in RATES_HZ {
+        let line = answers(periods, rate)?;
+        p50.push(
+            line["key_to_shown_on_page"]["p50_ms"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
+        );
+        println!("{line}");
+    }
+    println!(
+        "{}",
+        serde_json::json!({
+            "shown_p50_ratio": p50[1] / p50[0],
+            "of": format!("key to shown on the page, p50: {} Hz / {} Hz", RATES_HZ[1], RATES_HZ[0]),
+        })
+    );
+    Ok(0)
+}
+
+/// `periods` answers with the page fed at `rate_hz`: their latencies, as one JSON object.
+fn answers(periods: u64, rate_hz: f64) -> anyhow::Result<serde_json::Value> {
     let dir = tempfile::tempdir().context("a temporary folder")?;
     let model = std::env::current_dir()?
         .join("models")
         .join("maml.safetensors");
     let port = free_port();
     let file = dir.path().join("console.toml");
-    std::fs::write(&file, launch_text(periods, port, &model))?;
+    std::fs::write(&file, launch_text(periods, port, rate_hz, &model))?;
     let mut launcher = Launcher(
         Command::new(std::env::current_exe()?)
             .arg("launch")
@@ -154,15 +181,12 @@ pub fn run(periods: u64) -> anyhow::Result<i32> {
     if published.is_empty() {
         bail!("no answer was measured");
     }
-    println!(
-        "{}",
-        serde_json::json!({
-            "answers": published.len(),
-            "key_to_instruction_published": quantiles(&mut published),
-            "key_to_learner_updated": quantiles(&mut updated),
-            "key_to_shown_on_page": quantiles(&mut shown),
-            "mode": "lockstep, 5 robots, default model; headless Chromium on this machine",
-        })
-    );
-    Ok(0)
+    Ok(serde_json::json!({
+        "answers": published.len(),
+        "max_rate_hz": rate_hz,
+        "key_to_instruction_published": quantiles(&mut published),
+        "key_to_learner_updated": quantiles(&mut updated),
+        "key_to_shown_on_page": quantiles(&mut shown),
+        "mode": "lockstep, 5 robots, default model; headless Chromium on this machine",
+    }))
 }
