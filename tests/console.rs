@@ -61,14 +61,23 @@ max_restarts = 2
     write_launch(dir, "console.toml", &text)
 }
 
-/// The URL the launcher printed (`[mpl] console: URL`).
-fn console_url(bg: &Background) -> String {
-    bg.seen
+/// Starts `mpl launch` on `file` and waits for its episode: the launcher and the console's
+/// URL it printed (`[mpl] console: URL`).
+fn start_console_run(file: &Path, run_dir: &Path) -> (Background, String) {
+    let mut bg = Background::start(file, run_dir, &[]);
+    assert!(
+        bg.wait_for_line("episode started", Duration::from_secs(60)),
+        "{:?}",
+        bg.seen
+    );
+    let url = bg
+        .seen
         .iter()
         .find_map(|l| l.strip_prefix("[mpl] console: "))
         .and_then(|l| l.split_whitespace().next())
         .expect("the launcher prints the console's URL")
-        .to_string()
+        .to_string();
+    (bg, url)
 }
 
 /// `curl` of `url` with `args`: (status, body).
@@ -84,8 +93,18 @@ fn curl(url: &str, args: &[&str]) -> (u16, String) {
     (code.trim().parse().unwrap_or(0), body.to_string())
 }
 
+/// `mpl echo instruction` of a run, killed when dropped (also when the test fails).
+struct Echo(std::process::Child);
+
+impl Drop for Echo {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// `mpl echo instruction` of run `id`, each message's `ins` sent down a channel.
-fn echo_instructions(id: &str) -> (std::process::Child, std::sync::mpsc::Receiver<[i64; 4]>) {
+fn echo_instructions(id: &str) -> (Echo, std::sync::mpsc::Receiver<[i64; 4]>) {
     let mut child = mpl()
         .args(["echo", "instruction", "--run", id])
         .stdout(Stdio::piped())
@@ -107,7 +126,7 @@ fn echo_instructions(id: &str) -> (std::process::Child, std::sync::mpsc::Receive
             }
         }
     });
-    (child, rx)
+    (Echo(child), rx)
 }
 
 /// The page's Ĥ (normalised) of behaviour `b` (`inner_distance`, ...).
@@ -134,13 +153,7 @@ fn bad_requests_are_refused_and_publish_nothing() {
     let port = free_port();
     let file = console_launch(&dir, "realtime", 240, port, &model);
     let run_dir = dir.join("run");
-    let mut bg = Background::start(&file, &run_dir, &[]);
-    assert!(
-        bg.wait_for_line("episode started", Duration::from_secs(60)),
-        "{:?}",
-        bg.seen
-    );
-    let url = console_url(&bg);
+    let (mut bg, url) = start_console_run(&file, &run_dir);
     let token = url.split("token=").nth(1).unwrap().to_string();
     let base = format!("http://127.0.0.1:{port}");
     let press = format!("{base}/api/press?token={token}");
@@ -238,14 +251,8 @@ fn a_person_supervises_a_realtime_run_from_the_browser() {
     let port = free_port();
     let file = console_launch(&dir, "realtime", 1200, port, &model);
     let run_dir = dir.join("run");
-    let mut bg = Background::start(&file, &run_dir, &[]);
-    assert!(
-        bg.wait_for_line("episode started", Duration::from_secs(60)),
-        "{:?}",
-        bg.seen
-    );
-    let url = console_url(&bg);
-    let (mut echo, instructions) = echo_instructions(&bg.run_id());
+    let (mut bg, url) = start_console_run(&file, &run_dir);
+    let (echo, instructions) = echo_instructions(&bg.run_id());
     let b = Browser::start(&dir).unwrap();
     b.goto(&url).unwrap();
     // The page instructs (the only one), and shows five robots that move.
@@ -337,11 +344,19 @@ fn a_person_supervises_a_realtime_run_from_the_browser() {
         b.until(Duration::from_secs(5), |b| b.attr("#tick", "data-value")
             != tick0)
     );
-    let _ = echo.kill();
-    let _ = echo.wait();
     drop(b);
     let (code, _) = bg.wait_exit(Duration::from_secs(90));
     assert_eq!(code, Some(0), "{:?}", bg.seen);
+    // `mpl echo` of the run ends by itself once the run has ended.
+    let mut echo = echo;
+    let t0 = std::time::Instant::now();
+    while echo.0.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(
+        echo.0.try_wait().unwrap().is_some(),
+        "mpl echo outlived its run"
+    );
     let summary = json(&run_dir.join("summary.json"));
     assert_eq!(summary["services"]["console"]["restarts"], 1);
     assert!(summary["interventions"]["count"].as_u64().unwrap() >= 1);

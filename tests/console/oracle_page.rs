@@ -9,7 +9,7 @@ use mpl_oracle::{instruct, Family, Split};
 
 use super::browser::{free_port, Browser};
 use super::common::*;
-use super::{console_launch, console_url};
+use super::{console_launch, start_console_run};
 
 /// Periods the mission lasts (20 ticks each).
 const PERIODS: u64 = 8;
@@ -81,13 +81,7 @@ pub fn run() {
     let text = std::fs::read_to_string(&file).unwrap() + "[services.recorder]\n";
     std::fs::write(&file, &text).unwrap();
     let run_dir = dir.join("person");
-    let mut bg = Background::start(&file, &run_dir, &[]);
-    assert!(
-        bg.wait_for_line("episode started", Duration::from_secs(60)),
-        "{:?}",
-        bg.seen
-    );
-    let url = console_url(&bg);
+    let (mut bg, url) = start_console_run(&file, &run_dir);
     let b = Browser::start(&dir).unwrap();
     b.goto(&url).unwrap();
     let user = mpl_oracle::sample_user(0, Split::Test, Family::V1, 0).unwrap();

@@ -218,23 +218,8 @@ impl ConsoleNode {
     /// The report (`services/console.json`), shaped as the oracle's so that `summary.json`
     /// counts a person's interventions as it counts the oracle's.
     pub fn report(&self) -> serde_json::Value {
-        let log = &self.log;
-        let (mean, sd) = log
-            .duration_stats()
-            .map(|(m, s)| (Some(m), Some(s)))
-            .unwrap_or((None, None));
-        serde_json::json!({
-            "service": "console",
-            "user": { "id": "person", "type": "person" },
-            "periods": log.periods,
-            "interventions": log.count(),
-            "intervention_duration_mean": mean,
-            "intervention_duration_sd": sd,
-            "instruction_steps": log.instruction_steps,
-            "qualified_periods": log.qualified_periods,
-            "qualified_since_period": log.qualified_since,
-            "intervention_log": log.all(),
-        })
+        let person = serde_json::json!({ "id": "person", "type": "person" });
+        crate::oracle::supervisor_report("console", person, &self.log)
     }
 }
 

@@ -40,14 +40,24 @@ pub fn fill_truth(truth: &SupervisorTruth, t: &mut Truth) {
 /// The supervisor's report: the user, the counts and the intervention log (as the oracle
 /// service writes it to `services/oracle.json` and `mpl simulate` prints it).
 pub fn report(sup: &Supervisor) -> serde_json::Value {
-    let log = sup.log();
+    let user = serde_json::to_value(sup.user()).unwrap_or_default();
+    supervisor_report("oracle", user, sup.log())
+}
+
+/// The report of a supervisor, simulated or a person (the console): `user` and the counts and
+/// log of `log`, as `summary.json` reads them.
+pub fn supervisor_report(
+    service: &str,
+    user: serde_json::Value,
+    log: &mpl_oracle::InterventionLog,
+) -> serde_json::Value {
     let (mean, sd) = log
         .duration_stats()
         .map(|(m, s)| (Some(m), Some(s)))
         .unwrap_or((None, None));
     serde_json::json!({
-        "service": "oracle",
-        "user": sup.user(),
+        "service": service,
+        "user": user,
         "periods": log.periods,
         "interventions": log.count(),
         "intervention_duration_mean": mean,

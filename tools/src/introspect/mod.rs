@@ -118,6 +118,9 @@ fn emit(text: &str) -> std::io::Result<bool> {
     }
 }
 
+/// How often `mpl echo` without messages looks whether its run still exists.
+const RUN_GONE_CHECK: std::time::Duration = std::time::Duration::from_secs(1);
+
 fn echo_typed<T: Message>(
     rt: &mut Runtime,
     topic: Topic,
@@ -127,8 +130,9 @@ fn echo_typed<T: Message>(
     let mut printed = 0;
     let mut out = std::io::stdout().lock();
     let renderer = Renderer::new(Shape::Arrays);
+    let run_id = rt.spec().run_id.clone();
     while count.is_none_or(|c| printed < c) {
-        match rt.wait_for(&mut sub, None, |_| true) {
+        match rt.wait_for(&mut sub, Some(RUN_GONE_CHECK), |_| true) {
             Ok(m) => {
                 let line = renderer.render(topic.message_name(), m.bytes()).value;
                 match writeln!(out, "{line}").and_then(|()| out.flush()) {
@@ -136,6 +140,15 @@ fn echo_typed<T: Message>(
                     // The reader went away (`mpl echo state | head`): stop as asked to.
                     Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => break,
                     Err(e) => return Err(e.into()),
+                }
+            }
+            // The run ended: its launcher removed the run's root, so nothing more will come.
+            Err(mpl_runtime::WaitError::Timeout { .. }) => {
+                if !mpl_runtime::run::known_runs().contains(&run_id) {
+                    eprintln!("run {run_id} ended");
+                    // Its files are gone: closing our ports would only warn about them.
+                    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+                    break;
                 }
             }
             Err(mpl_runtime::WaitError::Shutdown) => break,

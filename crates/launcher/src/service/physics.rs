@@ -254,20 +254,9 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
 }
 
 /// Waits for the message of tick `k` on `sub`, publishing the state of `k` again whenever
-/// `RESEND_AFTER` passes without it (a restarted peer then picks it up). `None`: stop.
+/// `resend` passes without it (a restarted peer then picks it up; [`RESEND_AFTER`], longer for
+/// a person's answer). `None`: stop.
 fn await_tick<T: mpl_schema::Message>(
-    rt: &mut Runtime,
-    sub: &mut Subscriber<T>,
-    k: u64,
-    states: &mut Outputs,
-    world: &World,
-    c: &mut Counters,
-) -> anyhow::Result<Option<mpl_runtime::Received<T>>> {
-    await_tick_resending(rt, sub, k, states, world, c, RESEND_AFTER)
-}
-
-/// [`await_tick`], sending the state again every `resend` (longer for a person's answer).
-fn await_tick_resending<T: mpl_schema::Message>(
     rt: &mut Runtime,
     sub: &mut Subscriber<T>,
     k: u64,
@@ -323,15 +312,14 @@ fn await_answers(
 ) -> anyhow::Result<Answered> {
     if let Some(truths) = &mut peers.truths {
         // The oracle must see every state: physics moves on only once it has.
-        if await_tick(rt, truths, k, states, world, c)?.is_none() {
+        if await_tick(rt, truths, k, states, world, c, RESEND_AFTER)?.is_none() {
             return Ok(Answered::Stop);
         }
     }
     if let Some((instructions, clock)) = &mut peers.person {
         // The person's answer of a period that ends with this state, before the next one.
         if clock.is_last_tick(k)
-            && await_tick_resending(rt, instructions, k, states, world, c, RESEND_TO_PERSON)?
-                .is_none()
+            && await_tick(rt, instructions, k, states, world, c, RESEND_TO_PERSON)?.is_none()
         {
             return Ok(Answered::Stop);
         }
@@ -340,7 +328,7 @@ fn await_answers(
         return Ok(Answered::Tick(None));
     }
     Ok(
-        match await_tick(rt, &mut peers.commands, k, states, world, c)? {
+        match await_tick(rt, &mut peers.commands, k, states, world, c, RESEND_AFTER)? {
             Some(cmd) => Answered::Tick(Some(cmd)),
             None => Answered::Stop,
         },
