@@ -265,7 +265,7 @@ mod tests {
             ends.extend(c.observe(t, &[0.2, 0.4, 0.6, 0.8]));
         }
         assert_eq!(ends.len(), 2);
-        let mut m = mpl_oracle_message();
+        let mut m = crate::oracle::blank_instruction();
         c.answer(&ends[0], [0, 1, -1, 1], false, &mut m);
         assert_eq!(
             (m.ins, m.judged, m.intervening, m.state_tick),
@@ -281,16 +281,5 @@ mod tests {
         );
         assert_eq!(r["qualified_periods"].as_u64(), Some(1));
         assert!((physical(2, 0.5) - 5.5).abs() < 1e-12);
-    }
-
-    fn mpl_oracle_message() -> Instruction {
-        Instruction {
-            header: Default::default(),
-            ins: [0; 4],
-            judged: 0,
-            intervening: 0,
-            behaviour: [0.0; 4],
-            state_tick: 0,
-        }
     }
 }

@@ -16,16 +16,21 @@ pub fn fill_instruction(r: &PeriodReport, tick: u64, m: &mut Instruction) {
     m.state_tick = tick;
 }
 
-/// The `instruction` message of a period report (header zeroed), as the learner receives it.
-pub fn instruction(r: &PeriodReport, tick: u64) -> Instruction {
-    let mut m = Instruction {
+/// An `instruction` message of zeros (header too), to be filled.
+pub fn blank_instruction() -> Instruction {
+    Instruction {
         header: Default::default(),
         ins: [0; 4],
         judged: 0,
         intervening: 0,
         behaviour: [0.0; 4],
         state_tick: 0,
-    };
+    }
+}
+
+/// The `instruction` message of a period report (header zeroed), as the learner receives it.
+pub fn instruction(r: &PeriodReport, tick: u64) -> Instruction {
+    let mut m = blank_instruction();
     fill_instruction(r, tick, &mut m);
     m
 }
