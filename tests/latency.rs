@@ -132,7 +132,18 @@ fn a_short_realtime_run_has_a_latency_table_with_every_hop() {
         .lines()
         .filter(|l| l.starts_with("hop ") || l.starts_with("end_to_end "))
         .collect();
-    assert_eq!(rows.len(), hops.len(), "{text}");
+    // One line per hop and end-to-end row; transport and queue wait are columns of the hops.
+    let shown = hops
+        .iter()
+        .filter(|h| h["kind"] == "hop" || h["kind"] == "end_to_end")
+        .count();
+    assert_eq!(rows.len(), shown, "{text}");
+    let split = hops.iter().filter(|h| h["kind"] == "queue").count();
+    assert_eq!(
+        split,
+        hops.iter().filter(|h| h["kind"] == "hop").count(),
+        "every hop has its queue wait"
+    );
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
 }

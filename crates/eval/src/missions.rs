@@ -157,6 +157,8 @@ pub fn launch_text(
     doc["run"]["ticks"] = value(a.ticks as i64);
     doc["run"]["series"] = value(true);
     doc["run"]["until_done"] = value(true);
+    // A series of hundreds of missions is evaluated, not profiled: no spans.
+    doc["run"]["trace"] = value(false);
     let mut site = InlineTable::new();
     site.insert("seed", (site_seed(a, k) as i64).into());
     doc["scenario"]["site"] = value(site);

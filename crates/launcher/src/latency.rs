@@ -142,7 +142,10 @@ pub fn write(
     spec: &RunSpec,
     services: &[String],
 ) -> anyhow::Result<()> {
-    let doc = merge(run_dir, loaded, spec, services);
+    let mut doc = merge(run_dir, loaded, spec, services);
+    if let Err(e) = crate::trace::write(run_dir, loaded, &spec.run_id, &mut doc) {
+        crate::say(&format!("trace.json not written: {e:#}"));
+    }
     mpl_config::run_dir::write_json(&run_dir.join("latency.json"), &doc)?;
     let summary_path = run_dir.join("summary.json");
     let text = std::fs::read_to_string(&summary_path)?;

@@ -17,6 +17,7 @@ pub(crate) mod sidecar;
 mod start;
 mod summary;
 mod supervise;
+pub mod trace;
 mod user_node;
 
 use std::path::{Path, PathBuf};

@@ -21,6 +21,20 @@ use crate::health::TopicCounts;
 use crate::latency::TopicLatency;
 use crate::run::Wakeup;
 use crate::settings::settings;
+use crate::trace::wake::{wake_of, Watch};
+use crate::trace::SpanLog;
+
+/// A process's span recorder, shared by its runtime and ports (one thread uses it at a time).
+pub(crate) type Trace = Option<Arc<Mutex<SpanLog>>>;
+
+/// Records into the process's span log, if it traces.
+pub(crate) fn trace_with(trace: &Trace, f: impl FnOnce(&mut SpanLog)) {
+    if let Some(t) = trace {
+        if let Ok(mut log) = t.lock() {
+            f(&mut log);
+        }
+    }
+}
 
 type PubSubFactory<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
@@ -158,6 +172,10 @@ pub struct Publisher<T: Message> {
     last: Option<(u64, u64, Box<T>)>,
     /// The second wakeup, for readers of one message in a period ([`Publisher::wake_every`]).
     periodic: Option<PeriodicWake>,
+    /// The process's span log.
+    trace: Trace,
+    /// Test only: work added before each publish, to slow a stage on purpose.
+    delay: Option<Duration>,
 }
 
 /// Notifies a topic's periodic event service on the ticks its readers need.
@@ -217,7 +235,16 @@ impl<T: Message> Publisher<T> {
             keep: false,
             last: None,
             periodic: None,
+            trace: None,
+            delay: None,
         })
+    }
+
+    /// Records each publish as a span in `trace`, after `delay` of extra work (test only).
+    pub(crate) fn traced(mut self, trace: Trace, delay: Option<Duration>) -> Self {
+        self.trace = trace;
+        self.delay = delay;
+        self
     }
 
     /// Also notifies the topic's periodic event service on every tick that is a multiple of
@@ -258,6 +285,10 @@ impl<T: Message> Publisher<T> {
         origin_ns: u64,
         fill: impl FnOnce(&mut T),
     ) -> Result<u64, RuntimeError> {
+        if let Some(d) = self.delay {
+            std::thread::sleep(d);
+        }
+        let start_ns = self.trace.as_ref().map(|_| monotonic_ns());
         let sample = self
             .inner
             .loan_uninit()
@@ -291,6 +322,7 @@ impl<T: Message> Publisher<T> {
         sample
             .send()
             .map_err(|e| RuntimeError::transport("send", self.topic.name(), e))?;
+        let sent_ns = start_ns.map(|_| monotonic_ns());
         self.seq += 1;
         if let Some(n) = &self.notifier {
             n.notify()
@@ -302,6 +334,12 @@ impl<T: Message> Publisher<T> {
                     .notify()
                     .map_err(|e| RuntimeError::transport("notify", self.topic.name(), e))?;
             }
+        }
+        if let (Some(start), Some(sent)) = (start_ns, sent_ns) {
+            let (topic, seq) = (self.topic, self.seq - 1);
+            trace_with(&self.trace, |t| {
+                t.published(topic, tick, seq, [start, sent, monotonic_ns()])
+            });
         }
         Ok(publish_ns)
     }
@@ -400,6 +438,10 @@ pub struct Subscriber<T: Message> {
     latency: Option<Arc<Mutex<TopicLatency>>>,
     /// The process's per-topic counters, sent with its health notices.
     counts: Option<Arc<TopicCounts>>,
+    /// How the receiver waits on this subscriber (for the transport / queue split).
+    watch: core::cell::Cell<Watch>,
+    /// The process's span log.
+    trace: Trace,
 }
 
 impl<T: Message> Subscriber<T> {
@@ -439,7 +481,22 @@ impl<T: Message> Subscriber<T> {
             stats: SubscriberStats::default(),
             latency,
             counts,
+            watch: Default::default(),
+            trace: None,
         })
+    }
+
+    /// Records each message taken as a span in `trace`.
+    pub(crate) fn traced(mut self, trace: Trace) -> Self {
+        self.trace = trace;
+        self
+    }
+
+    /// Notes that a busy-poll wait on this subscriber began at `since` (None: it ended).
+    pub(crate) fn polling(&self, since: Option<u64>) {
+        let mut w = self.watch.get();
+        w.polling_since = since;
+        self.watch.set(w);
     }
 
     /// The next valid message, if one is queued. Invalid ones are counted, logged and dropped.
@@ -459,12 +516,18 @@ impl<T: Message> Subscriber<T> {
                         c.valid(self.topic);
                     }
                     let receive_ns = monotonic_ns();
+                    let header = *sample.payload().header();
+                    let wake = wake_of(self.watch.get(), header.publish_ns, receive_ns);
                     if let Some(l) = &self.latency {
                         // Only this subscriber records into it: the lock is never contended.
                         if let Ok(mut l) = l.lock() {
-                            l.record(sample.payload().header(), receive_ns);
+                            l.record(&header, receive_ns, wake);
                         }
                     }
+                    let topic = self.topic;
+                    trace_with(&self.trace, |t| {
+                        t.received(topic, &header, wake.unwrap_or(receive_ns), receive_ns)
+                    });
                     return Ok(Some(Received { sample, receive_ns }));
                 }
                 Err(e) => {
@@ -497,11 +560,17 @@ impl<T: Message> Subscriber<T> {
     /// yields once (busy polling).
     pub fn wait_signal(&self, timeout: Duration) -> Result<(), RuntimeError> {
         match &self.listener {
-            Some(l) => match l.timed_wait(|_| {}, timeout) {
-                // A signal (SIGTERM, SIGCHLD, ...) woke us: the caller re-checks its flags.
-                Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
-                Err(e) => return Err(RuntimeError::transport("wait", self.topic.name(), e)),
-            },
+            Some(l) => {
+                let start = monotonic_ns();
+                match l.timed_wait(|_| {}, timeout) {
+                    // A signal (SIGTERM, SIGCHLD, ...) woke us: the caller re-checks its flags.
+                    Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                    Err(e) => return Err(RuntimeError::transport("wait", self.topic.name(), e)),
+                }
+                let mut w = self.watch.get();
+                w.slept = Some((start, monotonic_ns()));
+                self.watch.set(w);
+            }
             None => core::hint::spin_loop(),
         }
         Ok(())

@@ -52,6 +52,8 @@ pub struct RunSpec {
     pub run_id: String,
     /// Wakeup mode of every port of the run.
     pub wakeup: Wakeup,
+    /// Where the services write their spans (`<run dir>/trace`); None: no tracing.
+    pub trace_dir: Option<PathBuf>,
 }
 
 impl RunSpec {
@@ -71,7 +73,14 @@ impl RunSpec {
         Ok(Self {
             run_id: run_id.to_string(),
             wakeup,
+            trace_dir: None,
         })
+    }
+
+    /// The same run with its services tracing into `dir` (None: not tracing).
+    pub fn traced(mut self, dir: Option<PathBuf>) -> Self {
+        self.trace_dir = dir;
+        self
     }
 
     /// The iceoryx2 file prefix of the run: `mpl<8 hex digits>_`, unique per run id.

@@ -9,11 +9,12 @@ use iceoryx2::prelude::*;
 use mpl_schema::{HealthState, Message, SourceId, Topic};
 use thiserror::Error;
 
+use crate::clock::monotonic_ns;
 use crate::error::RuntimeError;
 use crate::health::{HealthReporter, TopicCounts};
 use crate::latency::file::{self as latency_file, ServiceLatency};
 use crate::latency::TopicLatency;
-use crate::pubsub::{Publisher, Received, Subscriber};
+use crate::pubsub::{trace_with, Publisher, Received, Subscriber, Trace};
 use crate::run::{RunSpec, Wakeup};
 use crate::shutdown;
 
@@ -57,6 +58,22 @@ pub struct Runtime {
     latency: Mutex<Vec<Arc<Mutex<TopicLatency>>>>,
     deadline_misses: u64,
     counts: Arc<TopicCounts>,
+    /// The span log, when the run traces.
+    trace: Trace,
+    /// Test only: extra work before each publish ([`TEST_DELAY_VAR`]).
+    delay: Option<Duration>,
+}
+
+/// Test only: `SERVICE=MILLISECONDS` slows that service's every publish by that much, so a
+/// test can check that the trace and the latency table name a slow stage.
+pub const TEST_DELAY_VAR: &str = "MPL_TEST_PUBLISH_DELAY_MS";
+
+/// The delay [`TEST_DELAY_VAR`] asks of `instance`, if any.
+fn test_delay(instance: &str) -> Option<Duration> {
+    let v = std::env::var(TEST_DELAY_VAR).ok()?;
+    let (name, ms) = v.split_once('=')?;
+    let ms: f64 = ms.trim().parse().ok()?;
+    (name.trim() == instance && ms > 0.0).then(|| Duration::from_secs_f64(ms / 1e3))
 }
 
 impl Runtime {
@@ -90,6 +107,12 @@ impl Runtime {
         }
         let health_pub = Publisher::open(&node, Topic::Health, source, spec.wakeup)?;
         let counts = Arc::new(TopicCounts::default());
+        let trace = match (&spec.trace_dir, source) {
+            (Some(dir), s) if s != SourceId::Tool => Some(Arc::new(Mutex::new(
+                crate::trace::SpanLog::new(dir, instance),
+            ))),
+            _ => None,
+        };
         Ok(Self {
             node,
             spec: spec.clone(),
@@ -104,6 +127,8 @@ impl Runtime {
             latency: Mutex::new(Vec::new()),
             deadline_misses: 0,
             counts,
+            trace,
+            delay: test_delay(instance),
         })
     }
 
@@ -112,6 +137,7 @@ impl Runtime {
     pub fn observer(spec: &RunSpec, instance: &str) -> Result<Self, RuntimeError> {
         let mut rt = Self::new(spec, SourceId::Tool, instance)?;
         rt.health = None;
+        rt.trace = None;
         Ok(rt)
     }
 
@@ -142,7 +168,10 @@ impl Runtime {
 
     /// A publisher on `topic`, stamped with this service's source id.
     pub fn publisher<T: Message>(&self, topic: Topic) -> Result<Publisher<T>, RuntimeError> {
-        Publisher::open(&self.node, topic, self.source, self.spec.wakeup)
+        Ok(
+            Publisher::open(&self.node, topic, self.source, self.spec.wakeup)?
+                .traced(self.trace.clone(), self.delay),
+        )
     }
 
     /// A pipeline subscriber on `topic` (small buffer, the run's wakeup mode).
@@ -157,7 +186,7 @@ impl Runtime {
         &self,
         topic: Topic,
     ) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(
+        Ok(Subscriber::open(
             &self.node,
             topic,
             Wakeup::BusyPoll,
@@ -165,7 +194,8 @@ impl Runtime {
             None,
             self.recorder(topic),
             Some(Arc::clone(&self.counts)),
-        )
+        )?
+        .traced(self.trace.clone()))
     }
 
     /// A subscriber in this run's wakeup mode, with its latency recorder.
@@ -175,7 +205,7 @@ impl Runtime {
         buffer: Option<usize>,
         wake_period: Option<u64>,
     ) -> Result<Subscriber<T>, RuntimeError> {
-        Subscriber::open(
+        Ok(Subscriber::open(
             &self.node,
             topic,
             self.spec.wakeup,
@@ -183,7 +213,8 @@ impl Runtime {
             wake_period,
             self.recorder(topic),
             Some(Arc::clone(&self.counts)),
-        )
+        )?
+        .traced(self.trace.clone()))
     }
 
     /// A latency recorder for a new subscriber on `topic`, kept for [`Self::write_latency`].
@@ -220,6 +251,7 @@ impl Runtime {
     /// Writes [`Self::latency`] to `<run_dir>/latency/<service>.json` (atomically, adding to
     /// what an earlier process of this service wrote there). Call once, at exit.
     pub fn write_latency(&self, run_dir: &Path) -> Result<(), RuntimeError> {
+        trace_with(&self.trace, |t| t.flush());
         let path = latency_file::path(run_dir, &self.instance);
         self.latency()
             .write_merged(&path)
@@ -272,7 +304,35 @@ impl Runtime {
     /// Records that one more tick was processed; sends a heartbeat when due.
     pub fn tick_done(&mut self) -> Result<(), RuntimeError> {
         self.ticks += 1;
+        if self.trace.is_some() {
+            let now = monotonic_ns();
+            trace_with(&self.trace, |t| t.tick_done(now));
+        }
         self.beat()
+    }
+
+    /// Sleeps until `deadline` (a timer, not a message), in slices that keep the heartbeats
+    /// flowing and end early on a stop request; traced as a sleep span.
+    pub fn sleep_until(&mut self, deadline: std::time::Instant) -> Result<(), RuntimeError> {
+        let start = monotonic_ns();
+        while let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) {
+            if left.is_zero() || self.stop_requested() {
+                break;
+            }
+            std::thread::sleep(left.min(Duration::from_millis(250)));
+            self.beat()?;
+        }
+        if self.trace.is_some() {
+            let end = monotonic_ns();
+            trace_with(&self.trace, |t| t.slept(start, end));
+        }
+        Ok(())
+    }
+
+    /// Spans that could not be written (a full disk), if this process traces.
+    pub fn spans_dropped(&self) -> Option<u64> {
+        let t = self.trace.as_ref()?;
+        t.lock().ok().map(|l| l.dropped())
     }
 
     /// Sends a heartbeat if one is due (for loops that neither wait nor finish ticks; the
@@ -345,7 +405,22 @@ impl Runtime {
         wanted: impl FnMut(&T) -> bool,
     ) -> Result<Received<T>, WaitError> {
         self.counts.set_waiting(Some(sub.topic()));
+        let start = monotonic_ns();
+        trace_with(&self.trace, |t| t.wait_begins(start));
+        let busy = self.spec.wakeup == Wakeup::BusyPoll;
+        if busy {
+            sub.polling(Some(start));
+        }
         let got = self.wait_loop(sub, waker, limit, wanted);
+        if busy {
+            sub.polling(None);
+        }
+        if let Ok(m) = &got {
+            let (topic, header) = (sub.topic(), *m.header());
+            trace_with(&self.trace, |t| {
+                t.waited(topic, start, m.receive_ns, &header)
+            });
+        }
         self.counts.set_waiting(None);
         got
     }

@@ -2,13 +2,14 @@
 //! `latency.json`) and, with `--png`, a percentile plot of every hop.
 
 pub(crate) mod plot;
+mod split;
 
 use std::path::Path;
 
 use anyhow::{bail, Context};
 use hdrhistogram::Histogram;
 use mpl_runtime::latency::histogram;
-use mpl_runtime::latency::table::{render, Percentiles, Row};
+use mpl_runtime::latency::table::{Percentiles, Row};
 use serde_json::Value;
 
 /// One hop of a run: its row and its histogram.
@@ -97,7 +98,15 @@ pub fn run(run_dir: &Path, png: Option<&Path>) -> anyhow::Result<i32> {
         return Ok(1);
     }
     let rows: Vec<Row> = hops.iter().map(|h| h.row.clone()).collect();
-    print!("{}", render(&rows));
+    print!("{}", split::hops(&rows));
+    print!("{}", split::end_to_end(&rows));
+    match split::stages(&doc) {
+        Some(t) => print!("per tick (from trace.json):\n{t}"),
+        None => println!("no per-stage times: the run was not traced (run.trace = false)"),
+    }
+    if let Some(line) = split::critical_path(&doc) {
+        println!("{line}");
+    }
     if let Some(out) = png {
         plot::percentiles_png(&hops, &doc, out)?;
         println!("plot written to {}", out.display());

@@ -136,6 +136,9 @@ pub struct RunSection {
     /// stays the longest it may fly).
     #[serde(default = "default_false")]
     pub until_done: Spanned<bool>,
+    /// Record spans per tick and stage and write `trace.json` at the end of the run.
+    #[serde(default = "default_true")]
+    pub trace: Spanned<bool>,
 }
 
 impl Default for RunSection {
@@ -151,10 +154,14 @@ impl Default for RunSection {
             heartbeat_timeout_s: default_heartbeat_timeout(),
             series: default_false(),
             until_done: default_false(),
+            trace: default_true(),
         }
     }
 }
 
+fn default_true() -> Spanned<bool> {
+    Spanned::new(0..0, true)
+}
 fn default_false() -> Spanned<bool> {
     Spanned::new(0..0, false)
 }

@@ -57,7 +57,9 @@ pub fn run(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
 
 fn run_service(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
     let loaded = load(&args.run_dir, &args.base_dir)?;
-    let spec = RunSpec::new(&args.run_id, loaded.file.run.wakeup)?;
+    let trace = *loaded.file.run.trace.get_ref();
+    let spec = RunSpec::new(&args.run_id, loaded.file.run.wakeup)?
+        .traced(trace.then(|| mpl_runtime::trace::file::dir(&args.run_dir)));
     if let Some(cpu) = loaded
         .service(name)
         .and_then(|s| launch_file::cpu::requested(&s.cpu))

@@ -466,13 +466,7 @@ fn realtime(
             deadline = now;
         } else {
             // In slices, heartbeating: a slow run (long ticks, low speed) is not a hung one.
-            while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-                if left.is_zero() || rt.stop_requested() {
-                    break;
-                }
-                std::thread::sleep(left.min(Duration::from_millis(250)));
-                rt.heartbeat()?;
-            }
+            rt.sleep_until(deadline)?;
         }
         // The newest command wins; without one the last is held (zero-order hold).
         match commands.latest()? {

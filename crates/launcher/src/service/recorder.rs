@@ -407,7 +407,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 // A short sleep, not an event wait: the recorder drains nine topics, and a
                 // nanosleep of a SCHED_FIFO task wakes on time where an event wait on one
                 // topic can oversleep by a timer tick (4 ms here, 30 ticks of a fast run).
-                std::thread::sleep(poll);
+                rt.sleep_until(std::time::Instant::now() + poll)?;
             }
         }
     })();

@@ -64,6 +64,8 @@ impl ServiceLatency {
                 for (kind, h, lost) in [
                     (Kind::Hop, &p.hop, p.lost),
                     (Kind::EndToEnd, &p.end_to_end, 0),
+                    (Kind::Transport, &p.transport, 0),
+                    (Kind::Queue, &p.queue, 0),
                 ] {
                     if h.is_empty() {
                         continue;
@@ -239,7 +241,7 @@ mod tests {
                 source: SourceId::Physics as u32,
                 reserved: 0,
             };
-            t.record(&h, 1_000 + latency_ns);
+            t.record(&h, 1_000 + latency_ns, None);
         }
         let mut s = ServiceLatency {
             service: service.into(),

@@ -19,6 +19,12 @@ pub enum Kind {
     Hop,
     /// Publish stamp of the causing `state` (`origin_ns`) to receive time.
     EndToEnd,
+    /// Publish stamp to the receiver's wakeup, for the messages that woke it
+    /// ([`crate::trace::wake::wake_of`]).
+    Transport,
+    /// The receiver's wakeup (or the publish stamp, for a message that woke nobody) to the
+    /// moment it took the message.
+    Queue,
 }
 
 impl Kind {
@@ -27,12 +33,14 @@ impl Kind {
         match self {
             Kind::Hop => "hop",
             Kind::EndToEnd => "end_to_end",
+            Kind::Transport => "transport",
+            Kind::Queue => "queue",
         }
     }
 
     /// The kind with this name.
     pub fn from_name(name: &str) -> Option<Self> {
-        [Kind::Hop, Kind::EndToEnd]
+        [Kind::Hop, Kind::EndToEnd, Kind::Transport, Kind::Queue]
             .into_iter()
             .find(|k| k.name() == name)
     }
@@ -44,6 +52,10 @@ pub struct PublisherLatency {
     pub hop: Histogram<u64>,
     /// Origin (causing state published) to receive, ns.
     pub end_to_end: Histogram<u64>,
+    /// Publish to the receiver's wakeup, ns (messages that woke it).
+    pub transport: Histogram<u64>,
+    /// Wakeup (or publish) to receive, ns.
+    pub queue: Histogram<u64>,
     /// Messages never received: gaps in the publisher's sequence numbers.
     pub lost: u64,
     next_seq: Option<u64>,
@@ -54,14 +66,23 @@ impl PublisherLatency {
         Self {
             hop: histogram::new_histogram(),
             end_to_end: histogram::new_histogram(),
+            transport: histogram::new_histogram(),
+            queue: histogram::new_histogram(),
             lost: 0,
             next_seq: None,
         }
     }
 
-    fn record(&mut self, h: &Header, receive_ns: u64) {
+    fn record(&mut self, h: &Header, receive_ns: u64, wake_ns: Option<u64>) {
         self.hop
             .saturating_record(receive_ns.saturating_sub(h.publish_ns));
+        if let Some(w) = wake_ns {
+            self.transport
+                .saturating_record(w.saturating_sub(h.publish_ns));
+        }
+        let woken = wake_ns.unwrap_or(h.publish_ns).max(h.publish_ns);
+        self.queue
+            .saturating_record(receive_ns.saturating_sub(woken));
         if h.origin_ns != h.publish_ns && h.origin_ns != 0 {
             self.end_to_end
                 .saturating_record(receive_ns.saturating_sub(h.origin_ns));
@@ -91,8 +112,9 @@ impl TopicLatency {
         }
     }
 
-    /// Records one received message (its header was validated: the source id is known).
-    pub fn record(&mut self, header: &Header, receive_ns: u64) {
+    /// Records one received message (its header was validated: the source id is known);
+    /// `wake_ns`: the receiver's wakeup for it, if the message woke it.
+    pub fn record(&mut self, header: &Header, receive_ns: u64, wake_ns: Option<u64>) {
         let Some(i) = (header.source as usize).checked_sub(1) else {
             return;
         };
@@ -100,7 +122,7 @@ impl TopicLatency {
             return;
         };
         slot.get_or_insert_with(|| Box::new(PublisherLatency::new()))
-            .record(header, receive_ns);
+            .record(header, receive_ns, wake_ns);
     }
 
     /// The topic.
@@ -143,6 +165,7 @@ mod tests {
             t.record(
                 &header(SourceId::Flocking, k, publish, origin),
                 publish + 5_000,
+                None,
             );
         }
         let pubs: Vec<_> = t.publishers().collect();
@@ -165,7 +188,7 @@ mod tests {
     #[test]
     fn a_message_that_is_its_own_origin_has_no_end_to_end_sample() {
         let mut t = TopicLatency::new(Topic::State);
-        t.record(&header(SourceId::Physics, 0, 1_000, 1_000), 3_000);
+        t.record(&header(SourceId::Physics, 0, 1_000, 1_000), 3_000, None);
         let (_, p) = t.publishers().next().unwrap();
         assert_eq!(p.hop.len(), 1);
         assert!(p.end_to_end.is_empty());
@@ -175,11 +198,11 @@ mod tests {
     fn publishers_are_kept_apart_and_sequence_gaps_count_as_lost() {
         let mut t = TopicLatency::new(Topic::Health);
         for seq in [0u64, 1, 2, 5, 6] {
-            t.record(&header(SourceId::Physics, seq, 10, 10), 20);
+            t.record(&header(SourceId::Physics, seq, 10, 10), 20, None);
         }
         // A restart: sequence numbers start again, nothing is lost.
-        t.record(&header(SourceId::Physics, 0, 10, 10), 20);
-        t.record(&header(SourceId::Oracle, 3, 10, 10), 1_010);
+        t.record(&header(SourceId::Physics, 0, 10, 10), 20, None);
+        t.record(&header(SourceId::Oracle, 3, 10, 10), 1_010, None);
         let got: Vec<_> = t
             .publishers()
             .map(|(s, p)| (s, p.hop.len(), p.lost))
@@ -193,7 +216,7 @@ mod tests {
     #[test]
     fn a_receive_stamp_before_the_publish_stamp_records_zero() {
         let mut t = TopicLatency::new(Topic::State);
-        t.record(&header(SourceId::Physics, 0, 5_000, 5_000), 4_000);
+        t.record(&header(SourceId::Physics, 0, 5_000, 5_000), 4_000, None);
         let (_, p) = t.publishers().next().unwrap();
         assert_eq!(p.hop.max(), 0);
     }
@@ -203,9 +226,9 @@ mod tests {
         let mut t = TopicLatency::new(Topic::State);
         let mut h = header(SourceId::Physics, 0, 1, 1);
         h.source = 0;
-        t.record(&h, 2);
+        t.record(&h, 2, None);
         h.source = 99;
-        t.record(&h, 2);
+        t.record(&h, 2, None);
         assert_eq!(t.publishers().count(), 0);
     }
 }

@@ -92,25 +92,32 @@ pub fn render(rows: &[Row]) -> String {
             human_ns(r.p.max_ns),
         ]);
     }
-    let widths: Vec<usize> = (0..head.len())
+    align(&lines, 4)
+}
+
+/// Lines of cells as aligned columns, two spaces apart: the first `left` columns aligned
+/// left, the others right (numbers).
+pub fn align(lines: &[Vec<String>], left: usize) -> String {
+    let cols = lines.iter().map(Vec::len).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..cols)
         .map(|c| {
             lines
                 .iter()
-                .map(|l| l[c].chars().count())
+                .filter_map(|l| l.get(c))
+                .map(|cell| cell.chars().count())
                 .max()
                 .unwrap_or(0)
         })
         .collect();
     let mut out = String::new();
-    for l in &lines {
+    for l in lines {
         let cells: Vec<String> = l
             .iter()
             .zip(&widths)
             .enumerate()
             .map(|(i, (cell, w))| {
                 let pad = " ".repeat(w - cell.chars().count());
-                // Text left, numbers right.
-                if i < 4 {
+                if i < left {
                     format!("{cell}{pad}")
                 } else {
                     format!("{pad}{cell}")

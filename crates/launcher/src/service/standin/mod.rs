@@ -303,13 +303,7 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
                 if let Some(p) = period {
                     let due = t0 + p * u32::try_from(m.tick - k0).unwrap_or(u32::MAX);
                     // In slices, heartbeating: a slow replay is not a hung one.
-                    while let Some(wait) = due.checked_duration_since(Instant::now()) {
-                        if wait.is_zero() || rt.stop_requested() {
-                            break;
-                        }
-                        std::thread::sleep(wait.min(Duration::from_millis(250)));
-                        rt.heartbeat()?;
-                    }
+                    rt.sleep_until(due)?;
                 }
                 if rt.stop_requested() {
                     return Ok(false);

@@ -1,0 +1,138 @@
+//! Each stage's time per tick, from its spans: compute, publish, wait and sleep summed over
+//! the spans of one tick, as p50 / p99 / max over the ticks it handled.
+
+use std::collections::BTreeMap;
+
+use hdrhistogram::Histogram;
+use mpl_runtime::latency::histogram::new_histogram;
+use mpl_runtime::latency::table::Percentiles;
+use mpl_runtime::trace::{Span, SpanKind};
+use serde_json::{json, Value};
+
+use super::Track;
+
+/// The kinds summed per tick, in table order (publish with its notify).
+pub const KINDS: [SpanKind; 4] = [
+    SpanKind::Compute,
+    SpanKind::Publish,
+    SpanKind::Wait,
+    SpanKind::Sleep,
+];
+
+/// Per-tick sums of one service: one histogram per kind of [`KINDS`].
+pub struct StageTimes {
+    /// Ticks handled.
+    pub ticks: u64,
+    /// Per kind, the time per tick, ns.
+    pub per_tick: [Histogram<u64>; 4],
+}
+
+/// The runs of consecutive spans of one tick (receives left out: they lie inside the others).
+pub fn ticks_of(spans: &[Span]) -> impl Iterator<Item = &[Span]> {
+    spans.chunk_by(|a, b| a.tick == b.tick)
+}
+
+/// Per-tick times of every service (its processes together), by service name.
+pub fn times(tracks: &[Track]) -> BTreeMap<String, StageTimes> {
+    let mut out: BTreeMap<String, StageTimes> = BTreeMap::new();
+    for track in tracks {
+        let st = out
+            .entry(track.service.clone())
+            .or_insert_with(|| StageTimes {
+                ticks: 0,
+                per_tick: std::array::from_fn(|_| new_histogram()),
+            });
+        let spans: Vec<Span> = track
+            .spans
+            .iter()
+            .filter(|s| s.kind != SpanKind::Receive)
+            .copied()
+            .collect();
+        for tick in ticks_of(&spans) {
+            st.ticks += 1;
+            for (h, kind) in st.per_tick.iter_mut().zip(KINDS) {
+                // A publish's wakeups count with it.
+                let sum: u64 = tick
+                    .iter()
+                    .filter(|s| {
+                        s.kind == kind || (kind, s.kind) == (SpanKind::Publish, SpanKind::Notify)
+                    })
+                    .map(|s| s.end_ns.saturating_sub(s.start_ns))
+                    .sum();
+                h.saturating_record(sum);
+            }
+        }
+    }
+    out
+}
+
+/// p50, p99, max and mean of a histogram, ns.
+pub fn summary(h: &Histogram<u64>) -> Value {
+    match Percentiles::of(h) {
+        Some(p) => {
+            json!({"p50_ns": p.p50_ns, "p99_ns": p.p99_ns, "max_ns": p.max_ns, "mean_ns": p.mean_ns})
+        }
+        None => Value::Null,
+    }
+}
+
+/// The `stages` block of `latency.json`: per service, ticks and the per-tick times.
+pub fn of(tracks: &[Track]) -> Value {
+    let mut doc = serde_json::Map::new();
+    for (name, st) in times(tracks) {
+        let mut entry = serde_json::Map::new();
+        entry.insert("ticks".into(), json!(st.ticks));
+        for (h, kind) in st.per_tick.iter().zip(KINDS) {
+            // A kind the stage never had (most have no sleeps) has no entry.
+            if h.max() > 0 {
+                entry.insert(kind.name().into(), summary(h));
+            }
+        }
+        doc.insert(name, Value::Object(entry));
+    }
+    Value::Object(doc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mpl_schema::SourceId;
+
+    fn span(kind: SpanKind, tick: u64, start: u64, end: u64) -> Span {
+        Span {
+            kind,
+            tick,
+            start_ns: start,
+            end_ns: end,
+            topic: None,
+            peer: 0,
+            seq: 0,
+        }
+    }
+
+    #[test]
+    fn a_tick_sums_its_spans_of_each_kind() {
+        let spans = vec![
+            span(SpanKind::Wait, 1, 0, 100),
+            span(SpanKind::Compute, 1, 100, 1_100),
+            span(SpanKind::Receive, 1, 150, 160),
+            span(SpanKind::Compute, 1, 1_200, 2_200),
+            span(SpanKind::Publish, 1, 2_200, 2_300),
+            span(SpanKind::Wait, 2, 3_000, 3_500),
+            span(SpanKind::Compute, 2, 3_500, 4_500),
+        ];
+        let tracks = vec![Track {
+            service: "flocking".into(),
+            source: SourceId::Flocking,
+            pid: 1,
+            spans,
+        }];
+        let t = times(&tracks);
+        let f = &t["flocking"];
+        assert_eq!(f.ticks, 2);
+        let compute = &f.per_tick[0];
+        assert_eq!(compute.len(), 2);
+        assert_eq!(compute.max(), compute.highest_equivalent(2_000));
+        assert_eq!(compute.min(), compute.lowest_equivalent(1_000));
+    }
+}
