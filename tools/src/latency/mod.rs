@@ -1,6 +1,7 @@
 //! `mpl latency RUN_DIR [--png OUT]`: the latency table of a finished run (from its
-//! `latency.json`) and, with `--png`, a percentile plot of every hop.
+//! `latency.json`) and, with `--png`, a percentile figure of its hops, one panel per group.
 
+pub(crate) mod panels;
 pub(crate) mod plot;
 
 use std::path::Path;
@@ -99,7 +100,9 @@ pub fn run(run_dir: &Path, png: Option<&Path>) -> anyhow::Result<i32> {
     let rows: Vec<Row> = hops.iter().map(|h| h.row.clone()).collect();
     print!("{}", render(&rows));
     if let Some(out) = png {
-        plot::percentiles_png(&hops, &doc, out)?;
+        for note in plot::percentiles_png(&hops, &doc, run_dir, out)? {
+            println!("note: {note}");
+        }
         println!("plot written to {}", out.display());
     }
     Ok(0)
