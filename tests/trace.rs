@@ -348,8 +348,55 @@ fn a_lockstep_run_has_a_timeline_whose_critical_path_fits_the_tick_and_names_a_s
             "{s}: {c}"
         );
     }
+    // The same spans in the rerun log: a row per tick of each stage, under /latency/stages.
+    let rrd = py(RRD_STAGES, &[run.join("recording.rrd").to_str().unwrap()]);
+    let physics = rrd["/latency/stages/physics/compute"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no physics compute in the rrd: {rrd}"));
+    let ticks_logged: BTreeSet<u64> = physics.iter().filter_map(Value::as_u64).collect();
+    assert_eq!(
+        ticks_logged,
+        (0..=ticks).collect(),
+        "physics: a row per tick"
+    );
+    // The logger takes a few states a pass: a row per pass, at the newest tick taken.
+    for (s, least) in [
+        ("flocking", ticks),
+        ("learner", ticks),
+        ("oracle", ticks),
+        ("logger", 2),
+    ] {
+        let key = format!("/latency/stages/{s}/compute");
+        assert!(
+            rrd[&key]
+                .as_array()
+                .is_some_and(|t| t.len() as u64 >= least),
+            "{key}: {}",
+            rrd[&key]
+        );
+    }
+    assert!(
+        rrd["/world/robots"]
+            .as_array()
+            .is_some_and(|t| t.len() as u64 == ticks + 1),
+        "the merge kept the logger's rows"
+    );
     slowed_stage(&dir, &model);
 }
+
+/// Per entity of an `.rrd` (argv 1), its rows on the `tick` timeline, read with rerun's own
+/// reader (rerun rrd verify must pass first).
+const RRD_STAGES: &str = r#"
+import json, subprocess, sys, os
+from rerun.chunk import RrdReader
+cli = os.path.join(os.path.dirname(sys.executable), "rerun")
+subprocess.run([cli, "rrd", "verify", sys.argv[1]], check=True, capture_output=True)
+ticks = {}
+for c in RrdReader(sys.argv[1]).stream():
+    if "tick" in c.timeline_names:
+        ticks.setdefault(c.entity_path, []).extend(c.to_record_batch().column("tick").to_pylist())
+print(json.dumps(ticks))
+"#;
 
 #[test]
 fn a_realtime_run_has_a_timeline_and_splits_transport_from_queue_wait() {
@@ -408,7 +455,17 @@ fn a_realtime_run_has_a_timeline_and_splits_transport_from_queue_wait() {
     );
     let cp = &latency["critical_path"];
     assert_eq!(cp["mode"], "realtime");
-    assert_eq!(cp["bound_by"], "period", "{cp}");
+    // The period bounds the rate unless a stage's busy time reached its budget (which a
+    // loaded machine can make happen: the rule is checked, not the machine).
+    let n = |k: &str| cp[k].as_u64().unwrap_or_else(|| panic!("{k}: {cp}"));
+    match cp["bound_by"].as_str().unwrap() {
+        "period" => assert!(n("busiest_p99_ns") < n("budget_ns"), "{cp}"),
+        stage => {
+            assert_eq!(cp["busiest"], stage, "{cp}");
+            assert!(n("busiest_p99_ns") >= n("budget_ns"), "{cp}");
+        }
+    }
+    assert_eq!(n("period_ns"), 12_500_000, "0.05 s at speed 4");
 }
 
 /// A stage slowed on purpose (a test-only delay before each of its publishes) shows in its

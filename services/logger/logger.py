@@ -22,6 +22,7 @@ import mpl_schema as schema
 import transport
 from content import Content
 from recording import ADDRESS, Live, Recordings
+from spans import SpanLog
 
 # Topics in the order they are drained on each wakeup: `episode` first (everything published
 # before a mission's start is queued by then), then causes before effects. `health` and
@@ -103,6 +104,8 @@ class Logger:
         self.newest_state = None  # header of the newest state taken
         self.newest_episode = None  # sequence number of the newest episode notice taken
         self.hello_at = 0.0  # when the last acknowledgement went out before any state
+        self.spans = None if a.trace_dir is None else SpanLog(a.trace_dir)
+        self.slept = (0, 0)  # the last wait on state notices: (start, end) ns
 
     def run(self):
         """Until a stop is requested: drain, log, acknowledge, flush when due, wait."""
@@ -112,6 +115,8 @@ class Logger:
             t = time.thread_time()
             pending = {topic: self.taps[topic].drain(EXTRACT.get(topic)) for topic in ORDER}
             t = st.add("drain", t)
+            if self.spans is not None:
+                self._trace_receipts(pending)
             states = pending["state"]
             if states:
                 self.largest_backlog = max(self.largest_backlog, len(states))
@@ -148,11 +153,32 @@ class Logger:
             elif states:
                 # Busy (lockstep at full speed): a short sleep gathers a few states per pass
                 # (measured: fewer, fuller passes leave the pipeline more of the CPUs).
+                w0 = time.monotonic_ns()
                 time.sleep(SETTLE_S)
                 st.add("wait", t)
+                if self.spans is not None:
+                    self.spans.waited("sleep", w0, time.monotonic_ns())
             else:
+                w0 = time.monotonic_ns()
                 self.waker.wait()
                 st.add("wait", t)
+                self.slept = (w0, time.monotonic_ns())
+                if self.spans is not None:
+                    self.spans.waited("wait", *self.slept, "state")
+
+    def _trace_receipts(self, pending: dict):
+        """A receive span per message taken in this pass; a state published while the logger
+        slept on state notices woke it at the end of that sleep."""
+        now = time.monotonic_ns()
+        start, end = self.slept
+        for topic, msgs in pending.items():
+            for m in msgs:
+                h = m.header
+                woke = end if topic == "state" and start <= h.publish_ns <= end else None
+                self.spans.received(topic, h, woke, now)
+        states = pending.get("state")
+        if states:
+            self.spans.tick = states[-1].header.tick
 
     def _acknowledge(self, states, episodes) -> bool:
         """Says what was taken: every topic was drained after the newest state and episode
@@ -172,7 +198,10 @@ class Logger:
         ack.state_seq = NONE_TAKEN if h is None else h.seq
         ack.episode_seq = NONE_TAKEN if self.newest_episode is None else self.newest_episode
         ack.lost = sum(tap.lost for tap in self.taps.values())
-        self.acks.send(ack, 0 if h is None else h.tick, 0 if h is None else h.origin_ns)
+        start = time.monotonic_ns()
+        sent = self.acks.send(ack, 0 if h is None else h.tick, 0 if h is None else h.origin_ns)
+        if self.spans is not None:
+            self.spans.published("observed", self.acks.seq - 1, start, sent, time.monotonic_ns())
         if h is None:
             self.hello_at = time.monotonic()
         return True
@@ -269,6 +298,7 @@ def main() -> int:
     ap.add_argument("--tick-s", type=float, default=0.05)
     ap.add_argument("--series", action="store_true", help="one file per mission (run.series)")
     ap.add_argument("--serve", action="store_true", help="also serve the live view (logger.serve)")
+    ap.add_argument("--trace-dir", help="write spans there (run.trace)")
     ap.add_argument("--grpc-port", type=int, default=9876)
     ap.add_argument("--web-port", type=int, default=9090)
     a = ap.parse_args()
@@ -290,6 +320,8 @@ def main() -> int:
             live.announce()
         lg.health.send(transport.HEALTH_READY, 0)
         lg.run()
+        if lg.spans is not None:
+            lg.spans.flush()
         lg.recordings.close()
     finally:
         if live is not None:

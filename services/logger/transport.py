@@ -221,14 +221,17 @@ class Publisher:
         self.source = source
         self.seq = 0
 
-    def send(self, msg, tick: int, origin_ns: int):
-        """Stamps `msg` (a ctypes message of this topic) and sends a copy of it."""
+    def send(self, msg, tick: int, origin_ns: int) -> int:
+        """Stamps `msg` (a ctypes message of this topic) and sends a copy of it; returns the
+        moment it was sent (visible to subscribers), before the notify."""
         now = time.monotonic_ns()
         h = msg.header
         h.tick, h.seq, h.publish_ns, h.origin_ns, h.source = tick, self.seq, now, origin_ns, self.source
         self.pub.send_copy(msg)
+        sent = time.monotonic_ns()
         self.notifier.notify()
         self.seq += 1
+        return sent
 
 
 _RUN_ENV = [

@@ -260,6 +260,7 @@ pub fn run_loaded(
     if let Err(e) = latency::write(&run_dir, loaded, &spec, &names) {
         say(&format!("latency table not written: {e:#}"));
     }
+    let timeline = trace::rerun_log::add(&run_dir, loaded);
     match &outcome {
         Outcome::Completed => say(&format!(
             "run completed in {wall:.2} s; summary in {}",
@@ -291,6 +292,18 @@ pub fn run_loaded(
                 k.name, k.name
             )),
         }
+    }
+    let trace_json = run_dir.join("trace.json");
+    if trace_json.exists() {
+        let rrd = match timeline {
+            Ok(Some(file)) => format!("; its spans are in {file} under /latency/stages"),
+            Ok(None) => String::new(),
+            Err(e) => format!("; its spans were not added to the rerun log: {e:#}"),
+        };
+        say(&format!(
+            "timeline: {} (Perfetto UI, chrome://tracing){rrd}",
+            trace_json.display()
+        ));
     }
     Ok(outcome.exit_code())
 }

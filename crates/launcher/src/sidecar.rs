@@ -7,7 +7,7 @@ use std::process::Command;
 use anyhow::{bail, Context};
 
 /// The sidecar's files, built into `mpl` so that the executable runs it from anywhere.
-pub const FILES: [(&str, &str); 9] = [
+pub const FILES: [(&str, &str); 11] = [
     (
         "logger.py",
         include_str!("../../../services/logger/logger.py"),
@@ -35,6 +35,14 @@ pub const FILES: [(&str, &str); 9] = [
     (
         "blueprint.py",
         include_str!("../../../services/logger/blueprint.py"),
+    ),
+    (
+        "timeline.py",
+        include_str!("../../../services/logger/timeline.py"),
+    ),
+    (
+        "spans.py",
+        include_str!("../../../services/logger/spans.py"),
     ),
     (
         "mpl_schema.py",

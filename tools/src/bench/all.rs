@@ -13,6 +13,7 @@ pub const SUITE: &[(&str, &[&str])] = &[
     ("transport", &["transport"]),
     ("latency", &["latency", "--seconds", "60"]),
     ("lockstep", &["lockstep"]),
+    ("trace", &["trace"]),
     // Needs Debian's chromium and chromium-driver (tools/deps).
     ("console", &["console"]),
     // The Drake peer's Python comes from $MPL_IRIS_PEER_PYTHON (the run fails without it,

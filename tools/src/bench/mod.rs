@@ -11,6 +11,7 @@ mod learner;
 mod physics;
 mod pipeline;
 mod quadrotor;
+mod trace;
 mod transport;
 
 /// Benchmarks.
@@ -91,6 +92,18 @@ pub enum BenchCmd {
         robots: Vec<u32>,
     },
     /// IRIS beside Drake's (shared/peers/iris) on the peer scenes and generated sites.
+    /// Lockstep ticks/s with tracing (run.trace) on and off, alternating runs in one invocation.
+    Trace {
+        /// The launch file.
+        #[arg(default_value = "launch.toml")]
+        file: std::path::PathBuf,
+        /// Ticks per run.
+        #[arg(long, default_value_t = 2000)]
+        ticks: u64,
+        /// Runs of each setting per row.
+        #[arg(long, default_value_t = 5)]
+        pairs: usize,
+    },
     Iris {
         /// A Python with drake==1.58.0 (default: $MPL_IRIS_PEER_PYTHON).
         #[arg(long)]
@@ -170,6 +183,7 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
             runs,
             robots,
         } => pipeline::lockstep(&file, ticks, runs, &robots),
+        BenchCmd::Trace { file, ticks, pairs } => trace::run(&file, ticks, pairs),
         BenchCmd::All {
             file,
             only,

@@ -13,13 +13,15 @@ use serde_json::Value;
 const PACED_ROUND_TRIPS: u64 = 200;
 
 /// What one `mpl launch` left: its summary and its latency document.
-struct Run {
-    summary: Value,
-    latency: Value,
+pub(super) struct Run {
+    /// summary.json.
+    pub summary: Value,
+    /// latency.json.
+    pub latency: Value,
 }
 
 /// Runs `mpl launch FILE ARGS` in a fresh run directory and reads what it wrote.
-fn launch(file: &Path, args: &[String]) -> anyhow::Result<Run> {
+pub(super) fn launch(file: &Path, args: &[String]) -> anyhow::Result<Run> {
     let dir = std::env::temp_dir().join(format!(
         "mpl-bench-{}-{}",
         std::process::id(),
@@ -60,7 +62,7 @@ fn us(ns: &Value) -> f64 {
 }
 
 /// Markdown line naming the machine of a latency document.
-fn machine_line(doc: &Value) -> String {
+pub(super) fn machine_line(doc: &Value) -> String {
     format!(
         "machine: {}",
         mpl_launcher::latency::machine_text(&doc["machine"])
@@ -210,14 +212,23 @@ fn simulate_rate(file: &Path, ticks: u64, robots: u32) -> anyhow::Result<f64> {
     Ok(seen.saturating_sub(1) as f64 / secs.max(1e-9))
 }
 
+/// The arguments of a lockstep `mpl launch` of `ticks` ticks with one `--set`.
+pub(super) fn lockstep_args(ticks: u64, set: String) -> Vec<String> {
+    ["--mode", "lockstep", "--ticks"]
+        .map(String::from)
+        .into_iter()
+        .chain([ticks.to_string(), "--set".into(), set])
+        .collect()
+}
+
 /// The median of `values` (sorted in place).
-fn median(values: &mut [f64]) -> f64 {
+pub(super) fn median(values: &mut [f64]) -> f64 {
     values.sort_by(f64::total_cmp);
     values[values.len() / 2]
 }
 
 /// The `--set`s that switch the observers (recorder, logger) off.
-const NO_OBSERVERS: [&str; 4] = [
+pub(super) const NO_OBSERVERS: [&str; 4] = [
     "--set",
     "recorder.enabled=false",
     "--set",
@@ -280,14 +291,7 @@ pub fn lockstep(file: &Path, ticks: u64, runs: usize, robots: &[u32]) -> anyhow:
         for (wakeup, label, pins) in &configs {
             let mut rates = Vec::new();
             for _ in 0..runs.max(1) {
-                let mut args: Vec<String> = vec![
-                    "--mode".into(),
-                    "lockstep".into(),
-                    "--ticks".into(),
-                    ticks.to_string(),
-                    "--set".into(),
-                    format!("run.wakeup=\"{wakeup}\""),
-                ];
+                let mut args = lockstep_args(ticks, format!("run.wakeup=\"{wakeup}\""));
                 for set in team(n) {
                     args.extend(["--set".into(), set]);
                 }

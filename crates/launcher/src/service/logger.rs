@@ -51,6 +51,16 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
         .arg("--tick-s")
         .arg(loaded.file.run.tick_s.get_ref().to_string())
         .args(series.then_some("--series"))
+        .args(
+            loaded
+                .file
+                .run
+                .trace
+                .get_ref()
+                .then(|| ["--trace-dir".into(), mpl_runtime::trace::file::dir(run_dir)])
+                .into_iter()
+                .flatten(),
+        )
         .args(serve.into_iter().flatten())
         .env("PYTHONUNBUFFERED", "1")
         .exec();

@@ -4,6 +4,7 @@
 
 pub mod chrome;
 pub mod path;
+pub mod rerun_log;
 pub mod stages;
 
 use std::collections::HashMap;

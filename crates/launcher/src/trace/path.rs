@@ -204,40 +204,47 @@ fn lockstep(ticks: &[Tick]) -> Value {
 
 fn realtime(tracks: &[Track], period_ns: u64) -> Value {
     let times = super::stages::times(tracks);
-    // A stage's busy time per tick: compute and publish (p99).
+    // A stage's busy time per tick it handles (compute and publish, p99) against its budget:
+    // the period times its stride (the planner has a planning period for each plan).
     let busiest = times
         .iter()
         .map(|(name, st)| {
             let mut busy = st.per_tick[0].clone();
             let _ = busy.add(&st.per_tick[1]);
-            (name.clone(), busy.value_at_quantile(0.99))
+            let p99 = busy.value_at_quantile(0.99);
+            let budget = period_ns.max(1) * st.stride.max(1);
+            (name.clone(), p99, budget, p99 as f64 / budget as f64)
         })
-        .max_by_key(|(_, ns)| *ns);
-    let Some((stage, busy)) = busiest else {
+        .max_by(|a, b| a.3.total_cmp(&b.3));
+    let Some((stage, busy, budget, frac)) = busiest else {
         return json!({"mode": "realtime", "line": "realtime: no stage was traced"});
     };
-    let frac = busy as f64 / period_ns.max(1) as f64;
-    let (bound, line) = if busy >= period_ns {
+    let per = match budget / period_ns.max(1) {
+        1 => "per tick".to_string(),
+        n => format!("per {n} ticks"),
+    };
+    let (bound, line) = if frac >= 1.0 {
         (
             stage.clone(),
             format!(
-                "realtime: {stage} bounds the tick rate: its compute and publish per tick (p99 {}) reach the period ({})",
+                "realtime: {stage} bounds the tick rate: its compute and publish (p99 {}) reach its budget ({} {per})",
                 human_ns(busy),
-                human_ns(period_ns)
+                human_ns(budget)
             ),
         )
     } else {
         (
             "period".to_string(),
             format!(
-                "realtime: the period ({}) bounds the tick rate; the busiest stage is {stage} (compute and publish p99 {} per tick, {:.0} % of the period)",
+                "realtime: the period ({}) bounds the tick rate; the busiest stage is {stage} (compute and publish p99 {}, {:.0} % of its {} {per})",
                 human_ns(period_ns),
                 human_ns(busy),
-                100.0 * frac
+                100.0 * frac,
+                human_ns(budget)
             ),
         )
     };
-    json!({"mode": "realtime", "period_ns": period_ns, "busiest": stage, "busiest_p99_ns": busy, "bound_by": bound, "line": line})
+    json!({"mode": "realtime", "period_ns": period_ns, "busiest": stage, "busiest_p99_ns": busy, "budget_ns": budget, "bound_by": bound, "line": line})
 }
 
 #[cfg(test)]

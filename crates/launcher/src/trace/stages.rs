@@ -23,6 +23,9 @@ pub const KINDS: [SpanKind; 4] = [
 pub struct StageTimes {
     /// Ticks handled.
     pub ticks: u64,
+    /// The usual step between the ticks it handled (median; 1: every tick, the planner: its
+    /// planning period).
+    pub stride: u64,
     /// Per kind, the time per tick, ns.
     pub per_tick: [Histogram<u64>; 4],
 }
@@ -40,6 +43,7 @@ pub fn times(tracks: &[Track]) -> BTreeMap<String, StageTimes> {
             .entry(track.service.clone())
             .or_insert_with(|| StageTimes {
                 ticks: 0,
+                stride: 1,
                 per_tick: std::array::from_fn(|_| new_histogram()),
             });
         let spans: Vec<Span> = track
@@ -48,6 +52,16 @@ pub fn times(tracks: &[Track]) -> BTreeMap<String, StageTimes> {
             .filter(|s| s.kind != SpanKind::Receive)
             .copied()
             .collect();
+        let handled: Vec<u64> = ticks_of(&spans).map(|t| t[0].tick).collect();
+        let mut steps: Vec<u64> = handled
+            .windows(2)
+            .filter(|w| w[1] > w[0])
+            .map(|w| w[1] - w[0])
+            .collect();
+        steps.sort_unstable();
+        if let Some(m) = steps.get(steps.len() / 2) {
+            st.stride = st.stride.max(*m);
+        }
         for tick in ticks_of(&spans) {
             st.ticks += 1;
             for (h, kind) in st.per_tick.iter_mut().zip(KINDS) {
@@ -82,6 +96,7 @@ pub fn of(tracks: &[Track]) -> Value {
     for (name, st) in times(tracks) {
         let mut entry = serde_json::Map::new();
         entry.insert("ticks".into(), json!(st.ticks));
+        entry.insert("stride".into(), json!(st.stride));
         for (h, kind) in st.per_tick.iter().zip(KINDS) {
             // A kind the stage never had (most have no sleeps) has no entry.
             if h.max() > 0 {
@@ -130,6 +145,7 @@ mod tests {
         let t = times(&tracks);
         let f = &t["flocking"];
         assert_eq!(f.ticks, 2);
+        assert_eq!(f.stride, 1);
         let compute = &f.per_tick[0];
         assert_eq!(compute.len(), 2);
         assert_eq!(compute.max(), compute.highest_equivalent(2_000));

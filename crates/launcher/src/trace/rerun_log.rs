@@ -1,0 +1,58 @@
+//! The spans in the rerun log: at the end of a traced run with a logger, the logger's Python
+//! (`services/logger/timeline.py`) adds each service's compute, publish, wait and sleep per
+//! tick to `recording.rrd` as `/latency/stages/<service>/<kind>` (µs, `tick` timeline).
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use serde_json::Value;
+
+use mpl_config::launch_file::Loaded;
+
+/// Adds the timeline to the run's rerun log; Ok(None) when there is nothing to add to (no
+/// logger, no trace, a series: its missions have a file each and their ticks start again).
+pub fn add(run_dir: &Path, loaded: &Loaded) -> anyhow::Result<Option<String>> {
+    let run = &loaded.file.run;
+    if !*run.trace.get_ref() || *run.series.get_ref() || !loaded.has("logger") {
+        return Ok(None);
+    }
+    let report_path = mpl_config::run_dir::service_report(run_dir, "logger");
+    let Ok(text) = std::fs::read_to_string(&report_path) else {
+        return Ok(None);
+    };
+    let report: Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not JSON", report_path.display()))?;
+    let (Some(file), Some(id)) = (
+        report["recordings"][0]["file"].as_str(),
+        report["recordings"][0]["recording_id"].as_str(),
+    ) else {
+        return Ok(None);
+    };
+    let app = match std::env::var_os("MPL_LOGGER_APP") {
+        Some(dir) => std::path::PathBuf::from(dir),
+        None => crate::sidecar::install_app()?,
+    };
+    let out = std::process::Command::new(crate::sidecar::python())
+        .arg(app.join("timeline.py"))
+        .arg("--trace-dir")
+        .arg(mpl_runtime::trace::file::dir(run_dir))
+        .arg("--rrd")
+        .arg(file)
+        .arg("--recording-id")
+        .arg(id)
+        .arg("--rerun")
+        .arg(crate::sidecar::venv_dir().join("bin").join("rerun"))
+        .output()
+        .context("starting the logger's Python for the latency timeline")?;
+    if !out.status.success() {
+        bail!(
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+                .trim()
+                .lines()
+                .last()
+                .unwrap_or("failed")
+        );
+    }
+    Ok(Some(file.to_string()))
+}

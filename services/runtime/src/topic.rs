@@ -1,0 +1,138 @@
+//! A topic's iceoryx2 services: the pub/sub service with the run's settings and the
+//! schema-hash check, its event service, and the periodic event service of readers that need
+//! one message in a period.
+
+use core::time::Duration;
+
+use iceoryx2::node::Node;
+use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use mpl_schema::{schema_hash, Message, Topic};
+
+use crate::error::RuntimeError;
+use crate::settings::settings;
+
+pub(crate) type PubSubFactory<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+/// Attribute key under which every service carries the schema hash.
+pub const SCHEMA_ATTRIBUTE: &str = "mpl.schema";
+
+/// Opens (or creates) the pub/sub and event services of `topic` with the run's settings and
+/// the schema-hash check.
+pub(crate) fn open_topic<T: Message>(
+    node: &Node<ipc::Service>,
+    topic: Topic,
+) -> Result<
+    (
+        PubSubFactory<T>,
+        iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+    ),
+    RuntimeError,
+> {
+    let s = settings(topic);
+    let name_text = topic.service_name();
+    let name: ServiceName = name_text
+        .as_str()
+        .try_into()
+        .map_err(|e| RuntimeError::transport("name", topic.name(), e))?;
+    let key = SCHEMA_ATTRIBUTE
+        .try_into()
+        .map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
+    let value = schema_hash()
+        .try_into()
+        .map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
+    let verifier = AttributeVerifier::new()
+        .require(&key, &value)
+        .map_err(|e| RuntimeError::transport("attribute", topic.name(), e))?;
+    let mut tries = 0;
+    let pubsub = loop {
+        let result = node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .max_publishers(s.max_publishers)
+            .max_subscribers(s.max_subscribers)
+            .max_nodes(s.max_nodes)
+            .subscriber_max_buffer_size(s.max_buffer)
+            .history_size(s.history)
+            .enable_safe_overflow(s.safe_overflow)
+            .open_or_create_with_attributes(&verifier);
+        match result {
+            Ok(f) => break f,
+            Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IncompatibleAttributes
+                | PublishSubscribeOpenError::IncompatibleTypes,
+            )) => return Err(schema_error(node, topic, &name)),
+            // Another process of the run is creating or removing the service right now.
+            Err(
+                e @ (PublishSubscribeOpenOrCreateError::SystemInFlux
+                | PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::IsMarkedForDestruction
+                    | PublishSubscribeOpenError::HangsInCreation
+                    | PublishSubscribeOpenError::DoesNotExist,
+                )),
+            ) => {
+                tries += 1;
+                if tries > 50 {
+                    return Err(RuntimeError::transport("open", topic.name(), e));
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => return Err(RuntimeError::transport("open", topic.name(), e)),
+        }
+    };
+    let event = node
+        .service_builder(&name)
+        .event()
+        .max_listeners(s.max_subscribers)
+        .max_notifiers(s.max_publishers)
+        .max_nodes(s.max_nodes)
+        .open_or_create()
+        .map_err(|e| RuntimeError::transport("open event", topic.name(), e))?;
+    Ok((pubsub, event))
+}
+
+/// Opens (or creates) the event service of `topic` that is notified only on the ticks that
+/// are multiples of `period` (and whenever a tick repeats or jumps): a reader that needs one
+/// message in `period` listens to it instead of being woken by every message.
+pub(crate) fn open_periodic_event(
+    node: &Node<ipc::Service>,
+    topic: Topic,
+    period: u64,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
+    let s = settings(topic);
+    let name_text = format!("{}/every/{period}", topic.service_name());
+    let name: ServiceName = name_text
+        .as_str()
+        .try_into()
+        .map_err(|e| RuntimeError::transport("name", topic.name(), e))?;
+    node.service_builder(&name)
+        .event()
+        .max_listeners(s.max_subscribers)
+        .max_notifiers(s.max_publishers)
+        .max_nodes(s.max_nodes)
+        .open_or_create()
+        .map_err(|e| RuntimeError::transport("open periodic event", topic.name(), e))
+}
+
+/// Builds the error for a topic whose existing service does not match this build.
+fn schema_error(node: &Node<ipc::Service>, topic: Topic, name: &ServiceName) -> RuntimeError {
+    let theirs = ipc::Service::details(name, node.config(), MessagingPattern::PublishSubscribe)
+        .ok()
+        .flatten()
+        .and_then(|d| {
+            let key = SCHEMA_ATTRIBUTE.try_into().ok()?;
+            d.static_details
+                .attributes()
+                .key_value(&key, 0)
+                .map(|v| v.to_string())
+        })
+        .unwrap_or_else(|| "<none: not an mpl process>".to_string());
+    RuntimeError::SchemaMismatch {
+        topic: topic.name().to_string(),
+        ours: schema_hash().to_string(),
+        theirs,
+    }
+}
