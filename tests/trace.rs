@@ -34,6 +34,7 @@ fn parse(path: &std::path::Path) -> Trace {
     let doc = json(path);
     assert_eq!(doc["displayTimeUnit"], "ns");
     assert!(doc["otherData"]["t0_ns"].is_u64(), "{}", doc["otherData"]);
+    assert_eq!(doc["otherData"]["spans_left_out"], 0, "a short run's file is whole");
     let events = doc["traceEvents"].as_array().expect("traceEvents");
     let mut threads = BTreeMap::new();
     let mut slices = Vec::new();

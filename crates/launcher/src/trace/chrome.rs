@@ -40,6 +40,23 @@ fn us(ns: u64, t0: u64) -> String {
     format!("{}.{:03}", d / 1_000, d % 1_000)
 }
 
+/// The most spans the file holds (about 150 MB of JSON, what Perfetto UI opens in a browser):
+/// a longer run's file holds its first `MAX_SPANS` spans, and `otherData.spans_left_out` says
+/// how many were left out (the stage times and the critical path use them all).
+pub const MAX_SPANS: usize = 1_000_000;
+
+/// The start time from which spans are left out (`u64::MAX`: none).
+fn cutoff(tracks: &[Track]) -> u64 {
+    let mut starts: Vec<u64> = tracks
+        .iter()
+        .flat_map(|t| t.spans.iter().map(|s| s.start_ns))
+        .collect();
+    if starts.len() <= MAX_SPANS {
+        return u64::MAX;
+    }
+    *starts.select_nth_unstable(MAX_SPANS).1
+}
+
 /// The whole document.
 pub fn render(tracks: &[Track], publishes: &Publishes, run_id: &str) -> String {
     let names = services(tracks);
@@ -51,11 +68,8 @@ pub fn render(tracks: &[Track], publishes: &Publishes, run_id: &str) -> String {
         .unwrap_or(0);
     let mut out = String::with_capacity(1 << 20);
     let run = serde_json::to_string(&format!("mpl run {run_id}")).expect("a string");
-    let _ = writeln!(
-        out,
-        "{{\"displayTimeUnit\":\"ns\",\"otherData\":{{\"run_id\":{},\"clock\":\"CLOCK_MONOTONIC\",\"t0_ns\":{t0}}},\"traceEvents\":[",
-        serde_json::to_string(run_id).expect("a string")
-    );
+    let cutoff = cutoff(tracks);
+    out.push_str("{\"displayTimeUnit\":\"ns\",\"traceEvents\":[\n");
     let _ = write!(
         out,
         "{{\"ph\":\"M\",\"name\":\"process_name\",\"pid\":1,\"tid\":0,\"args\":{{\"name\":{run}}}}}"
@@ -77,7 +91,7 @@ pub fn render(tracks: &[Track], publishes: &Publishes, run_id: &str) -> String {
     let mut flow_id = 0u64;
     for track in tracks {
         let me = tid(&track.service);
-        for s in &track.spans {
+        for s in track.spans.iter().filter(|s| s.start_ns < cutoff) {
             if s.kind == SpanKind::Receive {
                 let Some((t, i)) = publishes.of_message(tracks, s) else {
                     continue;
@@ -124,7 +138,15 @@ pub fn render(tracks: &[Track], publishes: &Publishes, run_id: &str) -> String {
             out.push_str("}}");
         }
     }
-    out.push_str("\n]}\n");
+    let left_out: usize = tracks
+        .iter()
+        .map(|t| t.spans.iter().filter(|s| s.start_ns >= cutoff).count())
+        .sum();
+    let _ = write!(
+        out,
+        "\n],\"otherData\":{{\"run_id\":{},\"clock\":\"CLOCK_MONOTONIC\",\"t0_ns\":{t0},\"spans_left_out\":{left_out}}}}}\n",
+        serde_json::to_string(run_id).expect("a string")
+    );
     out
 }
 
@@ -198,9 +220,10 @@ mod tests {
         assert_eq!(names, vec![(1, "physics"), (2, "flocking")]);
         let flow_end = events.iter().find(|e| e["ph"] == "f").unwrap();
         assert_eq!(flow_end["tid"], 2);
+        // 1 ns before the receipt, in µs since the first span (500 ns).
         assert_eq!(
             flow_end["ts"].as_f64().unwrap(),
-            3.999,
+            4.499,
             "just inside the wait"
         );
         let wait = events.iter().find(|e| e["name"] == "wait state").unwrap();

@@ -317,7 +317,8 @@ mod tests {
         assert_eq!(t.shares.values().sum::<u64>(), t.tick_ns);
         assert_eq!(t.spans_ns, 10 + 120 + 10 + 60);
         assert!(t.spans_ns <= t.tick_ns);
-        let doc = lockstep(&ticks);
+        // The first tick alone: flocking's 130 of 270 ns (the second is physics' long tail).
+        let doc = lockstep(&ticks[..1]);
         assert_eq!(doc["bound_by"], "flocking");
         assert!(
             doc["line"].as_str().unwrap().contains("flocking bounds"),

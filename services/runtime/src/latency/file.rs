@@ -261,7 +261,10 @@ mod tests {
         let back = ServiceLatency::from_json(&s.to_json()).unwrap();
         assert_eq!(back.service, "flocking");
         assert_eq!(back.cpu_affinity, vec![0, 1]);
-        assert_eq!(back.hops.len(), 1);
+        // The hop, and its queue wait (no message woke the receiver: no transport row).
+        let kinds: Vec<Kind> = back.hops.iter().map(|h| h.key.kind).collect();
+        assert_eq!(kinds, vec![Kind::Hop, Kind::Queue]);
+        assert_eq!(back.hops[1].histogram.len(), 10);
         assert_eq!(back.hops[0].key.topic, "state");
         assert_eq!(back.hops[0].key.publisher, "physics");
         assert_eq!(back.hops[0].key.subscriber, "flocking");
