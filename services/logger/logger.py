@@ -167,18 +167,18 @@ class Logger:
                     self.spans.waited("wait", *self.slept, "state")
 
     def _trace_receipts(self, pending: dict):
-        """A receive span per message taken in this pass; a state published while the logger
-        slept on state notices woke it at the end of that sleep."""
+        """A receive span per state taken in this pass (the other topics' receipts are left
+        out: in Python each costs about a µs, which in lockstep the pipeline waits for); a
+        state published while the logger slept on state notices woke it at that sleep's end."""
+        states = pending.get("state")
+        if not states:
+            return
         now = time.monotonic_ns()
         start, end = self.slept
-        for topic, msgs in pending.items():
-            for m in msgs:
-                h = m.header
-                woke = end if topic == "state" and start <= h.publish_ns <= end else None
-                self.spans.received(topic, h, woke, now)
-        states = pending.get("state")
-        if states:
-            self.spans.tick = states[-1].header.tick
+        for m in states:
+            h = m.header
+            self.spans.received("state", h, end if start <= h.publish_ns <= end else None, now)
+        self.spans.tick = states[-1].header.tick
 
     def _acknowledge(self, states, episodes) -> bool:
         """Says what was taken: every topic was drained after the newest state and episode

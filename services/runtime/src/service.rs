@@ -329,11 +329,6 @@ impl Runtime {
         Ok(())
     }
 
-    /// Spans that could not be written (a full disk), if this process traces.
-    pub fn spans_dropped(&self) -> Option<u64> {
-        let t = self.trace.as_ref()?;
-        t.lock().ok().map(|l| l.dropped())
-    }
 
     /// Sends a heartbeat if one is due (for loops that neither wait nor finish ticks; the
     /// launcher kills a service that stays silent for `run.heartbeat_timeout_s`).

@@ -100,8 +100,8 @@ pub enum BenchCmd {
         /// Ticks per run.
         #[arg(long, default_value_t = 2000)]
         ticks: u64,
-        /// Runs of each setting per row.
-        #[arg(long, default_value_t = 5)]
+        /// Runs of each setting per row (medians of 5 wander by ±5 % on a 2-vCPU guest).
+        #[arg(long, default_value_t = 10)]
         pairs: usize,
     },
     Iris {
