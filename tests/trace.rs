@@ -97,6 +97,20 @@ fn parse(path: &std::path::Path) -> Trace {
             "slice on an unnamed track {tid}"
         );
     }
+    // Trace viewers need the slices of a track to nest: here they follow one another.
+    for tid in threads.keys() {
+        let mut track: Vec<&Slice> = slices.iter().filter(|s| s.tid == *tid).collect();
+        track.sort_by(|a, b| a.ts.total_cmp(&b.ts));
+        for w in track.windows(2) {
+            assert!(
+                w[1].ts >= w[0].ts + w[0].dur - 0.0015,
+                "overlapping slices on {}: {:?} and {:?}",
+                threads[tid],
+                w[0],
+                w[1]
+            );
+        }
+    }
     Trace {
         threads,
         slices,
