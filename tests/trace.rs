@@ -34,7 +34,10 @@ fn parse(path: &std::path::Path) -> Trace {
     let doc = json(path);
     assert_eq!(doc["displayTimeUnit"], "ns");
     assert!(doc["otherData"]["t0_ns"].is_u64(), "{}", doc["otherData"]);
-    assert_eq!(doc["otherData"]["spans_left_out"], 0, "a short run's file is whole");
+    assert_eq!(
+        doc["otherData"]["spans_left_out"], 0,
+        "a short run's file is whole"
+    );
     let events = doc["traceEvents"].as_array().expect("traceEvents");
     let mut threads = BTreeMap::new();
     let mut slices = Vec::new();
@@ -201,6 +204,11 @@ fn run_traced(
 
 /// Every tick of physics has its `publish state` slice.
 fn check_every_physics_tick(t: &Trace, ticks: u64) {
+    check_every_physics_tick_in(t, 0..=ticks);
+}
+
+/// Every tick of `range` has physics' `publish state` slice, and all but the last a compute.
+fn check_every_physics_tick_in(t: &Trace, range: std::ops::RangeInclusive<u64>) {
     let physics = t.tid("physics");
     let published: BTreeSet<u64> = t
         .track(physics)
@@ -208,7 +216,7 @@ fn check_every_physics_tick(t: &Trace, ticks: u64) {
         .filter(|s| s.name == "publish state")
         .map(|s| s.tick)
         .collect();
-    assert_eq!(published, (0..=ticks).collect(), "a state span per tick");
+    assert_eq!(published, range.clone().collect(), "a state span per tick");
     let computed: BTreeSet<u64> = t
         .track(physics)
         .iter()
@@ -216,7 +224,7 @@ fn check_every_physics_tick(t: &Trace, ticks: u64) {
         .map(|s| s.tick)
         .collect();
     assert!(
-        (0..ticks).all(|k| computed.contains(&k)),
+        (*range.start()..*range.end()).all(|k| computed.contains(&k)),
         "physics computes every tick"
     );
 }
@@ -396,6 +404,26 @@ fn a_lockstep_run_has_a_timeline_whose_critical_path_fits_the_tick_and_names_a_s
             .is_some_and(|t| t.len() as u64 == ticks + 1),
         "the merge kept the logger's rows"
     );
+    // A window of ticks, written again from the span files.
+    let out = mpl()
+        .args(["trace", run.to_str().unwrap(), "--ticks", "10..20"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let window = parse(&run.join("trace-10-20.json"));
+    assert!(window.slices.iter().all(|s| (10..=20).contains(&s.tick)));
+    check_every_physics_tick_in(&window, 10..=20);
+    let out = mpl()
+        .args(["trace", run.to_str().unwrap(), "--ticks", "20..10"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--ticks") && err.contains("after"), "{err}");
     slowed_stage(&dir, &model);
 }
 

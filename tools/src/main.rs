@@ -8,6 +8,7 @@ mod introspect;
 mod iris;
 mod latency;
 mod scene;
+mod trace;
 mod users;
 
 use std::path::PathBuf;
@@ -174,6 +175,18 @@ enum Cmd {
         #[arg(long)]
         png: Option<PathBuf>,
     },
+    /// Write a run's timeline (trace.json, Chrome trace-event format) again from its spans,
+    /// all of it or a window of ticks.
+    Trace {
+        /// The run directory.
+        run_dir: PathBuf,
+        /// Only the spans of ticks A to B (inclusive), e.g. 100..200.
+        #[arg(long, value_name = "A..B")]
+        ticks: Option<String>,
+        /// Where to write it (default: RUN_DIR/trace.json, or RUN_DIR/trace-A-B.json).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// IRIS convex free region around a scene's seed (one JSON line, as the Drake peer).
     Iris(iris::IrisArgs),
     /// Benchmarks (results go to BENCHMARKS.md by hand or script).
@@ -280,6 +293,11 @@ fn main() -> ExitCode {
         Cmd::Eval { what: None, args } => mpl_eval::run(&args),
         Cmd::Schema { what } => schema(what),
         Cmd::Latency { run_dir, png } => latency::run(&run_dir, png.as_deref()),
+        Cmd::Trace {
+            run_dir,
+            ticks,
+            out,
+        } => trace::run(&run_dir, ticks.as_deref(), out),
         Cmd::Iris(a) => iris::run(&a),
         Cmd::Bench { what } => bench::run(what),
     };

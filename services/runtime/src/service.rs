@@ -329,7 +329,6 @@ impl Runtime {
         Ok(())
     }
 
-
     /// Sends a heartbeat if one is due (for loops that neither wait nor finish ticks; the
     /// launcher kills a service that stays silent for `run.heartbeat_timeout_s`).
     pub fn heartbeat(&mut self) -> Result<(), RuntimeError> {
