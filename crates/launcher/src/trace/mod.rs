@@ -102,9 +102,10 @@ pub fn write(run_dir: &Path, loaded: &Loaded, run_id: &str, doc: &mut Value) -> 
     let publishes = Publishes::of(&tracks);
     let text = chrome::render(&tracks, &publishes, run_id);
     mpl_config::run_dir::write_atomic(&run_dir.join("trace.json"), text.as_bytes())?;
-    doc["stages"] = stages::of(&tracks);
+    let times = stages::times(&tracks);
+    doc["stages"] = stages::of(&times);
     let run = &loaded.file.run;
     let period_ns = (*run.tick_s.get_ref() / *run.speed.get_ref() * 1e9) as u64;
-    doc["critical_path"] = path::of(&tracks, &publishes, run.mode, period_ns);
+    doc["critical_path"] = path::of(&tracks, &publishes, &times, run.mode, period_ns);
     Ok(())
 }

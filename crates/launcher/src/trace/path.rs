@@ -21,6 +21,7 @@ use mpl_runtime::trace::{Span, SpanKind};
 use mpl_schema::Topic;
 use serde_json::{json, Value};
 
+use super::stages::StageTimes;
 use super::{Publishes, Track};
 
 /// Charged to transport and wakeups in [`Tick::shares`].
@@ -136,10 +137,16 @@ pub fn lockstep_ticks(tracks: &[Track], publishes: &Publishes) -> Vec<Tick> {
 }
 
 /// The `critical_path` block of `latency.json`, with its one-line reading in `line`.
-pub fn of(tracks: &[Track], publishes: &Publishes, mode: Mode, period_ns: u64) -> Value {
+pub fn of(
+    tracks: &[Track],
+    publishes: &Publishes,
+    times: &BTreeMap<String, StageTimes>,
+    mode: Mode,
+    period_ns: u64,
+) -> Value {
     match mode {
         Mode::Lockstep => lockstep(&lockstep_ticks(tracks, publishes)),
-        Mode::Realtime => realtime(tracks, period_ns),
+        Mode::Realtime => realtime(times, period_ns),
     }
 }
 
@@ -202,8 +209,7 @@ fn lockstep(ticks: &[Tick]) -> Value {
     })
 }
 
-fn realtime(tracks: &[Track], period_ns: u64) -> Value {
-    let times = super::stages::times(tracks);
+fn realtime(times: &BTreeMap<String, StageTimes>, period_ns: u64) -> Value {
     // A stage's busy time per tick it handles (compute and publish, p99) against its budget:
     // the period times its stride (the planner has a planning period for each plan).
     let busiest = times

@@ -90,10 +90,11 @@ pub fn summary(h: &Histogram<u64>) -> Value {
     }
 }
 
-/// The `stages` block of `latency.json`: per service, ticks and the per-tick times.
-pub fn of(tracks: &[Track]) -> Value {
+/// The `stages` block of `latency.json` from [`times`]: per service, ticks, stride and the
+/// per-tick times.
+pub fn of(times: &BTreeMap<String, StageTimes>) -> Value {
     let mut doc = serde_json::Map::new();
-    for (name, st) in times(tracks) {
+    for (name, st) in times {
         let mut entry = serde_json::Map::new();
         entry.insert("ticks".into(), json!(st.ticks));
         entry.insert("stride".into(), json!(st.stride));
@@ -103,7 +104,7 @@ pub fn of(tracks: &[Track]) -> Value {
                 entry.insert(kind.name().into(), summary(h));
             }
         }
-        doc.insert(name, Value::Object(entry));
+        doc.insert(name.clone(), Value::Object(entry));
     }
     Value::Object(doc)
 }
