@@ -35,16 +35,12 @@ pub fn hops(rows: &[Row]) -> String {
     .map(|s| s.to_string())
     .collect()];
     for r in rows.iter().filter(|r| r.kind == "hop") {
-        let mut l = vec![
-            r.kind.clone(),
-            r.topic.clone(),
-            r.publisher.clone(),
-            r.subscriber.clone(),
-            r.p.count.to_string(),
+        let mut l = r.key_cells();
+        l.extend([
             human_ns(r.p.p50_ns),
             human_ns(r.p.p99_ns),
             human_ns(r.p.max_ns),
-        ];
+        ]);
         match find("transport", r) {
             Some(t) => l.extend([
                 "|".to_string(),

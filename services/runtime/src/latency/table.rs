@@ -54,6 +54,19 @@ pub struct Row {
     pub p: Percentiles,
 }
 
+impl Row {
+    /// The row's first cells: kind, topic, publisher, subscriber and count.
+    pub fn key_cells(&self) -> Vec<String> {
+        vec![
+            self.kind.clone(),
+            self.topic.clone(),
+            self.publisher.clone(),
+            self.subscriber.clone(),
+            self.p.count.to_string(),
+        ]
+    }
+}
+
 /// Formats nanoseconds for people: ns below 1 µs, µs below 10 ms, ms above.
 pub fn human_ns(ns: u64) -> String {
     match ns {
@@ -79,18 +92,15 @@ pub fn render(rows: &[Row]) -> String {
     ];
     let mut lines: Vec<Vec<String>> = vec![head.iter().map(|s| s.to_string()).collect()];
     for r in rows {
-        lines.push(vec![
-            r.kind.clone(),
-            r.topic.clone(),
-            r.publisher.clone(),
-            r.subscriber.clone(),
-            r.p.count.to_string(),
+        let mut l = r.key_cells();
+        l.extend([
             human_ns(r.p.p50_ns),
             human_ns(r.p.p90_ns),
             human_ns(r.p.p99_ns),
             human_ns(r.p.p999_ns),
             human_ns(r.p.max_ns),
         ]);
+        lines.push(l);
     }
     align(&lines, 4)
 }
