@@ -43,7 +43,13 @@ pub fn add(run_dir: &Path, loaded: &Loaded) -> anyhow::Result<Option<String>> {
         .arg("--rerun")
         .arg(crate::sidecar::venv_dir().join("bin").join("rerun"))
         .output()
-        .context("starting the logger's Python for the latency timeline")?;
+        .context("starting the logger's Python for the latency timeline");
+    // Its part files, should it have been killed before it removed them (no half-written
+    // file is left in the run directory).
+    for tail in [".latency.part", ".merged.tmp"] {
+        let _ = std::fs::remove_file(format!("{file}{tail}"));
+    }
+    let out = out?;
     if !out.status.success() {
         bail!(
             "{}",
