@@ -304,6 +304,13 @@ pub fn run_loaded(
             "timeline: {} (Perfetto UI, chrome://tracing){rrd}",
             trace_json.display()
         ));
+        if let Some(line) = std::fs::read_to_string(run_dir.join("latency.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|d| d["critical_path"]["line"].as_str().map(str::to_string))
+        {
+            say(&line);
+        }
     }
     Ok(outcome.exit_code())
 }

@@ -107,7 +107,7 @@ pub fn percentiles_png(
         kinds.sort();
         kinds.dedup();
         notes.push(format!(
-            "{} rows of kind {} are not drawn (the figure draws hop and end_to_end)",
+            "{} rows of kind {} are not drawn (the figure draws hop and end_to_end; transport and queue wait are columns of the table)",
             layout.not_drawn.len(),
             kinds.join(", ")
         ));
