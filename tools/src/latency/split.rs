@@ -2,7 +2,7 @@
 //! (publish to the receiver's wakeup) and queue wait (wakeup to use), each stage's time per
 //! tick, and the critical-path line.
 
-use mpl_runtime::latency::table::{align, human_ns, Row};
+use mpl_runtime::latency::table::{align, human_ns, Row, KEY_HEAD};
 use serde_json::Value;
 
 /// One line per hop: its total, then transport and queue wait.
@@ -14,26 +14,22 @@ pub fn hops(rows: &[Row]) -> String {
                     == (&r.topic, &r.publisher, &r.subscriber)
         })
     };
-    let mut lines: Vec<Vec<String>> = vec![[
-        "kind",
-        "topic",
-        "publisher",
-        "subscriber",
-        "count",
-        "p50",
-        "p99",
-        "max",
-        "|",
-        "woke",
-        "transport p50",
-        "p99",
-        "|",
-        "queue p50",
-        "p99",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect()];
+    let mut lines: Vec<Vec<String>> = vec![KEY_HEAD
+        .into_iter()
+        .chain([
+            "p50",
+            "p99",
+            "max",
+            "|",
+            "woke",
+            "transport p50",
+            "p99",
+            "|",
+            "queue p50",
+            "p99",
+        ])
+        .map(str::to_string)
+        .collect()];
     for r in rows.iter().filter(|r| r.kind == "hop") {
         let mut l = r.key_cells();
         l.extend([

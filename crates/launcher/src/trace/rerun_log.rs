@@ -1,6 +1,7 @@
-//! The spans in the rerun log: at the end of a traced run with a logger, the logger's Python
-//! (`services/logger/timeline.py`) adds each service's compute, publish, wait and sleep per
-//! tick to `recording.rrd` as `/latency/stages/<service>/<kind>` (µs, `tick` timeline).
+//! The spans in the rerun log: at the end of a traced run with a logger, each service's
+//! compute, publish, wait and sleep per tick ([`super::stages::per_tick`]) go to the logger's
+//! Python (`services/logger/timeline.py`), which adds them to `recording.rrd` as
+//! `/latency/stages/<service>/<kind>` (µs, `tick` timeline).
 
 use std::path::Path;
 
@@ -28,14 +29,19 @@ pub fn add(run_dir: &Path, loaded: &Loaded) -> anyhow::Result<Option<String>> {
     ) else {
         return Ok(None);
     };
+    let stages = format!("{file}.stages.json");
+    mpl_config::run_dir::write_atomic(
+        Path::new(&stages),
+        stage_rows(run_dir)?.to_string().as_bytes(),
+    )?;
     let app = match std::env::var_os("MPL_LOGGER_APP") {
         Some(dir) => std::path::PathBuf::from(dir),
         None => crate::sidecar::install_app()?,
     };
     let out = std::process::Command::new(crate::sidecar::python())
         .arg(app.join("timeline.py"))
-        .arg("--trace-dir")
-        .arg(mpl_runtime::trace::file::dir(run_dir))
+        .arg("--stages")
+        .arg(&stages)
         .arg("--rrd")
         .arg(file)
         .arg("--recording-id")
@@ -46,7 +52,7 @@ pub fn add(run_dir: &Path, loaded: &Loaded) -> anyhow::Result<Option<String>> {
         .context("starting the logger's Python for the latency timeline");
     // Its part files, should it have been killed before it removed them (no half-written
     // file is left in the run directory).
-    for tail in [".latency.part", ".merged.tmp"] {
+    for tail in [".stages.json", ".latency.part", ".merged.tmp"] {
         let _ = std::fs::remove_file(format!("{file}{tail}"));
     }
     let out = out?;
@@ -61,4 +67,33 @@ pub fn add(run_dir: &Path, loaded: &Loaded) -> anyhow::Result<Option<String>> {
         );
     }
     Ok(Some(file.to_string()))
+}
+
+/// Per service, its ticks and per kind its time in each, µs:
+/// `{"physics": {"tick": [...], "compute": [...], "publish": [...], ...}, ...}`.
+fn stage_rows(run_dir: &Path) -> anyhow::Result<Value> {
+    let mut doc = serde_json::Map::new();
+    for track in super::load(run_dir)? {
+        let entry = doc
+            .entry(track.service.clone())
+            .or_insert_with(|| serde_json::json!({"tick": []}));
+        for t in super::stages::per_tick(&track.spans) {
+            entry["tick"]
+                .as_array_mut()
+                .expect("a list")
+                .push(t.tick.into());
+            for (kind, ns) in super::stages::KINDS.iter().zip(t.ns) {
+                let column = entry
+                    .as_object_mut()
+                    .expect("an object")
+                    .entry(kind.name())
+                    .or_insert_with(|| Value::Array(Vec::new()));
+                column
+                    .as_array_mut()
+                    .expect("a list")
+                    .push((ns as f64 / 1e3).into());
+            }
+        }
+    }
+    Ok(Value::Object(doc))
 }

@@ -30,9 +30,43 @@ pub struct StageTimes {
     pub per_tick: [Histogram<u64>; 4],
 }
 
-/// The runs of consecutive spans of one tick (receives left out: they lie inside the others).
-pub fn ticks_of(spans: &[Span]) -> impl Iterator<Item = &[Span]> {
-    spans.chunk_by(|a, b| a.tick == b.tick)
+/// One tick a service handled: its number and, per kind of [`KINDS`], its time in it, ns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TickTimes {
+    /// The tick.
+    pub tick: u64,
+    /// Per kind of [`KINDS`], ns (a publish's notify counts with it).
+    pub ns: [u64; 4],
+}
+
+/// The ticks of one process's spans: each run of consecutive spans of one tick (receipts left
+/// out: they lie inside the others) summed per kind. The one per-tick rule of the stage
+/// table and of the rerun log's `/latency/stages`.
+pub fn per_tick(spans: &[Span]) -> Vec<TickTimes> {
+    let spans: Vec<Span> = spans
+        .iter()
+        .filter(|s| s.kind != SpanKind::Receive)
+        .copied()
+        .collect();
+    spans
+        .chunk_by(|a, b| a.tick == b.tick)
+        .map(|tick| {
+            let mut ns = [0u64; 4];
+            for s in tick {
+                let kind = match s.kind {
+                    SpanKind::Notify => SpanKind::Publish,
+                    k => k,
+                };
+                if let Some(i) = KINDS.iter().position(|k| *k == kind) {
+                    ns[i] += s.end_ns.saturating_sub(s.start_ns);
+                }
+            }
+            TickTimes {
+                tick: tick[0].tick,
+                ns,
+            }
+        })
+        .collect()
 }
 
 /// Per-tick times of every service (its processes together), by service name.
@@ -46,34 +80,20 @@ pub fn times(tracks: &[Track]) -> BTreeMap<String, StageTimes> {
                 stride: 1,
                 per_tick: std::array::from_fn(|_| new_histogram()),
             });
-        let spans: Vec<Span> = track
-            .spans
-            .iter()
-            .filter(|s| s.kind != SpanKind::Receive)
-            .copied()
-            .collect();
-        let handled: Vec<u64> = ticks_of(&spans).map(|t| t[0].tick).collect();
-        let mut steps: Vec<u64> = handled
+        let ticks = per_tick(&track.spans);
+        let mut steps: Vec<u64> = ticks
             .windows(2)
-            .filter(|w| w[1] > w[0])
-            .map(|w| w[1] - w[0])
+            .filter(|w| w[1].tick > w[0].tick)
+            .map(|w| w[1].tick - w[0].tick)
             .collect();
         steps.sort_unstable();
         if let Some(m) = steps.get(steps.len() / 2) {
             st.stride = st.stride.max(*m);
         }
-        for tick in ticks_of(&spans) {
+        for t in &ticks {
             st.ticks += 1;
-            for (h, kind) in st.per_tick.iter_mut().zip(KINDS) {
-                // A publish's wakeups count with it.
-                let sum: u64 = tick
-                    .iter()
-                    .filter(|s| {
-                        s.kind == kind || (kind, s.kind) == (SpanKind::Publish, SpanKind::Notify)
-                    })
-                    .map(|s| s.end_ns.saturating_sub(s.start_ns))
-                    .sum();
-                h.saturating_record(sum);
+            for (h, ns) in st.per_tick.iter_mut().zip(t.ns) {
+                h.saturating_record(ns);
             }
         }
     }

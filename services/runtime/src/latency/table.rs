@@ -54,6 +54,9 @@ pub struct Row {
     pub p: Percentiles,
 }
 
+/// The headings of [`Row::key_cells`].
+pub const KEY_HEAD: [&str; 5] = ["kind", "topic", "publisher", "subscriber", "count"];
+
 impl Row {
     /// The row's first cells: kind, topic, publisher, subscriber and count.
     pub fn key_cells(&self) -> Vec<String> {
@@ -79,11 +82,11 @@ pub fn human_ns(ns: u64) -> String {
 /// The table as aligned text, one line per row, with a header line.
 pub fn render(rows: &[Row]) -> String {
     let head = [
-        "kind",
-        "topic",
-        "publisher",
-        "subscriber",
-        "count",
+        KEY_HEAD[0],
+        KEY_HEAD[1],
+        KEY_HEAD[2],
+        KEY_HEAD[3],
+        KEY_HEAD[4],
         "p50",
         "p90",
         "p99",
