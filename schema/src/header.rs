@@ -69,11 +69,13 @@ pub enum SourceId {
     Recorder = 10,
     /// The supervisor's console (a person's instructions).
     Console = 11,
+    /// A host's tunnel to the other hosts of the run (crates/hosts).
+    Tunnel = 12,
 }
 
 impl SourceId {
     /// Every source, in id order.
-    pub const ALL: [SourceId; 11] = [
+    pub const ALL: [SourceId; 12] = [
         SourceId::Physics,
         SourceId::Planner,
         SourceId::Flocking,
@@ -85,6 +87,7 @@ impl SourceId {
         SourceId::User,
         SourceId::Recorder,
         SourceId::Console,
+        SourceId::Tunnel,
     ];
 
     /// The source with this wire value, if any.
@@ -109,6 +112,7 @@ impl SourceId {
             SourceId::User => "user",
             SourceId::Recorder => "recorder",
             SourceId::Console => "console",
+            SourceId::Tunnel => "tunnel",
         }
     }
 

@@ -46,6 +46,10 @@ enum Cmd {
         /// Override any key: --set section.key=value (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         sets: Vec<String>,
+        /// Start only this host's services of the launch file's [hosts] (and its tunnel to
+        /// the others); start every host with the same file.
+        #[arg(long)]
+        host: Option<String>,
     },
     /// Publish a recording back into a fresh run (physics replaced by the recording; the
     /// services whose topics are not replayed run live and are compared with it).
@@ -237,12 +241,14 @@ fn main() -> ExitCode {
             mode,
             run_dir,
             sets,
+            host,
         } => mpl_launcher::launch(mpl_launcher::LaunchArgs {
             file,
             ticks,
             mode,
             run_dir,
             sets,
+            host,
         }),
         Cmd::Service {
             name,
@@ -371,7 +377,9 @@ fn built_in_services() -> clap::builder::PossibleValuesParser {
         }
         help.push(')');
         clap::builder::PossibleValue::new(s.name).help(help)
-    }))
+    }).chain([clap::builder::PossibleValue::new(mpl_launcher::hosts::TUNNEL).help(
+        "this host's tunnel to the other hosts of the run (mpl launch --host; relays every topic)",
+    )]))
 }
 
 fn simulate(file: &std::path::Path, sets: &[String]) -> anyhow::Result<i32> {

@@ -67,6 +67,13 @@ pub struct Supervised {
     pub waiting: Option<Topic>,
     /// At its last health notice the running process waited for a person's answer.
     pub waits_for_person: bool,
+    /// The host it runs on when that is another host (`mpl launch --host`): watched through
+    /// its health notices, started and restarted by that host's launcher.
+    pub remote: Option<String>,
+    /// A remote service's process id, from its last ready notice.
+    pub remote_pid: Option<u32>,
+    /// Its last notice said it is stopping.
+    pub stopping: bool,
 }
 
 /// One failure of a service during a run and what the launcher did about it.
@@ -105,6 +112,9 @@ impl Supervised {
             invalid: [0; TOPIC_COUNT],
             waiting: None,
             waits_for_person: false,
+            remote: None,
+            remote_pid: None,
+            stopping: false,
         }
     }
 
@@ -112,6 +122,13 @@ impl Supervised {
     /// group, killed if the launcher dies (PR_SET_PDEATHSIG), output appended to
     /// `logs/NAME.log`.
     pub fn spawn(&mut self, run_dir: &Path, spec: &RunSpec, loaded: &Loaded) -> anyhow::Result<()> {
+        if self.remote.is_some() {
+            // Another host's launcher starts it; this one waits for its notices.
+            self.phase = Phase::Starting;
+            self.started = Instant::now();
+            self.last_heard = self.started;
+            return Ok(());
+        }
         let log_path = mpl_config::run_dir::service_log(run_dir, &self.name);
         let log = OpenOptions::new()
             .create(true)
@@ -189,6 +206,10 @@ impl Supervised {
     /// True when process `pid` is the running process or one of its process group (a user
     /// node's command may be a wrapper that starts the node as its child).
     pub fn owns(&self, pid: u32) -> bool {
+        if self.remote.is_some() {
+            // One instance per name runs in a run, whatever its host.
+            return true;
+        }
         let Some(own) = self.pid() else {
             return false;
         };

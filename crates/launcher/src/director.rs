@@ -80,3 +80,17 @@ impl Director for OneEpisode<'_> {
         publish_start(episodes, &self.loaded.user.id, index, f.seed, 0)
     }
 }
+
+/// A host that does not own the run (`mpl launch --host`, not physics' host): the owner's
+/// launcher publishes the episodes, which reach this host's services through the tunnel.
+pub struct Follower;
+
+impl Director for Follower {
+    fn begin(&mut self, _episodes: &mut Publisher<Episode>) -> anyhow::Result<()> {
+        Ok(())
+    }
+
+    fn announce(&mut self, _episodes: &mut Publisher<Episode>) -> anyhow::Result<()> {
+        Ok(())
+    }
+}

@@ -134,20 +134,22 @@ pub fn without_buckets(doc: &Value) -> Value {
     d
 }
 
-/// Writes `<run dir>/latency.json` and adds the `latency` block to `summary.json` (which
-/// must have been written).
+/// Writes `<run dir>/latency.json` and adds the `latency` block to `summary` (`summary.json`
+/// or a host's `host.json`, which must have been written).
 pub fn write(
     run_dir: &Path,
     loaded: &Loaded,
     spec: &RunSpec,
     services: &[String],
+    summary: &str,
 ) -> anyhow::Result<()> {
     let mut doc = merge(run_dir, loaded, spec, services);
+    crate::hosts::annotate_hops(&mut doc, loaded, run_dir);
     if let Err(e) = crate::trace::write(run_dir, loaded, &spec.run_id, &mut doc) {
         crate::say(&format!("trace.json not written: {e:#}"));
     }
     mpl_config::run_dir::write_json(&run_dir.join("latency.json"), &doc)?;
-    let summary_path = run_dir.join("summary.json");
+    let summary_path = run_dir.join(summary);
     let text = std::fs::read_to_string(&summary_path)?;
     let mut summary: Value = serde_json::from_str(&text)?;
     summary["latency"] = without_buckets(&doc);

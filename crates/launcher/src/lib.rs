@@ -8,6 +8,7 @@ pub(crate) mod child;
 pub mod director;
 pub mod disk;
 mod exit;
+pub mod hosts;
 pub mod latency;
 pub mod liveness;
 pub mod replay;
@@ -45,6 +46,8 @@ pub struct LaunchArgs {
     pub run_dir: Option<PathBuf>,
     /// `--set section.key=value`.
     pub sets: Vec<String>,
+    /// `--host NAME`: start only that host's services (and its tunnel to the others).
+    pub host: Option<String>,
 }
 
 /// How a run ended.
@@ -94,7 +97,22 @@ pub fn launch(args: LaunchArgs) -> anyhow::Result<i32> {
             return Ok(2);
         }
     };
-    run_loaded(&loaded, args.run_dir, &mut OneEpisode { loaded: &loaded })
+    let host = match hosts::chosen(&loaded, args.host.as_deref()) {
+        Ok(h) => h,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(2);
+        }
+    };
+    if host.is_none() && !loaded.hosts().is_empty() {
+        say("[hosts] declared, no --host: every service runs on this machine");
+    }
+    run_loaded_on(
+        &loaded,
+        args.run_dir,
+        &mut OneEpisode { loaded: &loaded },
+        host.as_deref(),
+    )
 }
 
 /// Runs a loaded launch file with `director` deciding its episodes (run directory: `run_dir`
@@ -105,31 +123,61 @@ pub fn run_loaded(
     run_dir: Option<PathBuf>,
     director: &mut dyn Director,
 ) -> anyhow::Result<i32> {
+    run_loaded_on(loaded, run_dir, director, None)
+}
+
+/// As [`run_loaded`], on host `host` of the launch file's `[hosts]` (None: every service
+/// here): that host's services and its tunnel; the owner (physics' host) directs the
+/// episodes and writes `summary.json`, every other host `host.json`.
+pub fn run_loaded_on(
+    loaded: &Loaded,
+    run_dir: Option<PathBuf>,
+    director: &mut dyn Director,
+    host: Option<&str>,
+) -> anyhow::Result<i32> {
+    let plan = match host.map(|h| hosts::plan(loaded, h)).transpose() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return Ok(2);
+        }
+    };
+    // A service of this launch runs here: every one without hosts, this host's with them.
+    let here = |n: &str| loaded.has(n) && host.is_none_or(|h| loaded.host_of(n) == Some(h));
+    let mut follower = director::Follower;
+    let director: &mut dyn Director = match &plan {
+        Some(p) if !p.owns() => &mut follower,
+        _ => director,
+    };
+    if let Some(h) = host {
+        // Every service learns its host from here (the tunnel needs it).
+        std::env::set_var(hosts::HOST_VAR, h);
+    }
     let chatty = director.chatty();
     let say = |m: &str| {
         if chatty {
             say(m)
         }
     };
-    if loaded.has("learner") {
+    if here("learner") {
         if let Err(e) = mpl_train::ensure_model(loaded) {
             eprintln!("error: [learner] model: {e:#}");
             return Ok(2);
         }
     }
-    let python_users = match (loaded.has("logger"), user_node::needs_python(loaded)) {
+    let python_users = match (here("logger"), user_node::needs_python(loaded)) {
         (true, true) => Some("[logger] and the {python} nodes"),
         (true, false) => Some("[logger]"),
         (false, true) => Some("the {python} nodes"),
         (false, false) => None,
     };
-    if loaded.has("logger") {
+    if here("logger") {
         if let Err(e) = sidecar::live_ports_free(&loaded.file.logger) {
             eprintln!("error: {e}");
             return Ok(2);
         }
     }
-    if loaded.has("console") {
+    if here("console") {
         let c = &loaded.file.console;
         if let Err(e) = std::net::TcpListener::bind((c.bind, c.port)) {
             eprintln!(
@@ -185,14 +233,17 @@ pub fn run_loaded(
     say(&format!("run {run_id} -> {}", run_dir.display()));
 
     let started = Instant::now();
-    let mut services: Vec<Supervised> = loaded
-        .order
-        .iter()
-        .map(|n| {
-            let section = loaded.service(n).cloned().unwrap_or_default();
-            Supervised::new(n, section, loaded.user_node(n).cloned())
-        })
-        .collect();
+    let mut services: Vec<Supervised> = match host {
+        Some(h) => hosts::services(loaded, h),
+        None => loaded
+            .order
+            .iter()
+            .map(|n| {
+                let section = loaded.service(n).cloned().unwrap_or_default();
+                Supervised::new(n, section, loaded.user_node(n).cloned())
+            })
+            .collect(),
+    };
     // Journals and the learner's and flocking's checkpoints serve restarts within one run:
     // none of an earlier run in a reused directory (a learner would resume that run's user,
     // flocking its position on the route).
@@ -214,6 +265,7 @@ pub fn run_loaded(
             let _ = std::fs::remove_file(mpl_config::run_dir::restart_file(&run_dir, file));
         }
     }
+    let mut missing: Vec<String> = Vec::new();
     let outcome = {
         let rt = Runtime::new(&spec, SourceId::Launcher, "launcher")?;
         let mut ports = supervise::Ports {
@@ -240,10 +292,35 @@ pub fn run_loaded(
             },
             Err(o) => o,
         };
-        stop_all(
-            &mut services,
-            Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref()),
-        );
+        let grace = Duration::from_secs_f64(*loaded.file.run.grace_s.get_ref());
+        // The tunnel stops last: the reports cross it first.
+        let (tunnel, pipeline) = match plan.is_some() {
+            true => services.split_at_mut(1),
+            false => services.split_at_mut(0),
+        };
+        stop_all(pipeline, grace);
+        // Reports cross only a tunnel that connected.
+        let connected = tunnel
+            .first()
+            .is_some_and(|t| t.phase == child::Phase::Ready);
+        let heartbeat = Duration::from_secs_f64(*loaded.file.run.heartbeat_timeout_s.get_ref());
+        let lost = hosts::silent(pipeline, heartbeat);
+        if let Some(p) = plan.as_ref().filter(|_| connected) {
+            let limit = grace + Duration::from_secs(10);
+            match p.owns() {
+                _ if lost.contains(&p.owner) => {}
+                true => match hosts::take_over(&rt, &run_dir, p, &lost, limit) {
+                    Ok(m) => missing = m.into_iter().chain(lost.iter().cloned()).collect(),
+                    Err(e) => say(&format!("the other hosts' reports: {e:#}")),
+                },
+                false => {
+                    if let Err(e) = hosts::hand_over(&rt, &run_dir, p, pipeline, limit) {
+                        say(&format!("{e:#}"));
+                    }
+                }
+            }
+        }
+        stop_all(tunnel, grace);
         remove_journals(&run_dir, &services);
         drop(ports);
         if let Err(e) = rt.write_latency(&run_dir) {
@@ -254,17 +331,45 @@ pub fn run_loaded(
     };
     let removed = spec.remove_resources();
     let wall = started.elapsed().as_secs_f64();
-    let kept = summary::write(&run_dir, loaded, &spec, &services, &outcome, wall, removed)?;
-    let mut names: Vec<String> = services.iter().map(|s| s.name.clone()).collect();
+    let hosts_block = plan
+        .as_ref()
+        .map(|p| hosts::summary_block(&run_dir, p, &missing));
+    let file = match &plan {
+        Some(p) if !p.owns() => "host.json",
+        _ => "summary.json",
+    };
+    let kept = summary::write(
+        &run_dir,
+        loaded,
+        &spec,
+        &services,
+        &outcome,
+        wall,
+        removed,
+        summary::Extra {
+            file,
+            hosts: hosts_block,
+        },
+    )?;
+    // A host that does not own the run has only its own services' latency files.
+    let mut names: Vec<String> = services
+        .iter()
+        .filter(|s| s.remote.is_none() || plan.as_ref().is_some_and(|p| p.owns()))
+        .map(|s| s.name.clone())
+        .collect();
     names.push("launcher".into());
-    if let Err(e) = latency::write(&run_dir, loaded, &spec, &names) {
+    if let Err(e) = latency::write(&run_dir, loaded, &spec, &names, file) {
         say(&format!("latency table not written: {e:#}"));
     }
-    let timeline = trace::rerun_log::add(&run_dir, loaded);
+    // The spans go into the rerun log where the logger wrote it.
+    let timeline = match here("logger") {
+        true => trace::rerun_log::add(&run_dir, loaded),
+        false => Ok(None),
+    };
     match &outcome {
         Outcome::Completed => say(&format!(
             "run completed in {wall:.2} s; summary in {}",
-            run_dir.join("summary.json").display()
+            run_dir.join(file).display()
         )),
         Outcome::Interrupted(sig) => say(&format!(
             "run interrupted{}; every service stopped",

@@ -26,6 +26,28 @@ pub(crate) fn drain_health(
         };
         s.ticks = h.ticks;
         s.last_heard = Instant::now();
+        let state = HealthState::from_u32(h.state);
+        s.stopping = state == Some(HealthState::Stopping);
+        if s.remote.is_some() {
+            // Its first notice may be a heartbeat: the ready one can cross before the tunnel
+            // bridged health. A ready notice of a new process is a restart over there.
+            let restarted = state == Some(HealthState::Ready)
+                && s.remote_pid.is_some_and(|p| p != h.pid)
+                && s.phase == Phase::Ready;
+            if state == Some(HealthState::Ready) || s.remote_pid.is_none() {
+                s.remote_pid = Some(h.pid);
+            }
+            let alive = matches!(state, Some(HealthState::Ready | HealthState::Heartbeat));
+            if (alive && s.phase == Phase::Starting) || restarted {
+                s.phase = Phase::Ready;
+                ready.push(s.name.clone());
+            }
+            s.received = h.received;
+            s.invalid = h.invalid;
+            s.waiting = h.waiting_topic();
+            s.waits_for_person = h.waits_for_person();
+            continue;
+        }
         s.received = h.received;
         s.invalid = h.invalid;
         s.waiting = h.waiting_topic();
@@ -69,8 +91,13 @@ pub(crate) fn start_all(
             }
             if let Some(status) = services[i].poll_exit() {
                 services[i].phase = Phase::Exited;
+                let log = mpl_config::run_dir::service_log(run_dir, &services[i].name);
+                let why = match services[i].name == crate::hosts::TUNNEL {
+                    true => format!(": {}", crate::hosts::last_line(&log)),
+                    false => String::new(),
+                };
                 return Err(fail(format!(
-                    "service {} exited before it was ready ({}{}); see {}",
+                    "service {} exited before it was ready ({}{}){why}; see {}",
                     services[i].name,
                     describe(&status),
                     crate::disk::note(&status, run_dir)
@@ -80,8 +107,21 @@ pub(crate) fn start_all(
                 )));
             }
             if t0.elapsed() > timeout {
+                let elsewhere = match &services[i].remote {
+                    Some(h) => format!(
+                        " on host {h} (is `mpl launch {} --host {h}` running there?)",
+                        loaded.file.name.get_ref()
+                    ),
+                    None if services[i].name == crate::hosts::TUNNEL => format!(
+                        ": the other hosts did not answer ({})",
+                        crate::hosts::last_line(&mpl_config::run_dir::service_log(
+                            run_dir, "tunnel"
+                        ))
+                    ),
+                    None => String::new(),
+                };
                 return Err(fail(format!(
-                    "service {} did not report ready within {:?}",
+                    "service {}{elsewhere} did not report ready within {:?}",
                     services[i].name, timeout
                 )));
             }
@@ -104,6 +144,11 @@ pub(crate) fn start_all(
             continue;
         }
         match services.get(i + 1) {
+            Some(next) if next.remote.is_some() => say(&format!(
+                "{ready}/{total} ready, waiting for {} on host {}",
+                next.name,
+                next.remote.as_deref().unwrap_or("?")
+            )),
             Some(next) => say(&format!("{ready}/{total} ready, waiting for {}", next.name)),
             None => say(&format!("{ready}/{total} ready; episode started")),
         }

@@ -38,10 +38,18 @@ pub struct Kept {
 }
 
 /// The observers' losses, for `summary.json` and the end-of-run line.
-fn kept(run_dir: &Path, loaded: &Loaded) -> Vec<Kept> {
+fn kept(run_dir: &Path, loaded: &Loaded, services: &[Supervised]) -> Vec<Kept> {
     ["recorder", "logger"]
         .into_iter()
         .filter(|n| loaded.has(n))
+        // Another host's observer counts where its report is (the owner has it).
+        .filter(|n| {
+            services.iter().any(|s| {
+                s.name == *n
+                    && (s.remote.is_none()
+                        || mpl_config::run_dir::service_report(run_dir, n).exists())
+            })
+        })
         .map(|name| {
             let r = read_report(run_dir, name);
             Kept {
@@ -53,7 +61,16 @@ fn kept(run_dir: &Path, loaded: &Loaded) -> Vec<Kept> {
         .collect()
 }
 
-/// Writes `summary.json`; returns what the observers kept.
+/// What a host's summary adds (`mpl launch --host`).
+pub struct Extra {
+    /// The file: `summary.json` (the run's owner, or one host) or `host.json`.
+    pub file: &'static str,
+    /// The `hosts` block, on several hosts.
+    pub hosts: Option<Value>,
+}
+
+/// Writes `summary.json` (or `extra.file`); returns what the observers kept.
+#[allow(clippy::too_many_arguments)]
 pub fn write(
     run_dir: &Path,
     loaded: &Loaded,
@@ -62,6 +79,7 @@ pub fn write(
     outcome: &Outcome,
     wall_s: f64,
     removed: usize,
+    extra: Extra,
 ) -> anyhow::Result<Vec<Kept>> {
     let physics = read_report(run_dir, "physics");
     let ticks = physics["ticks"].as_u64().unwrap_or(0);
@@ -82,6 +100,7 @@ pub fn write(
                 "restarts": s.restarts,
                 "last_exit": s.last_exit.as_ref().map(describe),
                 "incidents": s.incidents,
+                "host": s.remote,
                 "report": report,
             }),
         );
@@ -159,7 +178,7 @@ pub fn write(
         // The order parameters of spec/flocking.md section 6 (the flocking service's report).
         summary["flocking"] = flocking["order"].clone();
     }
-    let kept = kept(run_dir, loaded);
+    let kept = kept(run_dir, loaded, services);
     // `messages_lost` null: the observer left no report, so what it lost is unknown.
     summary["observers"] = kept
         .iter()
@@ -171,6 +190,9 @@ pub fn write(
         })
         .collect::<serde_json::Map<_, _>>()
         .into();
-    mpl_config::run_dir::write_json(&run_dir.join("summary.json"), &summary)?;
+    if let Some(h) = extra.hosts {
+        summary["hosts"] = h;
+    }
+    mpl_config::run_dir::write_json(&run_dir.join(extra.file), &summary)?;
     Ok(kept)
 }

@@ -75,7 +75,13 @@ pub(crate) fn supervise(
             .iter()
             .find(|s| s.name == "physics")
             .map_or(0, |p| p.ticks);
-        for s in services.iter_mut() {
+        if let Some(end) = crate::hosts::remote_end(loaded, services, heartbeat_timeout) {
+            match end {
+                Ok(()) => completed = true,
+                Err(why) => failure = Some(why),
+            }
+        }
+        for s in services.iter_mut().filter(|s| s.remote.is_none()) {
             if let Phase::Backoff(at) = s.phase {
                 if Instant::now() >= at {
                     s.restarts += 1;

@@ -16,7 +16,7 @@ pub mod service;
 pub mod settings;
 pub mod shutdown;
 pub mod sweep;
-mod topic;
+pub mod topic;
 pub mod trace;
 
 pub use clock::monotonic_ns;

@@ -166,6 +166,21 @@ impl Runtime {
         Ok(Some((d.number_of_publishers(), d.number_of_subscribers())))
     }
 
+    /// This process's iceoryx2 node in the run.
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// Holds `topic`'s services open without a port ([`crate::topic::Held`]); `period` also
+    /// holds its periodic event service of that period.
+    pub fn hold_topic<T: Message + 'static>(
+        &self,
+        topic: Topic,
+        period: Option<u64>,
+    ) -> Result<crate::topic::Held, RuntimeError> {
+        crate::topic::Held::open::<T>(&self.node, topic, period)
+    }
+
     /// A publisher on `topic`, stamped with this service's source id.
     pub fn publisher<T: Message>(&self, topic: Topic) -> Result<Publisher<T>, RuntimeError> {
         Ok(

@@ -117,6 +117,39 @@ pub(crate) fn open_periodic_event(
         .map_err(|e| RuntimeError::transport("open periodic event", topic.name(), e))
 }
 
+/// A topic's services kept open with the run's settings and the schema attribute, without a
+/// port: a process that only relays the topic (the hosts' tunnel) holds them, so that the
+/// services it mirrors carry the attribute every other process of the run checks.
+pub struct Held {
+    /// The topic's pub/sub service and event service, by iceoryx2's hash.
+    pub hashes: Vec<iceoryx2::service::service_hash::ServiceHash>,
+    _pubsub: Box<dyn core::any::Any>,
+    _events: Vec<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>>,
+}
+
+impl Held {
+    /// Opens (or creates) `topic`'s services and, with `period`, its periodic event service.
+    pub(crate) fn open<T: Message + 'static>(
+        node: &Node<ipc::Service>,
+        topic: Topic,
+        period: Option<u64>,
+    ) -> Result<Self, RuntimeError> {
+        let (pubsub, event) = open_topic::<T>(node, topic)?;
+        let mut hashes = vec![*pubsub.service_hash(), *event.service_hash()];
+        let mut events = vec![event];
+        if let Some(p) = period {
+            let periodic = open_periodic_event(node, topic, p.max(1))?;
+            hashes.push(*periodic.service_hash());
+            events.push(periodic);
+        }
+        Ok(Self {
+            hashes,
+            _pubsub: Box::new(pubsub),
+            _events: events,
+        })
+    }
+}
+
 /// Builds the error for a topic whose existing service does not match this build.
 fn schema_error(node: &Node<ipc::Service>, topic: Topic, name: &ServiceName) -> RuntimeError {
     let theirs = ipc::Service::details(name, node.config(), MessagingPattern::PublishSubscribe)

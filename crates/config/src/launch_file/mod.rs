@@ -7,6 +7,7 @@ pub mod cpu;
 mod diagnostic;
 #[cfg(test)]
 mod fuzz;
+mod hosts;
 mod learner;
 mod nodes;
 mod oracle;
@@ -28,6 +29,7 @@ use toml::Spanned;
 
 pub use console::ConsoleSection;
 pub use diagnostic::ConfigError;
+pub use hosts::{HostSection, TlsSection};
 pub use learner::LearnerSection;
 pub use oracle::OracleSection;
 pub use order::start_order;
@@ -79,6 +81,9 @@ pub struct LaunchFile {
     /// Replay of a recording in place of physics (written by `mpl replay`).
     #[serde(default)]
     pub replay: Option<ReplaySection>,
+    /// The machines the services run on (empty: one host); docs/hosts.md.
+    #[serde(default)]
+    pub hosts: BTreeMap<Spanned<String>, HostSection>,
     /// The services to start, by name.
     pub services: BTreeMap<Spanned<String>, ServiceSection>,
 }
@@ -301,6 +306,9 @@ pub struct ServiceSection {
     /// A user's own node: it only observes (when it dies for good the run goes on).
     #[serde(default)]
     pub observer: Option<Spanned<bool>>,
+    /// The host it runs on (`[hosts.NAME]`; default: physics' host).
+    #[serde(default)]
+    pub host: Option<Spanned<String>>,
 }
 
 fn default_max_restarts() -> u32 {
@@ -392,6 +400,7 @@ pub fn parse(path: &Path, text: &str, base: &Path) -> Result<Loaded, ConfigError
         toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
     validate(path, text, &file)?;
     let user_nodes = services::user_nodes(path, text, &file)?;
+    hosts::validate(path, text, &file)?;
     cpu::validate(path, text, &file)?;
     file.learner.validate(path, text)?;
     file.planner

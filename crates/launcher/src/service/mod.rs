@@ -10,6 +10,7 @@ pub(crate) mod physics;
 pub(crate) mod planner;
 pub(crate) mod recorder;
 mod standin;
+mod tunnel;
 
 use std::path::{Path, PathBuf};
 
@@ -78,6 +79,7 @@ fn run_service(name: &str, args: &ServiceArgs) -> anyhow::Result<()> {
         "learner" => learner::run(&loaded, &spec, &args.run_dir),
         "recorder" => recorder::run(&loaded, &spec, &args.run_dir),
         "logger" => logger::run(&loaded, &spec, &args.run_dir),
+        crate::hosts::TUNNEL => tunnel::run(&loaded, &spec, &args.run_dir),
         other => bail!(
             "unknown service '{other}'; available: {} (a user's own node runs its own command)",
             mpl_config::registry::built_in_names()

@@ -143,9 +143,15 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
     let f = &loaded.file;
     let mut world = loaded.world()?;
     let mut rt = super::runtime(spec, "physics")?;
-    // The site, once, before ready: the topic keeps it as history for late joiners.
+    // The site, once, before ready: the topic keeps it as history for late joiners. On
+    // several hosts, once the episode starts instead: a tunnel relays a message only to the
+    // subscribers that exist then (it keeps no history for later ones), and by then every
+    // service of every host is subscribed.
     let mut scene = rt.publisher::<Scene>(Topic::Scene)?;
-    scene.publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
+    let several_hosts = std::env::var_os(crate::hosts::HOST_VAR).is_some();
+    if !several_hosts {
+        scene.publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
+    }
     let mut states = Outputs {
         state: super::state_publisher(&rt, loaded)?,
         scene,
@@ -198,6 +204,11 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             Ok(_) => {}
             Err(WaitError::Shutdown) => return Ok(()),
             Err(e) => return Err(e.into()),
+        }
+        if several_hosts {
+            states
+                .scene
+                .publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
         }
         match f.run.mode {
             Mode::Lockstep => lockstep(

@@ -84,9 +84,10 @@ impl<T: Message> Tap for TopicTap<T> {
             };
             let h = *m.header();
             self.newest = Some(h);
-            // Tools (`mpl` commands, test probes) share one source id:
+            // Tools (`mpl` commands, test probes) share one source id, and so do the tunnels of
+            // several hosts:
             // their sequences interleave, so neither gaps nor restarts can be told for them.
-            if h.source != SourceId::Tool as u32 {
+            if h.source != SourceId::Tool as u32 && h.source != SourceId::Tunnel as u32 {
                 self.dropped += match self.last_seq.insert(h.source, h.seq) {
                     Some(last) if h.seq > last => h.seq - last - 1,
                     // A restarted publisher (its sequence starts again at 0): marked in the file.
