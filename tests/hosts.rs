@@ -311,7 +311,7 @@ fn a_lockstep_run_on_two_hosts_equals_the_one_host_run() {
 }
 
 #[test]
-fn a_realtime_run_on_two_hosts_keeps_its_deadlines_and_survives_a_slow_lossy_link() {
+fn a_realtime_run_on_two_hosts_keeps_its_deadlines_and_over_netem_shows_the_delay() {
     let dir = temp_dir("hosts-realtime");
     let lab = Lab::new();
     let file = lab.launch_file(&dir, 200, "realtime");
@@ -491,4 +491,139 @@ fn launch_files_with_bad_hosts_are_refused_with_the_field() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("declares no [hosts]"), "{err}");
+}
+
+/// A lab's authority, a certificate per host, and a rogue authority's certificate for
+/// "ground" (openssl; X.509 v3, as rustls requires).
+fn pki(dir: &Path) -> PathBuf {
+    let pki = dir.join("pki");
+    std::fs::create_dir_all(&pki).unwrap();
+    let ssl = |args: &[&str]| {
+        let out = Command::new("openssl")
+            .args(args)
+            .current_dir(&pki)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let days = ["-days", "30", "-nodes"];
+    for ca in ["ca", "rogue-ca"] {
+        let key = format!("{ca}-key.pem");
+        let cert = format!("{ca}.pem");
+        let subj = format!("/CN={ca}");
+        ssl(&[
+            &["req", "-x509", "-newkey", "rsa:2048"][..],
+            &days,
+            &["-subj", &subj, "-keyout", &key, "-out", &cert],
+        ]
+        .concat());
+    }
+    for (name, cn, ca) in [
+        ("robot", "robot", "ca"),
+        ("ground", "ground", "ca"),
+        ("rogue", "ground", "rogue-ca"),
+    ] {
+        let ext = format!("{name}.ext");
+        std::fs::write(
+            pki.join(&ext),
+            format!("subjectAltName=DNS:{cn}\nextendedKeyUsage=serverAuth,clientAuth\n"),
+        )
+        .unwrap();
+        let (key, csr, cert) = (
+            format!("{name}-key.pem"),
+            format!("{name}.csr"),
+            format!("{name}.pem"),
+        );
+        let subj = format!("/CN={cn}");
+        ssl(&[
+            "req", "-newkey", "rsa:2048", "-nodes", "-subj", &subj, "-keyout", &key, "-out", &csr,
+        ]);
+        let (ca_cert, ca_key) = (format!("{ca}.pem"), format!("{ca}-key.pem"));
+        ssl(&[
+            "x509",
+            "-req",
+            "-in",
+            &csr,
+            "-CA",
+            &ca_cert,
+            "-CAkey",
+            &ca_key,
+            "-CAcreateserial",
+            "-days",
+            "30",
+            "-extfile",
+            &ext,
+            "-out",
+            &cert,
+        ]);
+    }
+    pki
+}
+
+/// `file` with TLS endpoints; "ground" presents `ground_cert` (`ground` or `rogue`).
+fn with_tls(file: &Path, pki: &Path, ground_cert: &str, out: &str) -> PathBuf {
+    let text = std::fs::read_to_string(file)
+        .unwrap()
+        .replace("[\"tcp/", "[\"tls/");
+    let tls = |host: &str, cert: &str| {
+        format!(
+            "tls = {{ root_ca = {:?}, cert = {:?}, key = {:?} }}\n",
+            pki.join("ca.pem").display().to_string(),
+            pki.join(format!("{cert}.pem")).display().to_string(),
+            pki.join(format!("{cert}-key.pem")).display().to_string()
+        ) + &format!("\n# {host}\n")
+    };
+    let mut lines = String::new();
+    for line in text.lines() {
+        lines.push_str(line);
+        lines.push('\n');
+        if line.starts_with("listen = [\"tls/") {
+            let host = if lines.contains("[hosts.ground]\nlisten") {
+                "ground"
+            } else {
+                "robot"
+            };
+            let cert = if host == "ground" {
+                ground_cert
+            } else {
+                "robot"
+            };
+            lines.push_str(&tls(host, cert));
+        }
+    }
+    write_launch(file.parent().unwrap(), out, &lines)
+}
+
+#[test]
+fn with_tls_the_hosts_fly_and_a_peer_the_lab_did_not_sign_is_refused() {
+    let dir = temp_dir("hosts-tls");
+    let lab = Lab::new();
+    let file = lab.launch_file(&dir, 60, "lockstep");
+    let pki = pki(&dir);
+    let good = with_tls(&file, &pki, "ground", "tls.toml");
+    let (robot, _) = two_hosts(&lab, &good, &dir.join("good"));
+    assert_eq!(robot["ticks"], 60, "over mutual TLS");
+    let rogue = with_tls(&file, &pki, "rogue", "rogue.toml");
+    let dir = dir.join("rogue");
+    std::fs::create_dir_all(&dir).unwrap();
+    let short = ["--set", "run.ready_timeout_s=5"];
+    let mut kids = [
+        lab.start(0, &good, &dir, &short),
+        lab.start(1, &rogue, &dir, &short),
+    ];
+    let codes = wait_both(&mut kids, Duration::from_secs(60));
+    let (r, g) = (stderr_of(&dir, "robot"), stderr_of(&dir, "ground"));
+    assert_eq!(codes, [Some(1), Some(1)], "robot:\n{r}\nground:\n{g}");
+    for err in [&r, &g] {
+        assert!(err.contains("the other hosts did not answer"), "{err}");
+    }
+    let refused = ["UnknownCA", "UnknownIssuer", "certificate"];
+    assert!(
+        refused.iter().any(|k| r.contains(k) || g.contains(k)),
+        "the handshake's refusal is named:\nrobot:\n{r}\nground:\n{g}"
+    );
 }

@@ -225,6 +225,47 @@ pub(crate) fn last_line(log: &Path) -> String {
         .unwrap_or_else(|| "its log is empty".into())
 }
 
+/// Why the other hosts did not answer, from the tunnel's log: zenoh's last complaint about a
+/// connection (a refused TLS handshake: `UnknownCA`, `UnknownIssuer`; a host not up:
+/// `Connection refused`), else the tunnel's own last line.
+pub(crate) fn why_unanswered(log: &Path) -> String {
+    let text = std::fs::read(log).unwrap_or_default();
+    let text = String::from_utf8_lossy(&text[text.len().saturating_sub(16384)..]).into_owned();
+    let plain = |l: &str| {
+        // Without the terminal colours of zenoh's log lines.
+        let mut out = String::new();
+        let mut esc = false;
+        for c in l.chars() {
+            match (esc, c) {
+                (false, '\u{1b}') => esc = true,
+                (true, 'm') => esc = false,
+                (true, _) => {}
+                (false, c) => out.push(c),
+            }
+        }
+        out
+    };
+    let complaint = text
+        .lines()
+        .rev()
+        .map(plain)
+        .find(|l| l.contains("Unable to connect to") || l.contains("invalid peer certificate"));
+    match complaint {
+        Some(l) => {
+            // From zenoh's message on, without its source locations and hints.
+            let from = ["Unable to connect", "invalid peer certificate"]
+                .iter()
+                .filter_map(|k| l.find(k))
+                .min()
+                .unwrap_or(0);
+            let l = &l[from..];
+            let l = l.split(" at /").next().unwrap_or(l);
+            l.split(" Hint:").next().unwrap_or(l).trim().to_string()
+        }
+        None => last_line(log),
+    }
+}
+
 /// `host` in `summary.json`: this host, the owner, and what the tunnel measured.
 pub(crate) fn summary_block(run_dir: &Path, plan: &Plan, missing: &[String]) -> serde_json::Value {
     let tunnel = std::fs::read_to_string(mpl_config::run_dir::service_report(run_dir, TUNNEL))

@@ -112,12 +112,15 @@ pub(crate) fn start_all(
                         " on host {h} (is `mpl launch {} --host {h}` running there?)",
                         loaded.file.name.get_ref()
                     ),
-                    None if services[i].name == crate::hosts::TUNNEL => format!(
-                        ": the other hosts did not answer ({})",
-                        crate::hosts::last_line(&mpl_config::run_dir::service_log(
-                            run_dir, "tunnel"
-                        ))
-                    ),
+                    None if services[i].name == crate::hosts::TUNNEL => {
+                        let log = mpl_config::run_dir::service_log(run_dir, "tunnel");
+                        return Err(fail(format!(
+                            "service tunnel did not report ready within {timeout:?}: the other \
+                             hosts did not answer ({}); see {}",
+                            crate::hosts::why_unanswered(&log),
+                            log.display()
+                        )));
+                    }
                     None => String::new(),
                 };
                 return Err(fail(format!(

@@ -78,7 +78,12 @@ pub(crate) fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Re
             let now = mpl_runtime::monotonic_ns();
             while let Ok(Some(s)) = note_sub.receive() {
                 let n = *s.payload();
-                if let Err(e) = take(&plan, &mut peers, &n, now) {
+                let taken = take(&plan, &mut peers, &n, now);
+                if let Ok(Some(why)) = &taken {
+                    eprintln!("{why}");
+                    let _ = refuse(&note_pub, &plan, spec, get(&n.host), why);
+                }
+                if let Err(e) = taken {
                     // Said to the other host too, which may not have heard us yet.
                     let from = get(&n.host).to_string();
                     let _ = refuse(&note_pub, &plan, spec, &from, &format!("{e:#}"));
@@ -130,11 +135,17 @@ pub(crate) fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Re
     ended
 }
 
-/// Checks and keeps one note; an error ends the tunnel with the reason.
-fn take(plan: &Plan, peers: &mut BTreeMap<String, Peer>, n: &Note, now: u64) -> anyhow::Result<()> {
+/// Checks and keeps one note; an error ends the tunnel with the reason; Some(reason) refuses
+/// the sender and goes on.
+fn take(
+    plan: &Plan,
+    peers: &mut BTreeMap<String, Peer>,
+    n: &Note,
+    now: u64,
+) -> anyhow::Result<Option<String>> {
     let from = get(&n.host).to_string();
     if from == plan.host {
-        return Ok(());
+        return Ok(None);
     }
     if n.protocol != PROTOCOL {
         anyhow::bail!(
@@ -147,7 +158,7 @@ fn take(plan: &Plan, peers: &mut BTreeMap<String, Peer>, n: &Note, now: u64) -> 
         if get(&n.echo_host) == plan.host {
             anyhow::bail!("host {from} refused this host: {}", get(&n.reason));
         }
-        return Ok(());
+        return Ok(None);
     }
     if !plan.hosts.iter().any(|h| h.name == from) {
         anyhow::bail!(
@@ -178,11 +189,12 @@ fn take(plan: &Plan, peers: &mut BTreeMap<String, Peer>, n: &Note, now: u64) -> 
     let run_id = get(&n.run_id).to_string();
     let peer = peers.entry(from.clone()).or_default();
     if !peer.run_id.is_empty() && peer.run_id != run_id {
-        anyhow::bail!(
+        // Refused, and this run goes on without it (its old processes are lost).
+        return Ok(Some(format!(
             "host {from} came back as a new run ({run_id}, was {}): this run does not take a \
              host back; start the run anew on every host",
             peer.run_id
-        );
+        )));
     }
     peer.run_id = run_id;
     peer.boot_id = get(&n.boot_id).to_string();
@@ -193,7 +205,7 @@ fn take(plan: &Plan, peers: &mut BTreeMap<String, Peer>, n: &Note, now: u64) -> 
         peer.echoes
             .add(n.echo_sent_ns, n.echo_held_ns, n.sent_ns, now);
     }
-    Ok(())
+    Ok(None)
 }
 
 /// Publishes a refusal of host `to` with the reason (as this host sees it).
