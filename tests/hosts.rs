@@ -17,120 +17,27 @@ use std::time::{Duration, Instant};
 use common::*;
 use serde_json::Value;
 
-/// Two hosts: their network namespaces (None: loopback) and listen endpoints.
-struct Lab {
-    ns: Option<[String; 2]>,
-    veth: [String; 2],
-    endpoints: [String; 2],
-}
+/// Two hosts of this machine, with the test's own launch files.
+struct Lab(mpl_hosts::lab::Lab);
 
-fn run(cmd: &mut Command) -> bool {
-    cmd.stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+impl std::ops::Deref for Lab {
+    type Target = mpl_hosts::lab::Lab;
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
 }
 
 impl Lab {
-    /// Two network namespaces joined by a veth pair (10.a.b.1 and .2), or two loopback ports.
+    /// Two network namespaces joined by a veth pair, or two loopback ports.
     fn new() -> Self {
-        let id = std::process::id();
-        let ns = [format!("mplr{id}"), format!("mplg{id}")];
-        let veth = [format!("vr{id}"), format!("vg{id}")];
-        let (a, b) = (200 + (id % 50), (id / 50) % 250);
-        let addr = [format!("10.{a}.{b}.1"), format!("10.{a}.{b}.2")];
-        let ip = |args: &[&str]| run(Command::new("ip").args(args));
-        let made = ip(&["netns", "add", &ns[0]])
-            && ip(&["netns", "add", &ns[1]])
-            && ip(&[
-                "link", "add", &veth[0], "type", "veth", "peer", "name", &veth[1],
-            ])
-            && (0..2).all(|i| {
-                ip(&["link", "set", &veth[i], "netns", &ns[i]])
-                    && ip(&[
-                        "-n",
-                        &ns[i],
-                        "addr",
-                        "add",
-                        &format!("{}/30", addr[i]),
-                        "dev",
-                        &veth[i],
-                    ])
-                    && ip(&["-n", &ns[i], "link", "set", &veth[i], "up"])
-                    && ip(&["-n", &ns[i], "link", "set", "lo", "up"])
-            });
-        if made {
-            eprintln!(
-                "hosts: two network namespaces {} and {} joined by a veth pair",
-                ns[0], ns[1]
-            );
-            return Self {
-                ns: Some(ns),
-                veth,
-                endpoints: [
-                    format!("tcp/{}:7447", addr[0]),
-                    format!("tcp/{}:7447", addr[1]),
-                ],
-            };
-        }
-        for n in &ns {
-            ip(&["netns", "del", n]);
-        }
-        eprintln!("hosts: network namespaces not allowed here; two loopback ports instead");
-        Self {
-            ns: None,
-            veth,
-            endpoints: [
-                format!("tcp/127.0.0.1:{}", free_port()),
-                format!("tcp/127.0.0.1:{}", free_port()),
-            ],
-        }
+        let lab = mpl_hosts::lab::Lab::new("mpl");
+        eprintln!("hosts: {}", lab.kind());
+        Self(lab)
     }
 
     /// `mpl` on host `i` (0: robot, 1: ground).
     fn mpl(&self, i: usize) -> Command {
-        match &self.ns {
-            Some(ns) => {
-                let mut c = Command::new("ip");
-                c.args(["netns", "exec", &ns[i], env!("CARGO_BIN_EXE_mpl")]);
-                c
-            }
-            None => mpl(),
-        }
-    }
-
-    /// Delay and loss on both ends of the veth (namespaces only).
-    fn netem(&self, args: &[&str]) -> bool {
-        let Some(ns) = &self.ns else { return false };
-        (0..2).all(|i| {
-            let mut c = Command::new("ip");
-            c.args([
-                "netns",
-                "exec",
-                &ns[i],
-                "tc",
-                "qdisc",
-                "add",
-                "dev",
-                &self.veth[i],
-            ]);
-            c.args(["root", "netem"]).args(args);
-            run(&mut c)
-        })
-    }
-
-    /// Cuts the link between the hosts (namespaces only).
-    fn cut(&self) -> bool {
-        let Some(ns) = &self.ns else { return false };
-        run(Command::new("ip").args(["-n", &ns[0], "link", "set", &self.veth[0], "down"]))
+        self.0.command(i, Path::new(env!("CARGO_BIN_EXE_mpl")))
     }
 
     /// The launch file: the repository's with a small model and the two hosts.
@@ -141,26 +48,22 @@ impl Lab {
             "model = \"models/maml.safetensors\"",
             &format!("model = {:?}", model.display().to_string()),
         );
-        let mut text = text
+        let text = text
             .replace("ticks = 2000 ", &format!("ticks = {ticks} "))
             .replace("mode = \"lockstep\"", &format!("mode = {mode:?}"))
             .replace("heartbeat_timeout_s = 5.0", "heartbeat_timeout_s = 3.0");
-        let host = |name: &str, svc: &str| format!("[services.{svc}]\nhost = \"{name}\"\n");
-        for (svc, h) in [
-            ("physics", "robot"),
-            ("recorder", "robot"),
-            ("planner", "ground"),
-            ("flocking", "ground"),
-            ("learner", "ground"),
-            ("oracle", "ground"),
-            ("logger", "ground"),
-        ] {
-            text = text.replace(&format!("[services.{svc}]\n"), &host(h, svc));
-        }
-        text.push_str(&format!(
-            "\n[hosts.robot]\nlisten = [\"{}\"]\n\n[hosts.ground]\nlisten = [\"{}\"]\n",
-            self.endpoints[0], self.endpoints[1]
-        ));
+        let text = self.place(
+            &text,
+            &[
+                ("physics", "robot"),
+                ("recorder", "robot"),
+                ("planner", "ground"),
+                ("flocking", "ground"),
+                ("learner", "ground"),
+                ("oracle", "ground"),
+                ("logger", "ground"),
+            ],
+        );
         write_launch(dir, "hosts.toml", &text)
     }
 
@@ -178,16 +81,6 @@ impl Lab {
             .stderr(err)
             .spawn()
             .unwrap()
-    }
-}
-
-impl Drop for Lab {
-    fn drop(&mut self) {
-        if let Some(ns) = &self.ns {
-            for n in ns {
-                let _ = run(Command::new("ip").args(["netns", "del", n]));
-            }
-        }
     }
 }
 

@@ -36,6 +36,22 @@ pub struct Bridge {
     local: Vec<Listener<ipc::Service>>,
     /// The zenoh session (shared with the carrier), for measuring zenoh alone.
     pub session: zenoh::Session,
+    /// How often it looks for services that appeared or went ([`DISCOVERY`] until `each` of
+    /// [`Bridge::run`] sets another).
+    period: Duration,
+    /// What discovery cost so far.
+    pub stats: DiscoveryStats,
+}
+
+/// What the tunnel's discovery cycles cost: while one runs nothing is relayed.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DiscoveryStats {
+    /// Cycles run.
+    pub discoveries: u64,
+    /// Their total time, ns.
+    pub discovery_ns_sum: u64,
+    /// The longest, ns.
+    pub discovery_ns_max: u64,
 }
 
 impl Bridge {
@@ -82,6 +98,8 @@ impl Bridge {
             wake,
             local,
             session,
+            period: DISCOVERY,
+            stats: DiscoveryStats::default(),
         })
     }
 
@@ -94,14 +112,22 @@ impl Bridge {
     }
 
     /// Relays until `each` breaks: waits for work (at most `slice`), moves what is pending,
-    /// looks for new services every [`DISCOVERY`], then calls `each` with the bridge.
+    /// looks for new services every discovery period, then calls `each` with the link and
+    /// that period. A discovery cycle holds every relay while it runs, so once every relayed
+    /// service is bridged `each` may lengthen the period: a run's services stay (a restarted
+    /// process opens ports on the same services).
     pub fn run<B>(
         &mut self,
         slice: Duration,
-        mut each: impl FnMut(&mut ZenohLink) -> ControlFlow<B>,
+        mut each: impl FnMut(&mut ZenohLink, &mut Duration) -> ControlFlow<B>,
     ) -> Result<B, HostsError> {
         let Self {
-            link, wake, local, ..
+            link,
+            wake,
+            local,
+            period,
+            stats,
+            ..
         } = self;
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -120,18 +146,22 @@ impl Bridge {
         }
         let mut discovered = Instant::now() - DISCOVERY;
         loop {
-            if discovered.elapsed() >= DISCOVERY {
+            if discovered.elapsed() >= *period {
                 // A failed cycle leaves the link usable; iceoryx2 logs what failed.
+                let t = Instant::now();
                 let _ = link.discover();
+                stats.discoveries += 1;
+                stats.discovery_ns_max = stats.discovery_ns_max.max(t.elapsed().as_nanos() as u64);
+                stats.discovery_ns_sum += t.elapsed().as_nanos() as u64;
                 discovered = Instant::now();
             }
             let _ = link.propagate();
-            if let ControlFlow::Break(b) = each(link) {
+            if let ControlFlow::Break(b) = each(link, period) {
                 return Ok(b);
             }
             let _ = waitset.wait_and_process_once_with_timeout(
                 |_| CallbackProgression::Continue,
-                slice.min(DISCOVERY),
+                slice.min(*period),
             );
             let _ = wake.try_wait(|_| {});
             for l in local.iter() {

@@ -15,6 +15,7 @@ pub mod bridge;
 pub mod clock;
 pub mod error;
 pub mod handover;
+pub mod lab;
 pub mod note;
 pub mod plan;
 pub mod topics;

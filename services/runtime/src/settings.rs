@@ -24,15 +24,15 @@ pub struct TopicSettings {
 
 /// Settings of `topic`. Every process of a run uses this table, so opens always agree.
 ///
-/// Each topic leaves room for the hosts' tunnel (crates/hosts), which holds a publisher, a
-/// subscriber, a notifier and two listeners on every topic it relays: one publisher and two
-/// subscribers more than the processes of one host need.
+/// Each topic leaves room for the hosts' tunnel (crates/hosts), which holds a publisher, two
+/// subscribers, two notifiers and two listeners on every topic it relays: two publishers
+/// (notifiers count as publishers) and two subscribers more than one host's processes need.
 ///
 /// Each publisher preallocates `max_subscribers * (max_buffer + 2) + history + 2` samples in
 /// shared memory, so the big per-robot topics keep these numbers small.
 pub const fn settings(topic: Topic) -> TopicSettings {
     let base = TopicSettings {
-        max_publishers: 3,
+        max_publishers: 4,
         max_subscribers: 10,
         max_nodes: 16,
         max_buffer: 32,
@@ -61,20 +61,20 @@ pub const fn settings(topic: Topic) -> TopicSettings {
         },
         // Every service publishes health; the launcher must not miss a notice.
         Topic::Health => TopicSettings {
-            max_publishers: 17,
+            max_publishers: 18,
             max_buffer: 64,
             pipeline_buffer: 64,
             history: 0,
             ..base
         },
         Topic::Episode => TopicSettings {
-            max_publishers: 5,
+            max_publishers: 6,
             ..base
         },
         Topic::Instruction | Topic::Preference | Topic::Truth => base,
         // Every observer acknowledges, the launcher says when one is dropped; physics reads.
         Topic::Observed => TopicSettings {
-            max_publishers: 7,
+            max_publishers: 8,
             history: 0,
             ..base
         },

@@ -117,13 +117,22 @@ pub(crate) fn open_periodic_event(
         .map_err(|e| RuntimeError::transport("open periodic event", topic.name(), e))
 }
 
+/// Drains a relayed topic's watcher: (a sample came from the node, one was due a periodic wake).
+type Watch = dyn FnMut(&iceoryx2::identifiers::UniqueNodeId) -> (bool, bool);
+
 /// A topic's services kept open with the run's settings and the schema attribute, without a
 /// port: a process that only relays the topic (the hosts' tunnel) holds them, so that the
-/// services it mirrors carry the attribute every other process of the run checks.
+/// services it mirrors carry the attribute every other process of the run checks. It also
+/// watches what the relay publishes and wakes this host's readers for it ([`Held::wake_for`]).
 pub struct Held {
     /// The topic's pub/sub service and event service, by iceoryx2's hash.
     pub hashes: Vec<iceoryx2::service::service_hash::ServiceHash>,
-    _pubsub: Box<dyn core::any::Any>,
+    /// Drains the watcher: whether a sample came from the given node, and whether one of
+    /// them was of a tick the periodic wake is due on.
+    watch: Box<Watch>,
+    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    /// The periodic wake's notifier, with its period.
+    periodic: Option<iceoryx2::port::notifier::Notifier<ipc::Service>>,
     _events: Vec<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>>,
 }
 
@@ -136,17 +145,70 @@ impl Held {
     ) -> Result<Self, RuntimeError> {
         let (pubsub, event) = open_topic::<T>(node, topic)?;
         let mut hashes = vec![*pubsub.service_hash(), *event.service_hash()];
+        let subscriber = pubsub
+            .subscriber_builder()
+            .buffer_size(settings(topic).max_buffer)
+            .create()
+            .map_err(|e| RuntimeError::transport("watch", topic.name(), e))?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| RuntimeError::transport("create notifier", topic.name(), e))?;
         let mut events = vec![event];
+        let mut periodic = None;
         if let Some(p) = period {
-            let periodic = open_periodic_event(node, topic, p.max(1))?;
-            hashes.push(*periodic.service_hash());
-            events.push(periodic);
+            let e = open_periodic_event(node, topic, p.max(1))?;
+            hashes.push(*e.service_hash());
+            periodic = Some(
+                e.notifier_builder()
+                    .create()
+                    .map_err(|e| RuntimeError::transport("create notifier", topic.name(), e))?,
+            );
+            events.push(e);
         }
+        let every = period.unwrap_or(0).max(1);
+        let watch = Box::new(move |from: &iceoryx2::identifiers::UniqueNodeId| {
+            let (mut any, mut due) = (false, false);
+            while let Ok(Some(s)) = subscriber.receive() {
+                if s.header().node_id() == *from {
+                    any = true;
+                    due |= s.payload().header().tick.is_multiple_of(every);
+                }
+            }
+            (any, due)
+        });
         Ok(Self {
             hashes,
-            _pubsub: Box::new(pubsub),
+            watch,
+            notifier,
+            periodic,
             _events: events,
         })
+    }
+
+    /// Notifies the topic's readers on this host when a sample published by node `relay`
+    /// (the tunnel's link) arrived since the last call: the link relays a sample and its
+    /// notification separately, and a notification that overtakes its sample would leave a
+    /// reader asleep beside it until its wait's next slice. True when it notified.
+    pub fn wake_for(
+        &mut self,
+        relay: &iceoryx2::identifiers::UniqueNodeId,
+    ) -> Result<bool, RuntimeError> {
+        let (any, due) = (self.watch)(relay);
+        let notify = |n: &iceoryx2::port::notifier::Notifier<ipc::Service>| {
+            n.notify()
+                .map(|_| ())
+                .map_err(|e| RuntimeError::transport("notify", "relayed topic", e))
+        };
+        if due {
+            if let Some(p) = &self.periodic {
+                notify(p)?;
+            }
+        }
+        if any {
+            notify(&self.notifier)?;
+        }
+        Ok(any)
     }
 }
 

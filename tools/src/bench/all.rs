@@ -14,6 +14,8 @@ pub const SUITE: &[(&str, &[&str])] = &[
     ("latency", &["latency", "--seconds", "60"]),
     ("lockstep", &["lockstep"]),
     ("trace", &["trace"]),
+    // Network namespaces need root; without them two loopback ports stand in (it says which).
+    ("hosts", &["hosts"]),
     // Needs Debian's chromium and chromium-driver (tools/deps).
     ("console", &["console"]),
     // The Drake peer's Python comes from $MPL_IRIS_PEER_PYTHON (the run fails without it,

@@ -6,6 +6,7 @@ mod all;
 mod browser;
 mod console;
 mod flocking;
+mod hosts;
 mod iris;
 mod learner;
 mod physics;
@@ -140,6 +141,35 @@ pub enum BenchCmd {
         #[arg(long, default_value_t = 0)]
         site_seed: u64,
     },
+    /// Two hosts of this machine (network namespaces, as root) beside one host: lockstep
+    /// ticks/s, the cross-host state hop beside zenoh's own round trip / 2.
+    Hosts {
+        /// The launch file.
+        #[arg(default_value = "launch.toml")]
+        file: std::path::PathBuf,
+        /// Ticks per run.
+        #[arg(long, default_value_t = 1000)]
+        ticks: u64,
+        /// Run pairs (one host, two hosts).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+    },
+    /// One end of the zenoh baseline of `mpl bench hosts` (started by it).
+    #[command(hide = true)]
+    ZenohPeer {
+        /// ping or pong.
+        #[arg(long)]
+        role: String,
+        /// Endpoint to listen on.
+        #[arg(long)]
+        listen: String,
+        /// Endpoint to connect to.
+        #[arg(long)]
+        connect: String,
+        /// Payload bytes.
+        #[arg(long)]
+        size: usize,
+    },
     /// The echo side of the transport benchmark (started by `mpl bench transport`).
     #[command(hide = true)]
     EchoPeer {
@@ -191,5 +221,12 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<i32> {
         } => all::run(&file, &only, dry_run),
         BenchCmd::Physics { scale, site_seed } => physics::run(scale, site_seed),
         BenchCmd::EchoPeer { case, size, run_id } => transport::echo_peer(&case, size, &run_id),
+        BenchCmd::Hosts { file, ticks, runs } => hosts::run(&file, ticks, runs),
+        BenchCmd::ZenohPeer {
+            role,
+            listen,
+            connect,
+            size,
+        } => hosts::zenoh_peer(&role, &listen, &connect, size),
     }
 }

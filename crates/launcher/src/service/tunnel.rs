@@ -21,6 +21,9 @@ use serde_json::json;
 
 use mpl_config::launch_file::Loaded;
 
+/// How often the tunnel looks for new services once every relayed one is bridged.
+const SETTLED_DISCOVERY: Duration = Duration::from_secs(2);
+
 /// How often the tunnel greets the other hosts.
 const NOTE_EVERY: Duration = Duration::from_millis(100);
 
@@ -42,7 +45,7 @@ pub(crate) fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Re
         .context("the tunnel runs under `mpl launch --host NAME`, which names its host")?;
     let plan = crate::hosts::plan(loaded, &host)?;
     let mut rt = Runtime::new(spec, SourceId::Tunnel, "tunnel")?;
-    let (held, events) = mpl_hosts::topics::hold_all(&rt, loaded.plan_schedule().period)?;
+    let (mut held, events) = mpl_hosts::topics::hold_all(&rt, loaded.plan_schedule().period)?;
     let notes = mpl_hosts::topics::notes(rt.node())?;
     let files = mpl_hosts::topics::files(rt.node())?;
     let mut hashes: Vec<_> = held.iter().flat_map(|h| h.hashes.iter().copied()).collect();
@@ -71,9 +74,15 @@ pub(crate) fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Re
     let mut waiting_said = Instant::now();
     let others = plan.others();
     let ended: anyhow::Result<()> = bridge
-        .run(Duration::from_millis(20), |link| {
+        .run(Duration::from_millis(20), |link, discovery| {
             if shutdown::requested() {
                 return ControlFlow::Break(Ok(()));
+            }
+            let relay = link.node().id();
+            for h in held.iter_mut() {
+                if let Err(e) = h.wake_for(relay) {
+                    return ControlFlow::Break(Err(e.into()));
+                }
             }
             let now = mpl_runtime::monotonic_ns();
             while let Ok(Some(s)) = note_sub.receive() {
@@ -113,6 +122,7 @@ pub(crate) fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Re
                         return ControlFlow::Break(Err(e.into()));
                     }
                     ready = true;
+                    *discovery = SETTLED_DISCOVERY;
                 } else if waiting_said.elapsed() > Duration::from_secs(5) {
                     let missing: Vec<&str> = others
                         .iter()
@@ -130,7 +140,7 @@ pub(crate) fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Re
         })
         .map_err(anyhow::Error::from)
         .and_then(|r| r);
-    report(run_dir, &plan, &peers, &boot_id)?;
+    report(run_dir, &plan, &peers, &boot_id, &bridge.stats)?;
     drop(held);
     ended
 }
@@ -289,6 +299,7 @@ fn report(
     plan: &Plan,
     peers: &BTreeMap<String, Peer>,
     boot_id: &str,
+    discovery: &mpl_hosts::bridge::DiscoveryStats,
 ) -> anyhow::Result<()> {
     let us = |ns: Option<u64>| ns.map(|v| v as f64 / 1e3);
     let hosts: serde_json::Map<String, serde_json::Value> = peers
@@ -315,6 +326,9 @@ fn report(
         "owner": plan.owner,
         "listen": plan.this().map(|h| h.listen.clone()),
         "hosts": hosts,
+        "discoveries": discovery.discoveries,
+        "discovery_ms_mean": discovery.discovery_ns_sum as f64 / discovery.discoveries.max(1) as f64 / 1e6,
+        "discovery_ms_max": discovery.discovery_ns_max as f64 / 1e6,
     });
     mpl_config::run_dir::write_json(
         &mpl_config::run_dir::service_report(run_dir, "tunnel"),
