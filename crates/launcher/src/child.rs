@@ -123,8 +123,12 @@ impl Supervised {
     /// `logs/NAME.log`.
     pub fn spawn(&mut self, run_dir: &Path, spec: &RunSpec, loaded: &Loaded) -> anyhow::Result<()> {
         if self.remote.is_some() {
-            // Another host's launcher starts it; this one waits for its notices.
-            self.phase = Phase::Starting;
+            // Another host's launcher starts it; this one waits for its ready notice (or has
+            // it already).
+            self.phase = match self.remote_pid {
+                Some(_) => Phase::Ready,
+                None => Phase::Starting,
+            };
             self.started = Instant::now();
             self.last_heard = self.started;
             return Ok(());

@@ -29,18 +29,16 @@ pub(crate) fn drain_health(
         let state = HealthState::from_u32(h.state);
         s.stopping = state == Some(HealthState::Stopping);
         if s.remote.is_some() {
-            // Its first notice may be a heartbeat: the ready one can cross before the tunnel
-            // bridged health. A ready notice of a new process is a restart over there.
-            let restarted = state == Some(HealthState::Ready)
-                && s.remote_pid.is_some_and(|p| p != h.pid)
-                && s.phase == Phase::Ready;
-            if state == Some(HealthState::Ready) || s.remote_pid.is_none() {
+            // Only a ready notice counts (a heartbeat may come before the service has opened
+            // its ports); one that comes before this launcher reached the service in the order
+            // is kept (`remote_pid`) for then. A ready notice of a new process is a restart.
+            if state == Some(HealthState::Ready) {
+                let restarted = s.phase == Phase::Ready && s.remote_pid.is_some_and(|p| p != h.pid);
                 s.remote_pid = Some(h.pid);
-            }
-            let alive = matches!(state, Some(HealthState::Ready | HealthState::Heartbeat));
-            if (alive && s.phase == Phase::Starting) || restarted {
-                s.phase = Phase::Ready;
-                ready.push(s.name.clone());
+                if s.phase == Phase::Starting || restarted {
+                    s.phase = Phase::Ready;
+                    ready.push(s.name.clone());
+                }
             }
             s.received = h.received;
             s.invalid = h.invalid;
