@@ -309,6 +309,36 @@ fn a_lost_host_stops_the_other_cleanly_within_the_heartbeat_timeout() {
 }
 
 #[test]
+fn a_service_that_fails_on_its_host_is_restarted_there_and_the_run_completes() {
+    let dir = temp_dir("hosts-restart");
+    let lab = Lab::new();
+    let file = lab.launch_file(&dir, 6000, "lockstep");
+    let mut kids = flying(&lab, &file, &dir);
+    // The planner needs the scene again: physics sends it on the owner's new announcement.
+    let planner = wait_for_pid(&dir.join("ground"), "planner");
+    unsafe {
+        libc::kill(planner as i32, libc::SIGKILL);
+    }
+    let codes = wait_both(&mut kids, Duration::from_secs(240));
+    let (r, g) = (stderr_of(&dir, "robot"), stderr_of(&dir, "ground"));
+    assert_eq!(codes, [Some(0), Some(0)], "robot:\n{r}\nground:\n{g}");
+    assert!(g.contains("restarting planner"), "{g}");
+    assert!(
+        r.contains("planner is ready again"),
+        "the owner saw the restart: {r}"
+    );
+    let ground = json(&dir.join("ground/host.json"));
+    assert_eq!(ground["services"]["planner"]["restarts"], 1);
+    let robot = json(&dir.join("robot/summary.json"));
+    assert_eq!(robot["ticks"], 6000);
+    let scenes = &robot["services"]["recorder"]["report"]["topics"]["scene"]["received"];
+    assert_eq!(
+        *scenes, 2,
+        "the scene at the start and once more for the restarted planner"
+    );
+}
+
+#[test]
 fn a_host_with_another_launch_file_is_refused_by_name() {
     let dir = temp_dir("hosts-refused");
     let lab = Lab::new();

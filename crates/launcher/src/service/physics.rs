@@ -29,6 +29,10 @@ struct Outputs {
     first_state: Option<Instant>,
     /// Lockstep with observers: a state goes out only once they have kept up.
     gate: Option<ObserverGate>,
+    /// On several hosts: episode announcements after the start, each answered with the scene
+    /// again (a service restarted on another host needs it, and the tunnel keeps no history
+    /// for it), with the site to fill it from.
+    rejoin: Option<(Subscriber<Episode>, std::sync::Arc<mpl_physics::Site>)>,
 }
 
 /// Lockstep: publishes the state of the tick once every observer has taken enough of the
@@ -51,6 +55,16 @@ fn publish_state(out: &mut Outputs, world: &World) -> anyhow::Result<u64> {
     // The scene was published once; subscribers that joined since get it as history now.
     if out.scene.update_connections().is_err() {
         out.scene_connection_errors += 1;
+    }
+    if let Some((episodes, site)) = &mut out.rejoin {
+        let mut again = false;
+        while let Some(e) = episodes.try_recv()? {
+            again |= e.kind == EpisodeKind::Start as u32;
+        }
+        if again {
+            out.scene
+                .publish(world.tick(), 0, |s| fill_scene(site, s))?;
+        }
     }
     let tick = world.tick();
     out.first_state.get_or_insert_with(Instant::now);
@@ -163,6 +177,13 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             }
             _ => None,
         },
+        rejoin: match several_hosts && !*f.run.series.get_ref() {
+            true => Some((
+                rt.subscriber_unwoken::<Episode>(Topic::Episode)?,
+                std::sync::Arc::clone(&loaded.site),
+            )),
+            false => None,
+        },
     };
     let mut peers = LockstepPeers {
         commands: rt.subscriber::<Command>(Topic::Command)?,
@@ -209,6 +230,10 @@ pub fn run(loaded: &Loaded, spec: &RunSpec, run_dir: &Path) -> anyhow::Result<()
             states
                 .scene
                 .publish(world.tick(), 0, |s| fill_scene(&loaded.site, s))?;
+            // Announcements from now on are for a service restarted elsewhere.
+            if let Some((e, _)) = &mut states.rejoin {
+                while e.try_recv()?.is_some() {}
+            }
         }
         match f.run.mode {
             Mode::Lockstep => lockstep(
