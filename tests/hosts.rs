@@ -201,6 +201,21 @@ fn a_lockstep_run_on_two_hosts_equals_the_one_host_run() {
         .find(|h| h["topic"] == "state" && h["subscriber"] == "learner" && h["kind"] == "hop")
         .expect("a hop of state to the learner");
     assert_eq!(state_hop["hosts"], serde_json::json!(["robot", "ground"]));
+    assert_eq!(state_hop["clocks"], "shared");
+    let table = mpl()
+        .arg("latency")
+        .arg(dir.join("robot"))
+        .output()
+        .unwrap();
+    let table = String::from_utf8_lossy(&table.stdout);
+    assert!(
+        table.contains("cross-host hops (through the tunnel):"),
+        "{table}"
+    );
+    assert!(
+        table.contains("state physics -> learner: host robot -> ground, clocks shared"),
+        "{table}"
+    );
 }
 
 #[test]

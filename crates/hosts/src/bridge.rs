@@ -10,7 +10,6 @@ use std::time::Instant;
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
-use iceoryx2::service::service_hash::ServiceHash;
 use iceoryx2_integrations_zenoh_link_carrier::ZenohCarrier;
 use iceoryx2_link::Link;
 use iceoryx2_link_tunnel::Tunnel;
@@ -34,8 +33,6 @@ pub struct Bridge {
     link: ZenohLink,
     wake: Listener<iceoryx2_link_backend::WakeService>,
     local: Vec<Listener<ipc::Service>>,
-    /// The zenoh session (shared with the carrier), for measuring zenoh alone.
-    pub session: zenoh::Session,
     /// How often it looks for services that appeared or went ([`DISCOVERY`] until `each` of
     /// [`Bridge::run`] sets another).
     period: Duration,
@@ -68,7 +65,7 @@ impl Bridge {
         let session = zenoh::open(zenoh)
             .wait()
             .map_err(|e| HostsError::Start(format!("zenoh session: {e}")))?;
-        let carrier = ZenohCarrier::open(session.clone())
+        let carrier = ZenohCarrier::open(session)
             .map_err(|e| HostsError::Start(format!("zenoh carrier: {e:?}")))?;
         let mut local = Vec::new();
         for name in wake_on {
@@ -97,18 +94,9 @@ impl Bridge {
             link,
             wake,
             local,
-            session,
             period: DISCOVERY,
             stats: DiscoveryStats::default(),
         })
-    }
-
-    /// True when every service of `hashes` is bridged.
-    pub fn bridged(&self, hashes: &[ServiceHash]) -> usize {
-        hashes
-            .iter()
-            .filter(|h| self.link.bridges().contains(h))
-            .count()
     }
 
     /// Relays until `each` breaks: waits for work (at most `slice`), moves what is pending,
@@ -127,7 +115,6 @@ impl Bridge {
             local,
             period,
             stats,
-            ..
         } = self;
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)

@@ -100,15 +100,6 @@ impl Incoming {
             Some((n.as_str(), out))
         })
     }
-
-    /// Names of the files that are not whole yet.
-    pub fn missing(&self) -> Vec<String> {
-        self.files
-            .iter()
-            .filter(|(_, p)| p.iter().any(Option::is_none))
-            .map(|(n, _)| n.clone())
-            .collect()
-    }
 }
 
 #[cfg(test)]

@@ -22,6 +22,10 @@ use crate::say;
 /// The environment variable that names a service's host (set by `mpl launch --host`).
 pub const HOST_VAR: &str = "MPL_HOST";
 
+/// How long a host that does not own the run lets its services answer physics' final state
+/// after physics' last notice (which, small, can overtake the state through the tunnel).
+pub const FINAL_STATE_SETTLE: Duration = Duration::from_millis(500);
+
 /// The name of the tunnel process among a host's services.
 pub const TUNNEL: &str = "tunnel";
 

@@ -77,7 +77,12 @@ pub(crate) fn supervise(
             .map_or(0, |p| p.ticks);
         if let Some(end) = crate::hosts::remote_end(loaded, services, heartbeat_timeout) {
             match end {
-                Ok(()) => completed = true,
+                Ok(()) => {
+                    // Physics' last notice can overtake its final state on the way here: the
+                    // services get a moment to answer that state before they are stopped.
+                    std::thread::sleep(crate::hosts::FINAL_STATE_SETTLE);
+                    completed = true;
+                }
                 Err(why) => failure = Some(why),
             }
         }

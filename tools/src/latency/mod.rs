@@ -100,6 +100,9 @@ pub fn run(run_dir: &Path, png: Option<&Path>) -> anyhow::Result<i32> {
     }
     let rows: Vec<Row> = hops.iter().map(|h| h.row.clone()).collect();
     print!("{}", split::hops(&rows));
+    if let Some(text) = split::cross_host(&doc) {
+        print!("{text}");
+    }
     print!("{}", split::end_to_end(&rows));
     match split::stages(&doc) {
         Some(t) => print!("per tick (from trace.json):\n{t}"),

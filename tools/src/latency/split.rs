@@ -55,6 +55,46 @@ pub fn hops(rows: &[Row]) -> String {
     align(&lines, 4)
 }
 
+/// On several hosts: which hops crossed between hosts, and how their clocks were handled
+/// (docs/hosts.md); None on one host.
+pub fn cross_host(doc: &Value) -> Option<String> {
+    let mut out = String::new();
+    for h in doc["hops"]
+        .as_array()?
+        .iter()
+        .filter(|h| h["kind"] == "hop")
+    {
+        let Some(hosts) = h["hosts"].as_array() else {
+            continue;
+        };
+        let host = |i: usize| {
+            hosts
+                .get(i)
+                .and_then(Value::as_str)
+                .unwrap_or("?")
+                .to_string()
+        };
+        let clocks = match h["clocks"].as_str() {
+            Some("shared") => "clocks shared (one kernel): one-way, exact".to_string(),
+            Some("corrected") => format!(
+                "clocks differ: corrected by {} (measured offset, ± {})",
+                human_ns(h["clock_shift_ns"].as_i64().unwrap_or(0).unsigned_abs()),
+                human_ns(h["clock_uncertainty_ns"].as_u64().unwrap_or(0))
+            ),
+            _ => "clocks unknown".into(),
+        };
+        out.push_str(&format!(
+            "  {} {} -> {}: host {} -> {}, {clocks}\n",
+            h["topic"].as_str().unwrap_or("?"),
+            h["publisher"].as_str().unwrap_or("?"),
+            h["subscriber"].as_str().unwrap_or("?"),
+            host(0),
+            host(1)
+        ));
+    }
+    (!out.is_empty()).then(|| format!("cross-host hops (through the tunnel):\n{out}"))
+}
+
 /// One line per end-to-end row (state published to the answer received).
 pub fn end_to_end(rows: &[Row]) -> String {
     let chosen: Vec<Row> = rows
