@@ -420,6 +420,20 @@ fn launch_files_with_bad_hosts_are_refused_with_the_field() {
     let out = mpl().args(["launch"]).arg(&file).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("unknown host 'moon'"), "{err}");
+    // The shipped example loads: its hosts are what an unknown --host is told.
+    let example = repo_launch().parent().unwrap().join("examples/lab.toml");
+    let out = mpl()
+        .arg("launch")
+        .arg(&example)
+        .args(["--host", "moon"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("unknown host; declared: ground, robot"),
+        "{err}"
+    );
     let out = mpl()
         .args(["launch"])
         .arg(repo_launch())
