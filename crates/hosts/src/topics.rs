@@ -39,6 +39,10 @@ pub fn hold_all(rt: &Runtime, state_period: u64) -> Result<(Vec<Held>, Vec<Strin
     Ok((held, events))
 }
 
+/// Samples a hosts' service keeps for each subscriber (a host's files are handed over in
+/// chunks faster than one subscriber takes them).
+const BUFFER: usize = 256;
+
 /// One of the hosts' services: its factory, kept open.
 pub struct HostService<T: ZeroCopySend + core::fmt::Debug + 'static> {
     factory: PortFactory<ipc::Service, T, ()>,
@@ -55,7 +59,7 @@ impl<T: ZeroCopySend + core::fmt::Debug + 'static> HostService<T> {
             .max_publishers(8)
             .max_subscribers(8)
             .max_nodes(32)
-            .subscriber_max_buffer_size(256)
+            .subscriber_max_buffer_size(BUFFER)
             .history_size(0)
             .enable_safe_overflow(true)
             .open_or_create()
@@ -80,7 +84,7 @@ impl<T: ZeroCopySend + core::fmt::Debug + 'static> HostService<T> {
     pub fn subscriber(&self) -> Result<Subscriber<ipc::Service, T, ()>, HostsError> {
         self.factory
             .subscriber_builder()
-            .buffer_size(256)
+            .buffer_size(BUFFER)
             .create()
             .map_err(|e| HostsError::transport("subscribe to a host service", e))
     }

@@ -310,27 +310,35 @@ pub(crate) fn remote_end(
             },
         );
     }
-    let mut by_host: BTreeMap<&str, Vec<&Supervised>> = BTreeMap::new();
-    for s in services
+    let ready = services
         .iter()
-        .filter(|s| s.phase == crate::child::Phase::Ready)
-    {
+        .filter(|s| s.phase == crate::child::Phase::Ready);
+    let (host, names) = quiet_hosts(ready, timeout).into_iter().next()?;
+    Some(Err(format!(
+        "host {host} lost: no notice from {} for {:.1} s (run.heartbeat_timeout_s): its \
+         processes stopped or the network to it is cut",
+        names.join(", "),
+        timeout.as_secs_f64()
+    )))
+}
+
+/// The other hosts among `services` whose services have all been silent for `timeout`, each
+/// with those services' names.
+fn quiet_hosts<'a>(
+    services: impl Iterator<Item = &'a Supervised>,
+    timeout: Duration,
+) -> Vec<(String, Vec<String>)> {
+    let mut by_host: BTreeMap<&str, Vec<&Supervised>> = BTreeMap::new();
+    for s in services {
         if let Some(h) = &s.remote {
             by_host.entry(h).or_default().push(s);
         }
     }
-    for (host, list) in by_host {
-        if list.iter().all(|s| s.last_heard.elapsed() > timeout) {
-            let names: Vec<&str> = list.iter().map(|s| s.name.as_str()).collect();
-            return Some(Err(format!(
-                "host {host} lost: no notice from {} for {:.1} s (run.heartbeat_timeout_s): its \
-                 processes stopped or the network to it is cut",
-                names.join(", "),
-                timeout.as_secs_f64()
-            )));
-        }
-    }
-    None
+    by_host
+        .into_iter()
+        .filter(|(_, list)| list.iter().all(|s| s.last_heard.elapsed() > timeout))
+        .map(|(h, list)| (h.to_string(), list.iter().map(|s| s.name.clone()).collect()))
+        .collect()
 }
 
 /// Marks the hops between two hosts in the latency document: `hosts` [publisher's,
@@ -394,17 +402,8 @@ pub(crate) fn annotate_hops(doc: &mut serde_json::Value, loaded: &Loaded, run_di
 /// The other hosts whose services have all been silent for `timeout`: lost, so that nothing
 /// is waited for from them at the end.
 pub(crate) fn silent(services: &[Supervised], timeout: Duration) -> Vec<String> {
-    let mut by_host: BTreeMap<&str, bool> = BTreeMap::new();
-    for s in services {
-        if let Some(h) = &s.remote {
-            let quiet = s.last_heard.elapsed() > timeout;
-            let all = by_host.entry(h).or_insert(true);
-            *all &= quiet;
-        }
-    }
-    by_host
+    quiet_hosts(services.iter(), timeout)
         .into_iter()
-        .filter(|(_, quiet)| *quiet)
-        .map(|(h, _)| h.to_string())
+        .map(|(h, _)| h)
         .collect()
 }

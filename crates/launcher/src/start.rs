@@ -26,6 +26,10 @@ pub(crate) fn drain_health(
         };
         s.ticks = h.ticks;
         s.last_heard = Instant::now();
+        s.received = h.received;
+        s.invalid = h.invalid;
+        s.waiting = h.waiting_topic();
+        s.waits_for_person = h.waits_for_person();
         let state = HealthState::from_u32(h.state);
         s.stopping = state == Some(HealthState::Stopping);
         if s.remote.is_some() {
@@ -40,18 +44,9 @@ pub(crate) fn drain_health(
                     ready.push(s.name.clone());
                 }
             }
-            s.received = h.received;
-            s.invalid = h.invalid;
-            s.waiting = h.waiting_topic();
-            s.waits_for_person = h.waits_for_person();
             continue;
         }
-        s.received = h.received;
-        s.invalid = h.invalid;
-        s.waiting = h.waiting_topic();
-        s.waits_for_person = h.waits_for_person();
-        if HealthState::from_u32(h.state) == Some(HealthState::Ready) && s.phase == Phase::Starting
-        {
+        if state == Some(HealthState::Ready) && s.phase == Phase::Starting {
             s.phase = Phase::Ready;
             if let (Some(at), Some(last)) = (s.failed_at.take(), s.incidents.last_mut()) {
                 last.recovered_after_s = Some(at.elapsed().as_secs_f64());
